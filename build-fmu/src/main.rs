@@ -1,0 +1,294 @@
+//! `build-fmu`: builds the FMU crates in release mode and packages each as a `.fmu`.
+//!
+//! For every FMU: `cargo build --release` of its crate (the shared library and its describe tool),
+//! the robot description staged as `resources/robot.toml`, the model description and
+//! documentation written by the crate's describe tool (the same code the binary runs), and a
+//! deflated zip with `modelDescription.xml`, `binaries/linux64/<modelIdentifier>.so`,
+//! `resources/` and `documentation/`.
+#![forbid(unsafe_code)]
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode};
+
+use clap::Parser;
+use flexible_robot::{RESOURCE_FILE, RobotDescription};
+
+/// One FMU of the project: its crate and model identifier.
+struct Fmu {
+    crate_name: &'static str,
+    model_identifier: &'static str,
+}
+
+const FMUS: [Fmu; 4] = [
+    Fmu {
+        crate_name: "fmu-trajectory",
+        model_identifier: "Trajectory",
+    },
+    Fmu {
+        crate_name: "fmu-plant",
+        model_identifier: "Plant",
+    },
+    Fmu {
+        crate_name: "fmu-dafc",
+        model_identifier: "Dafc",
+    },
+    Fmu {
+        crate_name: "fmu-mfpic",
+        model_identifier: "Mfpic",
+    },
+];
+
+#[derive(Parser)]
+#[command(version, about = "Build the project's FMI 2.0 co-simulation FMUs")]
+struct Args {
+    /// Robot description (TOML) the FMUs are built for; default: the paper's SCARA.
+    #[arg(long, value_name = "FILE")]
+    robot: Option<PathBuf>,
+    /// Folder the .fmu files are written to.
+    #[arg(long, value_name = "DIR", default_value = "target/fmu")]
+    out: PathBuf,
+    /// Build only these FMUs (model identifiers: Trajectory, Plant, Dafc, Mfpic).
+    #[arg(long, value_name = "NAME")]
+    only: Vec<String>,
+}
+
+#[derive(Debug, thiserror::Error)]
+enum Failure {
+    #[error("robot description {path}: {message}")]
+    Robot { path: PathBuf, message: String },
+    #[error("unknown FMU `{0}` (known: Trajectory, Plant, Dafc, Mfpic)")]
+    UnknownFmu(String),
+    #[error("`cargo build --release` of {crates} failed (exit status {status})")]
+    Build { crates: String, status: String },
+    #[error("could not run {program}: {source}")]
+    Spawn {
+        program: String,
+        source: std::io::Error,
+    },
+    #[error("the model description of {fmu} failed: {message}")]
+    Describe { fmu: String, message: String },
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("writing {path}: {source}")]
+    Zip {
+        path: PathBuf,
+        source: zip::result::ZipError,
+    },
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Failure + '_ {
+    move |source| Failure::Io {
+        path: path.to_owned(),
+        source,
+    }
+}
+
+/// The workspace root (this crate's parent folder).
+fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("build-fmu lives inside the workspace")
+        .to_owned()
+}
+
+fn target_dir(root: &Path) -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .map(|p| if p.is_absolute() { p } else { root.join(p) })
+        .unwrap_or_else(|| root.join("target"))
+}
+
+fn cargo_build(root: &Path, fmus: &[&Fmu]) -> Result<(), Failure> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let mut command = Command::new(&cargo);
+    command
+        .current_dir(root)
+        .args(["build", "--release", "--quiet"]);
+    for fmu in fmus {
+        command.args(["-p", fmu.crate_name]);
+    }
+    let status = command.status().map_err(|source| Failure::Spawn {
+        program: cargo.clone(),
+        source,
+    })?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err(Failure::Build {
+            crates: fmus
+                .iter()
+                .map(|f| f.crate_name)
+                .collect::<Vec<_>>()
+                .join(", "),
+            status: status.to_string(),
+        })
+    }
+}
+
+/// Adds every file below `folder` to the zip under `prefix/`, in sorted order.
+fn add_folder(
+    zip: &mut zip::ZipWriter<fs::File>,
+    folder: &Path,
+    prefix: &str,
+    options: zip::write::SimpleFileOptions,
+    fmu_path: &Path,
+) -> Result<(), Failure> {
+    let mut entries: Vec<_> = fs::read_dir(folder)
+        .map_err(io(folder))?
+        .collect::<Result<_, _>>()
+        .map_err(io(folder))?;
+    entries.sort_by_key(|e| e.file_name());
+    for entry in entries {
+        let path = entry.path();
+        let name = format!("{prefix}/{}", entry.file_name().to_string_lossy());
+        if path.is_dir() {
+            add_folder(zip, &path, &name, options, fmu_path)?;
+        } else {
+            add_file(zip, &path, &name, options, fmu_path)?;
+        }
+    }
+    Ok(())
+}
+
+fn add_file(
+    zip: &mut zip::ZipWriter<fs::File>,
+    path: &Path,
+    name: &str,
+    options: zip::write::SimpleFileOptions,
+    fmu_path: &Path,
+) -> Result<(), Failure> {
+    let zip_error = |source| Failure::Zip {
+        path: fmu_path.to_owned(),
+        source,
+    };
+    let bytes = fs::read(path).map_err(io(path))?;
+    zip.start_file(name, options).map_err(zip_error)?;
+    zip.write_all(&bytes).map_err(io(fmu_path))?;
+    Ok(())
+}
+
+fn package(fmu: &Fmu, robot_toml: &str, target: &Path, out: &Path) -> Result<PathBuf, Failure> {
+    let release = target.join("release");
+    let stage = target.join("fmu-stage").join(fmu.model_identifier);
+    if stage.exists() {
+        fs::remove_dir_all(&stage).map_err(io(&stage))?;
+    }
+    let resources = stage.join("resources");
+    fs::create_dir_all(&resources).map_err(io(&resources))?;
+    let robot_file = resources.join(RESOURCE_FILE);
+    fs::write(&robot_file, robot_toml).map_err(io(&robot_file))?;
+
+    let describe = release.join(format!("{}-describe", fmu.crate_name));
+    let output = Command::new(&describe)
+        .arg(&resources)
+        .arg(&stage)
+        .output()
+        .map_err(|source| Failure::Spawn {
+            program: describe.display().to_string(),
+            source,
+        })?;
+    if !output.status.success() {
+        return Err(Failure::Describe {
+            fmu: fmu.model_identifier.into(),
+            message: String::from_utf8_lossy(&output.stderr).trim().to_owned(),
+        });
+    }
+
+    let library = release.join(format!("lib{}.so", fmu.crate_name.replace('-', "_")));
+    let fmu_path = out.join(format!("{}.fmu", fmu.model_identifier));
+    let file = fs::File::create(&fmu_path).map_err(io(&fmu_path))?;
+    let mut zip = zip::ZipWriter::new(file);
+    let options = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated)
+        .unix_permissions(0o644);
+    add_file(
+        &mut zip,
+        &stage.join("modelDescription.xml"),
+        "modelDescription.xml",
+        options,
+        &fmu_path,
+    )?;
+    add_file(
+        &mut zip,
+        &library,
+        &format!("binaries/linux64/{}.so", fmu.model_identifier),
+        options.unix_permissions(0o755),
+        &fmu_path,
+    )?;
+    add_folder(&mut zip, &resources, "resources", options, &fmu_path)?;
+    let documentation = stage.join("documentation");
+    if documentation.is_dir() {
+        add_folder(
+            &mut zip,
+            &documentation,
+            "documentation",
+            options,
+            &fmu_path,
+        )?;
+    }
+    zip.finish().map_err(|source| Failure::Zip {
+        path: fmu_path.clone(),
+        source,
+    })?;
+    Ok(fmu_path)
+}
+
+fn run(args: Args) -> Result<(), Failure> {
+    let root = workspace_root();
+    let robot_toml = match &args.robot {
+        Some(path) => {
+            let text = fs::read_to_string(path).map_err(|e| Failure::Robot {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+            RobotDescription::from_toml_str(&text).map_err(|e| Failure::Robot {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+            text
+        }
+        None => flexible_robot::description::SCARA_TOML.to_owned(),
+    };
+    let selected: Vec<&Fmu> = if args.only.is_empty() {
+        FMUS.iter().collect()
+    } else {
+        args.only
+            .iter()
+            .map(|name| {
+                FMUS.iter()
+                    .find(|f| f.model_identifier.eq_ignore_ascii_case(name))
+                    .ok_or_else(|| Failure::UnknownFmu(name.clone()))
+            })
+            .collect::<Result<_, _>>()?
+    };
+    cargo_build(&root, &selected)?;
+    let out = if args.out.is_absolute() {
+        args.out.clone()
+    } else {
+        std::env::current_dir()
+            .map_err(io(Path::new(".")))?
+            .join(&args.out)
+    };
+    fs::create_dir_all(&out).map_err(io(&out))?;
+    let target = target_dir(&root);
+    for fmu in selected {
+        let path = package(fmu, &robot_toml, &target, &out)?;
+        println!("{}", path.display());
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run(Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(failure) => {
+            eprintln!("build-fmu: error: {failure}");
+            ExitCode::FAILURE
+        }
+    }
+}

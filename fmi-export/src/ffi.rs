@@ -1,0 +1,1167 @@
+//! The C boundary: FMI 2.0 types, argument checks, `catch_unwind`, and the [`export_fmu!`] macro
+//! that exports every `fmi2*` function of the co-simulation interface for a model.
+//!
+//! Every function here converts its C arguments (checking NULL pointers and enum values) and calls
+//! the safe [`Instance`] method; a panic is caught, logged and answered with `fmi2Fatal`.
+//!
+//! [`export_fmu!`]: crate::export_fmu
+
+use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::PathBuf;
+
+use crate::instance::{FmuType, Instance, Log, StatusKind};
+use crate::model::Model;
+use crate::snapshot::Snapshot;
+use crate::{Status, fsm};
+
+pub type Fmi2Component = *mut c_void;
+pub type Fmi2String = *const c_char;
+pub type Fmi2Boolean = c_int;
+pub type Fmi2Status = c_int;
+pub type Fmi2ValueReference = c_uint;
+pub type Fmi2FmuState = *mut c_void;
+
+pub const FMI2_TRUE: Fmi2Boolean = 1;
+pub const FMI2_FALSE: Fmi2Boolean = 0;
+
+/// `fmi2CallbackLogger`: variadic, with a printf format.
+pub type Fmi2CallbackLogger = unsafe extern "C" fn(
+    environment: *mut c_void,
+    instance_name: Fmi2String,
+    status: Fmi2Status,
+    category: Fmi2String,
+    message: Fmi2String,
+    ...
+);
+
+/// `fmi2CallbackFunctions`.
+#[repr(C)]
+pub struct Fmi2CallbackFunctions {
+    pub logger: Option<Fmi2CallbackLogger>,
+    pub allocate_memory: Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>,
+    pub free_memory: Option<unsafe extern "C" fn(*mut c_void)>,
+    pub step_finished: Option<unsafe extern "C" fn(*mut c_void, Fmi2Status)>,
+    pub component_environment: *mut c_void,
+}
+
+/// The importer's logger, with the instance name copied at instantiation.
+struct CLogger {
+    logger: Option<Fmi2CallbackLogger>,
+    environment: *mut c_void,
+    instance_name: CString,
+}
+
+/// Replaces interior NUL bytes so that any message can cross as a C string.
+fn c_string(text: &str) -> CString {
+    CString::new(text.replace('\0', "\\0")).expect("NUL bytes were replaced")
+}
+
+impl Log for CLogger {
+    fn log(&self, status: Status, category: &str, message: &str) {
+        if let Some(logger) = self.logger {
+            let category = c_string(category);
+            let message = c_string(message);
+            // SAFETY: the importer's logger takes a printf format; the message is passed as the
+            // argument of "%s", never as the format itself.
+            unsafe {
+                logger(
+                    self.environment,
+                    self.instance_name.as_ptr(),
+                    status as Fmi2Status,
+                    category.as_ptr(),
+                    c"%s".as_ptr(),
+                    message.as_ptr(),
+                );
+            }
+        }
+    }
+}
+
+/// Guards the instance: a magic number tells a live instance from a freed or foreign pointer.
+#[repr(C)]
+struct Handle<M: Model> {
+    magic: u64,
+    instance: Instance<M>,
+}
+
+const MAGIC: u64 = 0x464a_525f_464d_4932; // "FJR_FMI2"
+
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_owned())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into())
+}
+
+/// Runs `body` on the instance behind `component`, catching panics.
+///
+/// # Safety
+/// `component` must be NULL or a pointer returned by [`instantiate`] for the same `M` and not yet
+/// freed.
+unsafe fn with<M: Model>(
+    component: Fmi2Component,
+    function: &str,
+    body: impl FnOnce(&mut Instance<M>) -> Status,
+) -> Fmi2Status {
+    if component.is_null() {
+        return Status::Error as Fmi2Status;
+    }
+    let handle = component.cast::<Handle<M>>();
+    // SAFETY: non-NULL and, by the contract, a live Handle<M>.
+    if unsafe { (*handle).magic } != MAGIC {
+        return Status::Error as Fmi2Status;
+    }
+    match catch_unwind(AssertUnwindSafe(|| {
+        body(unsafe { &mut (*handle).instance })
+    })) {
+        Ok(status) => status as Fmi2Status,
+        Err(payload) => {
+            let message = panic_message(payload.as_ref());
+            let instance = unsafe { &mut (*handle).instance };
+            let _ = catch_unwind(AssertUnwindSafe(|| instance.panicked(function, &message)));
+            Status::Fatal as Fmi2Status
+        }
+    }
+}
+
+/// A slice from a C array, or `None` when the pointer is NULL but the length is not zero.
+///
+/// # Safety
+/// A non-NULL `pointer` must point to `len` valid elements.
+unsafe fn slice<'a, T>(pointer: *const T, len: usize) -> Option<&'a [T]> {
+    if len == 0 {
+        Some(&[])
+    } else if pointer.is_null() {
+        None
+    } else {
+        Some(unsafe { std::slice::from_raw_parts(pointer, len) })
+    }
+}
+
+/// A mutable slice from a C array, or `None` when the pointer is NULL but the length is not zero.
+///
+/// # Safety
+/// A non-NULL `pointer` must point to `len` valid, writable elements.
+unsafe fn slice_mut<'a, T>(pointer: *mut T, len: usize) -> Option<&'a mut [T]> {
+    if len == 0 {
+        Some(&mut [])
+    } else if pointer.is_null() {
+        None
+    } else {
+        Some(unsafe { std::slice::from_raw_parts_mut(pointer, len) })
+    }
+}
+
+/// # Safety
+/// `text` must be NULL or a NUL-terminated string.
+unsafe fn text<'a>(text: Fmi2String) -> Option<&'a str> {
+    if text.is_null() {
+        None
+    } else {
+        unsafe { CStr::from_ptr(text) }.to_str().ok()
+    }
+}
+
+/// The folder named by `fmuResourceLocation` (`file:///path`, `file:/path` or
+/// `file://localhost/path`, percent-encoded).
+pub fn resource_path(uri: &str) -> Option<PathBuf> {
+    let rest = uri.strip_prefix("file:")?;
+    let path = if let Some(after) = rest.strip_prefix("//") {
+        let slash = after.find('/')?;
+        let host = &after[..slash];
+        if !(host.is_empty() || host == "localhost") {
+            return None;
+        }
+        &after[slash..]
+    } else {
+        rest
+    };
+    if !path.starts_with('/') {
+        return None;
+    }
+    let bytes = path.as_bytes();
+    let mut decoded = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        if bytes[i] == b'%' {
+            let hex = std::str::from_utf8(bytes.get(i + 1..i + 3)?).ok()?;
+            decoded.push(u8::from_str_radix(hex, 16).ok()?);
+            i += 3;
+        } else {
+            decoded.push(bytes[i]);
+            i += 1;
+        }
+    }
+    Some(PathBuf::from(String::from_utf8(decoded).ok()?))
+}
+
+pub fn types_platform() -> Fmi2String {
+    c"default".as_ptr()
+}
+
+pub fn version() -> Fmi2String {
+    c"2.0".as_ptr()
+}
+
+/// `fmi2Instantiate`.
+///
+/// # Safety
+/// Pointer arguments must be NULL or valid as the FMI 2.0 standard describes them.
+pub unsafe fn instantiate<M: Model>(
+    instance_name: Fmi2String,
+    fmu_type: c_int,
+    guid: Fmi2String,
+    resource_location: Fmi2String,
+    functions: *const Fmi2CallbackFunctions,
+    _visible: Fmi2Boolean,
+    logging_on: Fmi2Boolean,
+) -> Fmi2Component {
+    if functions.is_null() {
+        return std::ptr::null_mut();
+    }
+    // SAFETY: non-NULL, and an fmi2CallbackFunctions by the standard; copied, not kept.
+    let functions = unsafe { &*functions };
+    let name = unsafe { text(instance_name) }.unwrap_or("");
+    let logger = CLogger {
+        logger: functions.logger,
+        environment: functions.component_environment,
+        instance_name: c_string(name),
+    };
+    let result = catch_unwind(AssertUnwindSafe(|| {
+        let Some(guid) = (unsafe { text(guid) }) else {
+            logger.log(
+                Status::Error,
+                "logStatusError",
+                "fmi2Instantiate: the GUID is NULL",
+            );
+            return None;
+        };
+        let fmu_type = match fmu_type {
+            0 => FmuType::ModelExchange,
+            1 => FmuType::CoSimulation,
+            other => {
+                logger.log(
+                    Status::Error,
+                    "logStatusError",
+                    &format!("fmi2Instantiate: unknown fmuType {other}"),
+                );
+                return None;
+            }
+        };
+        let location = unsafe { text(resource_location) };
+        let resources = match location {
+            None | Some("") => None,
+            Some(uri) => {
+                match resource_path(uri) {
+                    Some(path) => Some(path),
+                    None => {
+                        logger.log(
+                        Status::Error,
+                        "logStatusError",
+                        &format!("fmi2Instantiate: the resource location `{uri}` is not a local file URI"),
+                    );
+                        return None;
+                    }
+                }
+            }
+        };
+        let logger = Box::new(CLogger {
+            logger: logger.logger,
+            environment: logger.environment,
+            instance_name: logger.instance_name.clone(),
+        });
+        Instance::<M>::instantiate(
+            name,
+            fmu_type,
+            guid,
+            resources.as_deref(),
+            logging_on != FMI2_FALSE,
+            logger,
+        )
+        .ok()
+    }));
+    match result {
+        Ok(Some(instance)) => Box::into_raw(Box::new(Handle {
+            magic: MAGIC,
+            instance,
+        }))
+        .cast(),
+        Ok(None) => std::ptr::null_mut(),
+        Err(payload) => {
+            logger.log(
+                Status::Fatal,
+                "logStatusFatal",
+                &format!(
+                    "fmi2Instantiate: internal error (panic): {}",
+                    panic_message(payload.as_ref())
+                ),
+            );
+            std::ptr::null_mut()
+        }
+    }
+}
+
+/// `fmi2FreeInstance`.
+///
+/// # Safety
+/// `component` must be NULL or a live instance of `M`.
+pub unsafe fn free_instance<M: Model>(component: Fmi2Component) {
+    if component.is_null() {
+        return;
+    }
+    let handle = component.cast::<Handle<M>>();
+    if unsafe { (*handle).magic } != MAGIC {
+        return;
+    }
+    unsafe { (*handle).magic = 0 };
+    let _ = catch_unwind(AssertUnwindSafe(|| drop(unsafe { Box::from_raw(handle) })));
+}
+
+/// # Safety
+/// See [`with`]; `categories` must hold `n` strings.
+pub unsafe fn set_debug_logging<M: Model>(
+    c: Fmi2Component,
+    logging_on: Fmi2Boolean,
+    n: usize,
+    categories: *const Fmi2String,
+) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2SetDebugLogging", |instance| {
+            let Some(pointers) = slice(categories, n) else {
+                return instance.reject("fmi2SetDebugLogging", "categories is NULL");
+            };
+            let mut names = Vec::with_capacity(n);
+            for &pointer in pointers {
+                match text(pointer) {
+                    Some(name) => names.push(name),
+                    None => {
+                        return instance
+                            .reject("fmi2SetDebugLogging", "a category is NULL or not UTF-8");
+                    }
+                }
+            }
+            instance.set_debug_logging(logging_on != FMI2_FALSE, &names)
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`].
+pub unsafe fn setup_experiment<M: Model>(
+    c: Fmi2Component,
+    tolerance_defined: Fmi2Boolean,
+    tolerance: f64,
+    start_time: f64,
+    stop_time_defined: Fmi2Boolean,
+    stop_time: f64,
+) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2SetupExperiment", |instance| {
+            instance.setup_experiment(
+                (tolerance_defined != FMI2_FALSE).then_some(tolerance),
+                start_time,
+                (stop_time_defined != FMI2_FALSE).then_some(stop_time),
+            )
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`].
+pub unsafe fn enter_initialization_mode<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2EnterInitializationMode", |i| {
+            i.enter_initialization_mode()
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`].
+pub unsafe fn exit_initialization_mode<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2ExitInitializationMode", |i| {
+            i.exit_initialization_mode()
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`].
+pub unsafe fn terminate<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    unsafe { with::<M>(c, "fmi2Terminate", |i| i.terminate()) }
+}
+
+/// # Safety
+/// See [`with`].
+pub unsafe fn reset<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    unsafe { with::<M>(c, "fmi2Reset", |i| i.reset()) }
+}
+
+macro_rules! null_arguments {
+    ($instance:ident, $function:literal) => {
+        return $instance.reject($function, "a pointer argument is NULL")
+    };
+}
+
+/// # Safety
+/// See [`with`]; arrays must hold `n` elements.
+pub unsafe fn get_real<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    n: usize,
+    value: *mut f64,
+) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2GetReal", |instance| {
+            match (slice(vr, n), slice_mut(value, n)) {
+                (Some(vr), Some(value)) => instance.get_real(vr, value),
+                _ => null_arguments!(instance, "fmi2GetReal"),
+            }
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`]; arrays must hold `n` elements.
+pub unsafe fn get_integer<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    n: usize,
+    value: *mut c_int,
+) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2GetInteger", |instance| {
+            match (slice(vr, n), slice_mut(value, n)) {
+                (Some(vr), Some(value)) => instance.get_integer(vr, value),
+                _ => null_arguments!(instance, "fmi2GetInteger"),
+            }
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`]; arrays must hold `n` elements.
+pub unsafe fn get_boolean<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    n: usize,
+    value: *mut Fmi2Boolean,
+) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2GetBoolean", |instance| {
+            match (slice(vr, n), slice_mut(value, n)) {
+                (Some(vr), Some(value)) => {
+                    let mut buffer = vec![false; n];
+                    let status = instance.get_boolean(vr, &mut buffer);
+                    if status < Status::Error {
+                        for (slot, b) in value.iter_mut().zip(buffer) {
+                            *slot = if b { FMI2_TRUE } else { FMI2_FALSE };
+                        }
+                    }
+                    status
+                }
+                _ => null_arguments!(instance, "fmi2GetBoolean"),
+            }
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`]; arrays must hold `n` elements.
+pub unsafe fn get_string<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    n: usize,
+    value: *mut Fmi2String,
+) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2GetString", |instance| {
+            match (slice(vr, n), slice_mut(value, n)) {
+                (Some(vr), Some(_)) => {
+                    instance.string_buffer.clear();
+                    instance.get_string(vr)
+                }
+                _ => null_arguments!(instance, "fmi2GetString"),
+            }
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`]; arrays must hold `n` elements.
+pub unsafe fn set_real<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    n: usize,
+    value: *const f64,
+) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2SetReal", |instance| {
+            match (slice(vr, n), slice(value, n)) {
+                (Some(vr), Some(value)) => instance.set_real(vr, value),
+                _ => null_arguments!(instance, "fmi2SetReal"),
+            }
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`]; arrays must hold `n` elements.
+pub unsafe fn set_integer<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    n: usize,
+    value: *const c_int,
+) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2SetInteger", |instance| {
+            match (slice(vr, n), slice(value, n)) {
+                (Some(vr), Some(value)) => instance.set_integer(vr, value),
+                _ => null_arguments!(instance, "fmi2SetInteger"),
+            }
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`]; arrays must hold `n` elements.
+pub unsafe fn set_boolean<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    n: usize,
+    value: *const Fmi2Boolean,
+) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2SetBoolean", |instance| {
+            match (slice(vr, n), slice(value, n)) {
+                (Some(vr), Some(value)) => {
+                    let values: Vec<bool> = value.iter().map(|&b| b != FMI2_FALSE).collect();
+                    instance.set_boolean(vr, &values)
+                }
+                _ => null_arguments!(instance, "fmi2SetBoolean"),
+            }
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`]; arrays must hold `n` elements.
+pub unsafe fn set_string<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    n: usize,
+    value: *const Fmi2String,
+) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2SetString", |instance| {
+            match (slice(vr, n), slice(value, n)) {
+                (Some(vr), Some(_)) => instance.set_string(vr),
+                _ => null_arguments!(instance, "fmi2SetString"),
+            }
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`]; `state` must point to NULL or to a state of this instance's model.
+pub unsafe fn get_fmu_state<M: Model>(c: Fmi2Component, state: *mut Fmi2FmuState) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2GetFMUstate", |instance| {
+            if state.is_null() {
+                null_arguments!(instance, "fmi2GetFMUstate");
+            }
+            let mut existing = if (*state).is_null() {
+                None
+            } else {
+                Some(Box::from_raw((*state).cast::<Snapshot<M>>()))
+            };
+            let status = instance.get_fmu_state(&mut existing);
+            if let Some(snapshot) = existing {
+                *state = Box::into_raw(snapshot).cast();
+            }
+            status
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`]; `state` must be a state of this model.
+pub unsafe fn set_fmu_state<M: Model>(c: Fmi2Component, state: Fmi2FmuState) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2SetFMUstate", |instance| {
+            if state.is_null() {
+                null_arguments!(instance, "fmi2SetFMUstate");
+            }
+            instance.set_fmu_state(&*state.cast::<Snapshot<M>>())
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`]; `state` must point to NULL or to a state of this model.
+pub unsafe fn free_fmu_state<M: Model>(c: Fmi2Component, state: *mut Fmi2FmuState) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2FreeFMUstate", |instance| {
+            if state.is_null() {
+                null_arguments!(instance, "fmi2FreeFMUstate");
+            }
+            let status = instance.free_fmu_state();
+            if status == Status::Ok && !(*state).is_null() {
+                drop(Box::from_raw((*state).cast::<Snapshot<M>>()));
+                *state = std::ptr::null_mut();
+            }
+            status
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`]; `state` must be a state of this model.
+pub unsafe fn serialized_fmu_state_size<M: Model>(
+    c: Fmi2Component,
+    state: Fmi2FmuState,
+    size: *mut usize,
+) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2SerializedFMUstateSize", |instance| {
+            if state.is_null() || size.is_null() {
+                null_arguments!(instance, "fmi2SerializedFMUstateSize");
+            }
+            let mut bytes = Vec::new();
+            let status = instance.serialize_fmu_state(&*state.cast::<Snapshot<M>>(), &mut bytes);
+            *size = bytes.len();
+            status
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`]; `state` must be a state of this model, `out` must hold `size` bytes.
+pub unsafe fn serialize_fmu_state<M: Model>(
+    c: Fmi2Component,
+    state: Fmi2FmuState,
+    out: *mut c_char,
+    size: usize,
+) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2SerializeFMUstate", |instance| {
+            if state.is_null() || out.is_null() {
+                null_arguments!(instance, "fmi2SerializeFMUstate");
+            }
+            let mut bytes = Vec::new();
+            let status = instance.serialize_fmu_state(&*state.cast::<Snapshot<M>>(), &mut bytes);
+            if status != Status::Ok {
+                return status;
+            }
+            if bytes.len() > size {
+                return instance.reject(
+                    "fmi2SerializeFMUstate",
+                    &format!(
+                        "the buffer holds {size} bytes; the state needs {}",
+                        bytes.len()
+                    ),
+                );
+            }
+            std::ptr::copy_nonoverlapping(bytes.as_ptr(), out.cast::<u8>(), bytes.len());
+            status
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`]; `bytes` must hold `size` bytes, `state` must be writable.
+pub unsafe fn deserialize_fmu_state<M: Model>(
+    c: Fmi2Component,
+    bytes: *const c_char,
+    size: usize,
+    state: *mut Fmi2FmuState,
+) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2DeSerializeFMUstate", |instance| {
+            let Some(bytes) = slice(bytes.cast::<u8>(), size) else {
+                null_arguments!(instance, "fmi2DeSerializeFMUstate");
+            };
+            if state.is_null() {
+                null_arguments!(instance, "fmi2DeSerializeFMUstate");
+            }
+            let mut snapshot = None;
+            let status = instance.deserialize_fmu_state(bytes, &mut snapshot);
+            if let Some(snapshot) = snapshot {
+                if !(*state).is_null() {
+                    drop(Box::from_raw((*state).cast::<Snapshot<M>>()));
+                }
+                *state = Box::into_raw(snapshot).cast();
+            }
+            status
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`].
+pub unsafe fn get_directional_derivative<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2GetDirectionalDerivative", |i| {
+            i.unsupported(
+                "fmi2GetDirectionalDerivative",
+                fsm::DIRECTIONAL_DERIVATIVE,
+                "directional derivatives are not provided (providesDirectionalDerivative=\"false\")",
+            )
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`].
+pub unsafe fn set_real_input_derivatives<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2SetRealInputDerivatives", |i| {
+            i.unsupported(
+                "fmi2SetRealInputDerivatives",
+                fsm::INPUT_DERIVATIVES,
+                "inputs are held constant over a step (canInterpolateInputs=\"false\")",
+            )
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`].
+pub unsafe fn get_real_output_derivatives<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2GetRealOutputDerivatives", |i| {
+            i.unsupported(
+                "fmi2GetRealOutputDerivatives",
+                fsm::OUTPUT_DERIVATIVES,
+                "output derivatives are not provided (maxOutputDerivativeOrder=\"0\")",
+            )
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`].
+pub unsafe fn do_step<M: Model>(
+    c: Fmi2Component,
+    time: f64,
+    step: f64,
+    _no_set_prior: Fmi2Boolean,
+) -> Fmi2Status {
+    unsafe { with::<M>(c, "fmi2DoStep", |i| i.do_step(time, step)) }
+}
+
+/// # Safety
+/// See [`with`].
+pub unsafe fn cancel_step<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    unsafe { with::<M>(c, "fmi2CancelStep", |i| i.cancel_step()) }
+}
+
+fn status_kind(kind: c_int) -> StatusKind {
+    match kind {
+        0 => StatusKind::DoStepStatus,
+        1 => StatusKind::PendingStatus,
+        2 => StatusKind::LastSuccessfulTime,
+        3 => StatusKind::Terminated,
+        other => StatusKind::Unknown(other),
+    }
+}
+
+/// # Safety
+/// See [`with`]; `value` must be writable.
+pub unsafe fn get_status<M: Model>(
+    c: Fmi2Component,
+    kind: c_int,
+    value: *mut Fmi2Status,
+) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2GetStatus", |instance| {
+            if value.is_null() {
+                null_arguments!(instance, "fmi2GetStatus");
+            }
+            instance.get_status(status_kind(kind))
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`]; `value` must be writable.
+pub unsafe fn get_real_status<M: Model>(
+    c: Fmi2Component,
+    kind: c_int,
+    value: *mut f64,
+) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2GetRealStatus", |instance| {
+            if value.is_null() {
+                null_arguments!(instance, "fmi2GetRealStatus");
+            }
+            let (status, time) = instance.get_real_status(status_kind(kind));
+            if status == Status::Ok {
+                *value = time;
+            }
+            status
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`]; `value` must be writable.
+pub unsafe fn get_integer_status<M: Model>(
+    c: Fmi2Component,
+    kind: c_int,
+    value: *mut c_int,
+) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2GetIntegerStatus", |instance| {
+            if value.is_null() {
+                null_arguments!(instance, "fmi2GetIntegerStatus");
+            }
+            instance.get_integer_status(status_kind(kind))
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`]; `value` must be writable.
+pub unsafe fn get_boolean_status<M: Model>(
+    c: Fmi2Component,
+    kind: c_int,
+    value: *mut Fmi2Boolean,
+) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2GetBooleanStatus", |instance| {
+            if value.is_null() {
+                null_arguments!(instance, "fmi2GetBooleanStatus");
+            }
+            let (status, terminated) = instance.get_boolean_status(status_kind(kind));
+            if status == Status::Ok {
+                *value = if terminated { FMI2_TRUE } else { FMI2_FALSE };
+            }
+            status
+        })
+    }
+}
+
+/// # Safety
+/// See [`with`]; `value` must be writable.
+pub unsafe fn get_string_status<M: Model>(
+    c: Fmi2Component,
+    kind: c_int,
+    value: *mut Fmi2String,
+) -> Fmi2Status {
+    unsafe {
+        with::<M>(c, "fmi2GetStringStatus", |instance| {
+            if value.is_null() {
+                null_arguments!(instance, "fmi2GetStringStatus");
+            }
+            instance.get_string_status(status_kind(kind))
+        })
+    }
+}
+
+/// Exports every `fmi2*` function of the FMI 2.0 co-simulation interface for a model type.
+///
+/// ```ignore
+/// fmi_export::export_fmu!(crate::Trajectory);
+/// ```
+#[macro_export]
+macro_rules! export_fmu {
+    ($model:ty) => {
+        #[allow(
+            unsafe_code,
+            non_snake_case,
+            unused_imports,
+            clippy::missing_safety_doc
+        )]
+        mod fmi2_exports {
+            use super::*;
+            use std::ffi::{c_char, c_int};
+            use $crate::ffi::{
+                self as ffi, Fmi2Boolean, Fmi2Component, Fmi2FmuState, Fmi2Status, Fmi2String,
+                Fmi2ValueReference,
+            };
+            type M = $model;
+
+            #[unsafe(no_mangle)]
+            pub extern "C" fn fmi2GetTypesPlatform() -> Fmi2String {
+                ffi::types_platform()
+            }
+            #[unsafe(no_mangle)]
+            pub extern "C" fn fmi2GetVersion() -> Fmi2String {
+                ffi::version()
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetDebugLogging(
+                c: Fmi2Component,
+                on: Fmi2Boolean,
+                n: usize,
+                categories: *const Fmi2String,
+            ) -> Fmi2Status {
+                unsafe { ffi::set_debug_logging::<M>(c, on, n, categories) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2Instantiate(
+                name: Fmi2String,
+                fmu_type: c_int,
+                guid: Fmi2String,
+                resources: Fmi2String,
+                functions: *const ffi::Fmi2CallbackFunctions,
+                visible: Fmi2Boolean,
+                logging_on: Fmi2Boolean,
+            ) -> Fmi2Component {
+                unsafe {
+                    ffi::instantiate::<M>(
+                        name, fmu_type, guid, resources, functions, visible, logging_on,
+                    )
+                }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2FreeInstance(c: Fmi2Component) {
+                unsafe { ffi::free_instance::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetupExperiment(
+                c: Fmi2Component,
+                tolerance_defined: Fmi2Boolean,
+                tolerance: f64,
+                start: f64,
+                stop_defined: Fmi2Boolean,
+                stop: f64,
+            ) -> Fmi2Status {
+                unsafe {
+                    ffi::setup_experiment::<M>(
+                        c,
+                        tolerance_defined,
+                        tolerance,
+                        start,
+                        stop_defined,
+                        stop,
+                    )
+                }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Fmi2Component) -> Fmi2Status {
+                unsafe { ffi::enter_initialization_mode::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Fmi2Component) -> Fmi2Status {
+                unsafe { ffi::exit_initialization_mode::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2Terminate(c: Fmi2Component) -> Fmi2Status {
+                unsafe { ffi::terminate::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2Reset(c: Fmi2Component) -> Fmi2Status {
+                unsafe { ffi::reset::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetReal(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                n: usize,
+                value: *mut f64,
+            ) -> Fmi2Status {
+                unsafe { ffi::get_real::<M>(c, vr, n, value) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetInteger(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                n: usize,
+                value: *mut c_int,
+            ) -> Fmi2Status {
+                unsafe { ffi::get_integer::<M>(c, vr, n, value) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetBoolean(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                n: usize,
+                value: *mut Fmi2Boolean,
+            ) -> Fmi2Status {
+                unsafe { ffi::get_boolean::<M>(c, vr, n, value) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetString(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                n: usize,
+                value: *mut Fmi2String,
+            ) -> Fmi2Status {
+                unsafe { ffi::get_string::<M>(c, vr, n, value) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetReal(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                n: usize,
+                value: *const f64,
+            ) -> Fmi2Status {
+                unsafe { ffi::set_real::<M>(c, vr, n, value) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetInteger(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                n: usize,
+                value: *const c_int,
+            ) -> Fmi2Status {
+                unsafe { ffi::set_integer::<M>(c, vr, n, value) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetBoolean(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                n: usize,
+                value: *const Fmi2Boolean,
+            ) -> Fmi2Status {
+                unsafe { ffi::set_boolean::<M>(c, vr, n, value) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetString(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                n: usize,
+                value: *const Fmi2String,
+            ) -> Fmi2Status {
+                unsafe { ffi::set_string::<M>(c, vr, n, value) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetFMUstate(
+                c: Fmi2Component,
+                state: *mut Fmi2FmuState,
+            ) -> Fmi2Status {
+                unsafe { ffi::get_fmu_state::<M>(c, state) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetFMUstate(
+                c: Fmi2Component,
+                state: Fmi2FmuState,
+            ) -> Fmi2Status {
+                unsafe { ffi::set_fmu_state::<M>(c, state) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2FreeFMUstate(
+                c: Fmi2Component,
+                state: *mut Fmi2FmuState,
+            ) -> Fmi2Status {
+                unsafe { ffi::free_fmu_state::<M>(c, state) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+                c: Fmi2Component,
+                state: Fmi2FmuState,
+                size: *mut usize,
+            ) -> Fmi2Status {
+                unsafe { ffi::serialized_fmu_state_size::<M>(c, state, size) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SerializeFMUstate(
+                c: Fmi2Component,
+                state: Fmi2FmuState,
+                bytes: *mut c_char,
+                size: usize,
+            ) -> Fmi2Status {
+                unsafe { ffi::serialize_fmu_state::<M>(c, state, bytes, size) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+                c: Fmi2Component,
+                bytes: *const c_char,
+                size: usize,
+                state: *mut Fmi2FmuState,
+            ) -> Fmi2Status {
+                unsafe { ffi::deserialize_fmu_state::<M>(c, bytes, size, state) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+                c: Fmi2Component,
+                _unknown: *const Fmi2ValueReference,
+                _n_unknown: usize,
+                _known: *const Fmi2ValueReference,
+                _n_known: usize,
+                _dv_known: *const f64,
+                _dv_unknown: *mut f64,
+            ) -> Fmi2Status {
+                unsafe { ffi::get_directional_derivative::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+                c: Fmi2Component,
+                _vr: *const Fmi2ValueReference,
+                _n: usize,
+                _order: *const c_int,
+                _value: *const f64,
+            ) -> Fmi2Status {
+                unsafe { ffi::set_real_input_derivatives::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+                c: Fmi2Component,
+                _vr: *const Fmi2ValueReference,
+                _n: usize,
+                _order: *const c_int,
+                _value: *mut f64,
+            ) -> Fmi2Status {
+                unsafe { ffi::get_real_output_derivatives::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2DoStep(
+                c: Fmi2Component,
+                time: f64,
+                step: f64,
+                no_set_prior: Fmi2Boolean,
+            ) -> Fmi2Status {
+                unsafe { ffi::do_step::<M>(c, time, step, no_set_prior) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2CancelStep(c: Fmi2Component) -> Fmi2Status {
+                unsafe { ffi::cancel_step::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetStatus(
+                c: Fmi2Component,
+                kind: c_int,
+                value: *mut Fmi2Status,
+            ) -> Fmi2Status {
+                unsafe { ffi::get_status::<M>(c, kind, value) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetRealStatus(
+                c: Fmi2Component,
+                kind: c_int,
+                value: *mut f64,
+            ) -> Fmi2Status {
+                unsafe { ffi::get_real_status::<M>(c, kind, value) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetIntegerStatus(
+                c: Fmi2Component,
+                kind: c_int,
+                value: *mut c_int,
+            ) -> Fmi2Status {
+                unsafe { ffi::get_integer_status::<M>(c, kind, value) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetBooleanStatus(
+                c: Fmi2Component,
+                kind: c_int,
+                value: *mut Fmi2Boolean,
+            ) -> Fmi2Status {
+                unsafe { ffi::get_boolean_status::<M>(c, kind, value) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetStringStatus(
+                c: Fmi2Component,
+                kind: c_int,
+                value: *mut Fmi2String,
+            ) -> Fmi2Status {
+                unsafe { ffi::get_string_status::<M>(c, kind, value) }
+            }
+        }
+    };
+}

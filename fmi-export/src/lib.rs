@@ -1,0 +1,64 @@
+//! The FMI 2.0 co-simulation C API, written once for every model of the project.
+//!
+//! A model is a plain Rust type implementing [`Model`]: its variable table, how it initializes and
+//! how it steps. This crate supplies everything else: the state machine with an allowed-states
+//! check in every entry point ([`fsm`]), status handling and logging through the importer's
+//! logger ([`Instance`]), get/set by value reference, `fmi2Reset`, FMU state with a portable,
+//! versioned serialization ([`snapshot`]), the model description with its content GUID
+//! ([`model_description()`]), and the C symbols themselves ([`export_fmu!`], [`ffi`]), each guarded
+//! against NULL pointers and panics.
+//!
+//! Model crates contain no `unsafe` and no C types: they call `fmi_export::export_fmu!(MyModel);`.
+
+pub mod describe;
+pub mod ffi;
+pub mod fsm;
+mod instance;
+mod model;
+pub mod snapshot;
+mod values;
+
+pub use instance::{FmuType, Instance, LOG_CATEGORIES, Log, StatusKind};
+pub use model::{BooleanRef, IntegerRef, Interface, Model, RealRef, Role, Variables};
+pub use model_description::{self as description, DefaultExperiment, ModelDescription};
+pub use values::Values;
+
+/// `fmi2Status`, ordered from best to worst.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+#[repr(i32)]
+pub enum Status {
+    Ok = 0,
+    Warning = 1,
+    Discard = 2,
+    Error = 3,
+    Fatal = 4,
+    Pending = 5,
+}
+
+/// The model description of `M` for a configuration: the model's interface plus what this layer
+/// declares (log categories, capability flags). The binary derives its GUID from this same value.
+pub fn model_description<M: Model>(config: &M::Config) -> ModelDescription {
+    let interface = M::interface(config);
+    ModelDescription {
+        model_name: interface.model_name,
+        description: interface.description,
+        author: "fjr-fmi project".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        generation_tool: concat!("fmi-export ", env!("CARGO_PKG_VERSION")).into(),
+        co_simulation: model_description::CoSimulation {
+            model_identifier: M::MODEL_IDENTIFIER.into(),
+            can_handle_variable_communication_step_size: true,
+            can_get_and_set_fmu_state: true,
+            can_serialize_fmu_state: true,
+        },
+        log_categories: LOG_CATEGORIES
+            .iter()
+            .map(|(name, description)| model_description::LogCategory {
+                name: (*name).into(),
+                description: (*description).into(),
+            })
+            .collect(),
+        default_experiment: interface.default_experiment,
+        variables: interface.variables.list().to_vec(),
+    }
+}

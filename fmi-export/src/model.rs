@@ -1,0 +1,277 @@
+//! What a model supplies: its identity, its variable table, and how it initializes and steps.
+
+use std::path::Path;
+
+use model_description::{Causality, Initial, Kind, ScalarVariable, Variability};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use crate::values::Values;
+
+/// A co-simulation model: a plain Rust type. The FMI layer owns the variable values ([`Values`]);
+/// the model owns its state (which must serialize, for `fmi2GetFMUstate` and friends) and computes
+/// outputs from parameters, inputs and state.
+pub trait Model: Clone + Serialize + DeserializeOwned + 'static {
+    /// `modelIdentifier`: the name of the shared library and of the FMU.
+    const MODEL_IDENTIFIER: &'static str;
+    /// Version of the serialized state of this model; bump it whenever the state's layout changes.
+    const STATE_VERSION: u32 = 1;
+
+    /// What fixes the interface (for instance a robot description), read from the FMU's
+    /// `resources` folder, or the model's default when there is none.
+    type Config: Clone + 'static;
+
+    /// Reads the configuration from the `resources` folder (`None`: the importer gave none).
+    fn configure(resources: Option<&Path>) -> Result<Self::Config, String>;
+
+    /// The interface: name, description, default experiment and the variable table.
+    fn interface(config: &Self::Config) -> Interface;
+
+    /// A model before initialization.
+    fn new(config: &Self::Config) -> Self;
+
+    /// Builds the state from the parameters and start values as they stand (called at
+    /// `fmi2ExitInitializationMode`, and when outputs are read during initialization mode, each
+    /// time on a fresh [`Model::new`]) and computes the outputs at `start_time`. Rejects
+    /// parameters the model cannot work with, with a message naming them.
+    fn initialize(&mut self, values: &mut Values, start_time: f64) -> Result<(), String>;
+
+    /// Recomputes the outputs at the current communication point from the state and the inputs as
+    /// they are set now (direct feedthrough). Must not change the state.
+    fn calculate(&mut self, values: &mut Values) -> Result<(), String>;
+
+    /// Advances the state from `time` over `step` with the inputs as set at `time`, then computes
+    /// the outputs at `time + step`.
+    fn do_step(&mut self, time: f64, step: f64, values: &mut Values) -> Result<(), String>;
+
+    /// Plain-text documentation for the FMU's `documentation/` folder.
+    fn documentation(_config: &Self::Config) -> Option<String> {
+        None
+    }
+}
+
+/// The interface of a model, from which the layer writes `modelDescription.xml`.
+#[derive(Debug, Clone)]
+pub struct Interface {
+    pub model_name: String,
+    pub description: String,
+    pub default_experiment: model_description::DefaultExperiment,
+    pub variables: Variables,
+}
+
+/// A value reference into the Real values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct RealRef(pub u32);
+/// A value reference into the Integer values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct IntegerRef(pub u32);
+/// A value reference into the Boolean values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct BooleanRef(pub u32);
+
+/// The variable table, built in order; value references are assigned per type, from 0.
+#[derive(Debug, Clone, Default)]
+pub struct Variables {
+    pub(crate) list: Vec<ScalarVariable>,
+    counts: [u32; 4],
+    real_index: Vec<usize>,
+    integer_index: Vec<usize>,
+    boolean_index: Vec<usize>,
+}
+
+/// How a Real variable is declared.
+#[derive(Debug, Clone, Copy)]
+pub enum Role {
+    /// A fixed parameter (set before initialization only), with its start value.
+    Parameter(f64),
+    /// A tunable parameter (may also be set between steps), with its start value.
+    TunableParameter(f64),
+    /// A continuous input, with its start value.
+    Input(f64),
+    /// A calculated output.
+    Output,
+}
+
+impl Variables {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    fn push(&mut self, slot: usize, mut variable: ScalarVariable) -> u32 {
+        let vr = self.counts[slot];
+        self.counts[slot] += 1;
+        variable.value_reference = vr;
+        self.list.push(variable);
+        vr
+    }
+
+    /// A Real variable with a unit (`None`: dimensionless without declared unit).
+    pub fn real(
+        &mut self,
+        name: &str,
+        unit: Option<&str>,
+        role: Role,
+        description: &str,
+    ) -> RealRef {
+        self.real_bounded(name, unit, role, None, description)
+    }
+
+    /// A Real variable whose values must lie within `bounds` (declared as min and max).
+    pub fn real_bounded(
+        &mut self,
+        name: &str,
+        unit: Option<&str>,
+        role: Role,
+        bounds: Option<(f64, f64)>,
+        description: &str,
+    ) -> RealRef {
+        let (causality, variability, start) = match role {
+            Role::Parameter(s) => (Causality::Parameter, Variability::Fixed, Some(s)),
+            Role::TunableParameter(s) => (Causality::Parameter, Variability::Tunable, Some(s)),
+            Role::Input(s) => (Causality::Input, Variability::Continuous, Some(s)),
+            Role::Output => (Causality::Output, Variability::Continuous, None),
+        };
+        let index = self.list.len();
+        let vr = self.push(
+            0,
+            ScalarVariable {
+                name: name.into(),
+                value_reference: 0,
+                description: description.into(),
+                causality,
+                variability,
+                initial: None,
+                kind: Kind::Real {
+                    unit: unit.map(Into::into),
+                    start,
+                    min: bounds.map(|b| b.0),
+                    max: bounds.map(|b| b.1),
+                },
+                depends_on: vec![],
+            },
+        );
+        self.real_index.push(index);
+        RealRef(vr)
+    }
+
+    /// A fixed Integer parameter.
+    pub fn integer_parameter(
+        &mut self,
+        name: &str,
+        start: i32,
+        bounds: (i32, i32),
+        description: &str,
+    ) -> IntegerRef {
+        let index = self.list.len();
+        let vr = self.push(
+            1,
+            ScalarVariable {
+                name: name.into(),
+                value_reference: 0,
+                description: description.into(),
+                causality: Causality::Parameter,
+                variability: Variability::Fixed,
+                initial: None,
+                kind: Kind::Integer {
+                    start: Some(start),
+                    min: Some(bounds.0),
+                    max: Some(bounds.1),
+                },
+                depends_on: vec![],
+            },
+        );
+        self.integer_index.push(index);
+        IntegerRef(vr)
+    }
+
+    /// A fixed Boolean parameter.
+    pub fn boolean_parameter(&mut self, name: &str, start: bool, description: &str) -> BooleanRef {
+        let index = self.list.len();
+        let vr = self.push(
+            2,
+            ScalarVariable {
+                name: name.into(),
+                value_reference: 0,
+                description: description.into(),
+                causality: Causality::Parameter,
+                variability: Variability::Fixed,
+                initial: None,
+                kind: Kind::Boolean { start: Some(start) },
+                depends_on: vec![],
+            },
+        );
+        self.boolean_index.push(index);
+        BooleanRef(vr)
+    }
+
+    /// Declares that `output` depends directly on `inputs` at a communication point.
+    pub fn depends_on(&mut self, output: RealRef, inputs: &[RealRef]) {
+        let dependencies: Vec<usize> = inputs
+            .iter()
+            .map(|i| self.real_index[i.0 as usize])
+            .collect();
+        let variable = &mut self.list[self.real_index[output.0 as usize]];
+        variable.depends_on.extend(dependencies);
+        variable.depends_on.sort_unstable();
+        variable.depends_on.dedup();
+    }
+
+    /// All variables, in declaration order.
+    pub fn list(&self) -> &[ScalarVariable] {
+        &self.list
+    }
+
+    pub(crate) fn real_variable(&self, vr: u32) -> Option<&ScalarVariable> {
+        self.real_index.get(vr as usize).map(|&i| &self.list[i])
+    }
+
+    pub(crate) fn integer_variable(&self, vr: u32) -> Option<&ScalarVariable> {
+        self.integer_index.get(vr as usize).map(|&i| &self.list[i])
+    }
+
+    pub(crate) fn boolean_variable(&self, vr: u32) -> Option<&ScalarVariable> {
+        self.boolean_index.get(vr as usize).map(|&i| &self.list[i])
+    }
+
+    /// The start values of every variable (0 / false where a variable has none).
+    pub fn start_values(&self) -> Values {
+        let real = self.real_index.iter().map(|&i| match &self.list[i].kind {
+            Kind::Real { start, .. } => start.unwrap_or(0.0),
+            _ => unreachable!("real_index holds Real variables"),
+        });
+        let integer = self
+            .integer_index
+            .iter()
+            .map(|&i| match &self.list[i].kind {
+                Kind::Integer { start, .. } => start.unwrap_or(0),
+                _ => unreachable!("integer_index holds Integer variables"),
+            });
+        let boolean = self
+            .boolean_index
+            .iter()
+            .map(|&i| match &self.list[i].kind {
+                Kind::Boolean { start } => start.unwrap_or(false),
+                _ => unreachable!("boolean_index holds Boolean variables"),
+            });
+        Values {
+            real: real.collect(),
+            integer: integer.collect(),
+            boolean: boolean.collect(),
+        }
+    }
+}
+
+/// Where a variable may be set, by FMI 2.0's rules (§4.2.4, the table of allowed calls).
+pub(crate) fn settable(variable: &ScalarVariable, initialized: bool) -> Result<(), &'static str> {
+    match (variable.causality, variable.variability) {
+        (Causality::Input, _) => Ok(()),
+        (Causality::Parameter, Variability::Tunable) => Ok(()),
+        (Causality::Parameter, _) if !initialized => Ok(()),
+        (Causality::Parameter, _) => {
+            Err("is a fixed parameter and cannot be set after initialization")
+        }
+        (Causality::Output, _) => Err("is an output and cannot be set"),
+        _ if variable.initial == Some(Initial::Exact) && !initialized => Ok(()),
+        _ => Err("cannot be set"),
+    }
+}
