@@ -16,6 +16,8 @@ pub mod fsm;
 mod instance;
 mod model;
 pub mod snapshot;
+#[cfg(test)]
+mod test_model;
 mod values;
 
 pub use instance::{FmuType, Instance, LOG_CATEGORIES, Log, StatusKind};

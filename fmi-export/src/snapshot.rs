@@ -181,3 +181,81 @@ pub fn deserialize<M: Model>(
     }
     Ok(snapshot)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_model::Integrator;
+
+    fn snapshot() -> Snapshot<Integrator> {
+        Snapshot {
+            state: State::StepComplete,
+            time: 0.25,
+            start_time: 0.0,
+            stop_time: Some(1.0),
+            values: Values {
+                real: vec![2.0, 0.5, 1.5],
+                integer: vec![],
+                boolean: vec![],
+            },
+            dirty: false,
+            model: Integrator { x: 0.5 },
+        }
+    }
+
+    fn shape() -> Values {
+        snapshot().values
+    }
+
+    #[test]
+    fn round_trip_is_exact() {
+        let bytes = serialize(&snapshot(), "{g}").unwrap();
+        let back: Snapshot<Integrator> = deserialize(&bytes, "{g}", &shape()).unwrap();
+        assert_eq!(back.time.to_bits(), 0.25f64.to_bits());
+        assert_eq!(back.values, snapshot().values);
+        assert_eq!(back.model.x, 0.5);
+        assert_eq!(back.state, State::StepComplete);
+        assert_eq!(&bytes[..8], MAGIC);
+    }
+
+    #[test]
+    fn every_header_field_is_checked() {
+        let bytes = serialize(&snapshot(), "{g}").unwrap();
+        let read = |b: &[u8]| deserialize::<Integrator>(b, "{g}", &shape()).map(|_| ());
+        for cut in [0, 7, 11, 20, bytes.len() - 1] {
+            assert!(
+                matches!(read(&bytes[..cut]), Err(SnapshotError::Truncated(_))),
+                "cut {cut}"
+            );
+        }
+        let mut b = bytes.clone();
+        b[8] = 9;
+        assert!(matches!(
+            read(&b),
+            Err(SnapshotError::FormatVersion { found: 9, .. })
+        ));
+        let mut b = bytes.clone();
+        b[16] = b'X';
+        assert!(matches!(read(&b), Err(SnapshotError::Model { .. })));
+        assert!(matches!(
+            deserialize::<Integrator>(&bytes, "{other}", &shape()),
+            Err(SnapshotError::Guid { .. })
+        ));
+        let mut b = bytes.clone();
+        let at = b.len() - 10;
+        b[at] ^= 1;
+        assert_eq!(read(&b), Err(SnapshotError::Checksum));
+        let mut b = bytes.clone();
+        b.push(0);
+        assert_eq!(read(&b), Err(SnapshotError::Trailing(1)));
+        let other_shape = Values {
+            real: vec![0.0; 4],
+            integer: vec![],
+            boolean: vec![],
+        };
+        assert_eq!(
+            deserialize::<Integrator>(&bytes, "{g}", &other_shape).map(|_| ()),
+            Err(SnapshotError::Shape)
+        );
+    }
+}

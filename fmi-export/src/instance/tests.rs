@@ -1,80 +1,10 @@
 //! The layer's semantics through a small test model: y = gain·x + u, x' = u.
 
 use std::cell::RefCell;
-use std::path::Path;
 use std::rc::Rc;
 
-use serde::{Deserialize, Serialize};
-
 use super::*;
-use crate::model::{Interface, RealRef, Role, Variables};
-
-#[derive(Clone, Serialize, Deserialize)]
-struct Integrator {
-    x: f64,
-}
-
-const GAIN: RealRef = RealRef(0);
-const U: RealRef = RealRef(1);
-const Y: RealRef = RealRef(2);
-
-impl Model for Integrator {
-    const MODEL_IDENTIFIER: &'static str = "Integrator";
-    type Config = ();
-
-    fn configure(_: Option<&Path>) -> Result<(), String> {
-        Ok(())
-    }
-
-    fn interface(_: &()) -> Interface {
-        let mut variables = Variables::new();
-        assert_eq!(
-            variables.real("gain", None, Role::Parameter(2.0), "output gain"),
-            GAIN
-        );
-        assert_eq!(
-            variables.real("u", Some("rad"), Role::Input(0.0), "rate"),
-            U
-        );
-        assert_eq!(
-            variables.real("y", Some("rad"), Role::Output, "gain·x + u"),
-            Y
-        );
-        variables.depends_on(Y, &[U]);
-        Interface {
-            model_name: "Integrator".into(),
-            description: "test model".into(),
-            default_experiment: crate::DefaultExperiment {
-                start_time: 0.0,
-                stop_time: 1.0,
-                tolerance: None,
-                step_size: 0.1,
-            },
-            variables,
-        }
-    }
-
-    fn new(_: &()) -> Self {
-        Integrator { x: 0.0 }
-    }
-
-    fn initialize(&mut self, values: &mut Values, _: f64) -> Result<(), String> {
-        if values.real(GAIN) < 0.0 {
-            return Err("gain must not be negative".into());
-        }
-        self.calculate(values)
-    }
-
-    fn calculate(&mut self, values: &mut Values) -> Result<(), String> {
-        values.set_real(Y, values.real(GAIN) * self.x + values.real(U));
-        Ok(())
-    }
-
-    fn do_step(&mut self, _: f64, step: f64, values: &mut Values) -> Result<(), String> {
-        self.x += step * values.real(U);
-        self.calculate(values)
-    }
-}
+use crate::test_model::{GAIN, Integrator, U, Y};
 
 #[derive(Clone, Default)]
 struct Collector(Rc<RefCell<Vec<(Status, String, String)>>>);
