@@ -1,0 +1,597 @@
+"""Closed-loop co-simulation of Trajectory -> controller (DAFC or MFPIC) -> plant on fmpy.
+
+Three FMI 2.0 co-simulation FMUs, one `fmpy.fmi2.FMU2Slave` each, coupled by the FMI variable
+names of SPEC §7:
+
+    controller input X  <- trajectory output X if the trajectory has one, else plant output X
+                           (DAFC: q_ref, dq_ref, q, dq; MFPIC also tau_s, dtheta_m)
+    plant input v[i]    <- controller output v[i]
+    plant input phi[i]  <- the `phi` argument (constant or a function of time), if given
+
+Orders (`order=`):
+
+"sample-hold"  exact sampled loop, no added delay. At each t_k: read the trajectory's and the
+               plant's outputs, set the controller's inputs, read the controller's v (direct
+               feedthrough), set the plant's v; then doStep(t_k, h) on all three.
+"delayed"      values are exchanged only between steps (Jacobi, like libcosim and ecos): after
+               every FMU has stepped to t_{k+1}, all outputs are read first, then all inputs are
+               set. The v the plant holds over [t_{k+1}, t_{k+2}) is then the controller's output
+               at t_{k+1} computed with the inputs of t_k: one step of delay. At t_0 the exchange is
+               done in dependency order (as libcosim's initialisation iterations converge to), so
+               both orders start from the same consistent values.
+
+Recorded, at every communication point t_0..t_N (row k = t_k, N = (stop - start)/h):
+"<role>.<name>" for every Real output of each FMU (as read by the master, i.e. the value that was
+passed on), and for every input the master set (as set); role is "trajectory", "controller" or
+"plant"; plus any extra Real variables named in `record`. In "delayed" order the controller
+outputs recorded at t_k are the ones read before the controller's inputs were set at t_k.
+
+Use:
+    res = simulate_loop("Trajectory.fmu", "Dafc.fmu", "Plant.fmu", stop_time=15.0, step=1e-3,
+                        controller_params={"alpha": [200, 600, 500, 400]})
+    res.time, res["plant.q[1]"], res.vector("plant", "q"), res.matrix("controller", "yhat")
+    res.to_csv("out.csv")
+"""
+
+from __future__ import annotations
+
+import ctypes
+import difflib
+import itertools
+import math
+import os
+import re
+import shutil
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import numpy as np
+
+__all__ = [
+    "ORDERS",
+    "ROLES",
+    "CosimError",
+    "CosimResult",
+    "simulate_loop",
+    "run_scenario",
+    "default_fmu_dir",
+    "fmu_paths",
+    "expand_params",
+]
+
+ORDERS = ("sample-hold", "delayed")
+ROLES = ("trajectory", "controller", "plant")
+FMU_FILES = {"trajectory": "Trajectory.fmu", "plant": "Plant.fmu", "dafc": "Dafc.fmu", "mfpic": "Mfpic.fmu"}
+
+_INDEX_RE = re.compile(r"^(?P<base>[^\[\]]+)\[(?P<idx>\d+(?:,\d+)*)\]$")
+
+
+class CosimError(RuntimeError):
+    """Wrong set-up of a co-simulation (unknown variable, missing connection, bad step...)."""
+
+
+def default_fmu_dir() -> Path:
+    """$FJR_FMU_DIR, else <repo>/target/fmu."""
+    env = os.environ.get("FJR_FMU_DIR")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[2] / "target" / "fmu"
+
+
+def fmu_paths(fmu_dir: str | Path | None = None) -> dict[str, Path]:
+    """{"trajectory", "plant", "dafc", "mfpic"} -> path in fmu_dir (existence not checked)."""
+    d = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir()
+    return {k: d / v for k, v in FMU_FILES.items()}
+
+
+# ---------------------------------------------------------------------------------------------
+# results
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class CosimResult:
+    time: np.ndarray  # (N+1,)
+    values: dict[str, np.ndarray]  # "<role>.<name>" -> (N+1,)
+    order: str
+    step: float
+    wall_time: float = 0.0
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        try:
+            return self.values[key]
+        except KeyError:
+            close = difflib.get_close_matches(key, list(self.values), n=5)
+            raise KeyError(f"{key!r} not recorded; close matches: {close}") from None
+
+    def __contains__(self, key: str) -> bool:
+        return key in self.values
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.values)
+
+    def _indexed(self, role: str, base: str) -> dict[tuple[int, ...], np.ndarray]:
+        prefix = f"{role}."
+        out = {}
+        for key, arr in self.values.items():
+            if not key.startswith(prefix):
+                continue
+            m = _INDEX_RE.match(key[len(prefix) :])
+            if m and m.group("base") == base:
+                out[tuple(int(s) for s in m.group("idx").split(","))] = arr
+        if not out:
+            raise KeyError(f"no recorded variable {role}.{base}[...]")
+        return out
+
+    def vector(self, role: str, base: str) -> np.ndarray:
+        """Stack role.base[1..n] into an (N+1, n) array."""
+        d = self._indexed(role, base)
+        if any(len(k) != 1 for k in d):
+            raise KeyError(f"{role}.{base} is not a vector")
+        n = max(k[0] for k in d)
+        if sorted(d) != [(i,) for i in range(1, n + 1)]:
+            raise KeyError(f"{role}.{base}[1..{n}] incomplete: {sorted(d)}")
+        return np.column_stack([d[(i,)] for i in range(1, n + 1)])
+
+    def matrix(self, role: str, base: str) -> np.ndarray:
+        """Stack role.base[i,l] into an (N+1, n, m) array."""
+        d = self._indexed(role, base)
+        if any(len(k) != 2 for k in d):
+            raise KeyError(f"{role}.{base} is not a matrix")
+        n = max(k[0] for k in d)
+        m = max(k[1] for k in d)
+        if sorted(d) != sorted(itertools.product(range(1, n + 1), range(1, m + 1))):
+            raise KeyError(f"{role}.{base}[1..{n},1..{m}] incomplete")
+        out = np.empty((self.time.size, n, m))
+        for (i, l), arr in d.items():
+            out[:, i - 1, l - 1] = arr
+        return out
+
+    def to_csv(self, path: str | Path, names: Sequence[str] | None = None) -> Path:
+        """Write time and the recorded variables (all, or `names`) as CSV, full precision."""
+        path = Path(path)
+        cols = list(self.values) if names is None else list(names)
+        data = np.column_stack([self.time] + [self[c] for c in cols])
+        header = ",".join(["time"] + [f'"{c}"' if "," in c else c for c in cols])
+        np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.17g")
+        return path
+
+
+# ---------------------------------------------------------------------------------------------
+# parameters
+# ---------------------------------------------------------------------------------------------
+
+
+def expand_params(params: Mapping[str, Any] | None, known: Iterable[str]) -> dict[str, Any]:
+    """Expand array shorthands into FMI structured names.
+
+    A name that is a variable is kept as is. Otherwise an array value is expanded with 1-based
+    indices: {"alpha": [1, 2]} -> {"alpha[1]": 1, "alpha[2]": 2}; {"yhat0": 4x9} -> "yhat0[i,l]".
+    Every resulting name must be a variable (unknown names raise CosimError).
+    """
+    known = set(known)
+    out: dict[str, Any] = {}
+    for name, value in (params or {}).items():
+        if name in known:
+            out[name] = value
+            continue
+        arr = np.asarray(value, dtype=object)
+        if arr.ndim == 0:
+            close = difflib.get_close_matches(name, sorted(known), n=5)
+            raise CosimError(f"unknown variable {name!r}; close matches: {close}")
+        for idx in np.ndindex(arr.shape):
+            full = f"{name}[{','.join(str(i + 1) for i in idx)}]"
+            if full not in known:
+                raise CosimError(f"{name!r} expands to {full!r}, which is not a variable")
+            out[full] = arr[idx]
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# one FMU
+# ---------------------------------------------------------------------------------------------
+
+
+class _RealIO:
+    """A fixed list of Real value references with preallocated ctypes buffers (one call per get/set)."""
+
+    def __init__(self, slave: Any, vrs: Sequence[int]) -> None:
+        from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+
+        self.slave = slave
+        self.n = len(vrs)
+        self._vr = (fmi2ValueReference * max(self.n, 1))(*vrs)
+        self._buf = (fmi2Real * max(self.n, 1))()
+        self.values = np.ctypeslib.as_array(self._buf)[: self.n]  # view on the ctypes buffer
+
+    def get(self) -> np.ndarray:
+        """Read into self.values (a view: copy it if kept)."""
+        if self.n:
+            self.slave.fmi2GetReal(self.slave.component, self._vr, self.n, self._buf)
+        return self.values
+
+    def set(self) -> None:
+        """Write self.values (fill it first)."""
+        if self.n:
+            self.slave.fmi2SetReal(self.slave.component, self._vr, self.n, self._buf)
+
+
+class _Fmu:
+    def __init__(self, path: str | Path, role: str, instance_name: str) -> None:
+        from fmpy import extract, read_model_description
+
+        self.path = Path(path)
+        self.role = role
+        if not self.path.is_file():
+            raise CosimError(f"{role}: FMU not found: {self.path}")
+        self.md = read_model_description(str(self.path))
+        if self.md.fmiVersion != "2.0":
+            raise CosimError(f"{role}: {self.path.name} is FMI {self.md.fmiVersion}, not 2.0")
+        if self.md.coSimulation is None:
+            raise CosimError(f"{role}: {self.path.name} has no co-simulation interface")
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.instance_name = instance_name
+        self.unzipdir: str | None = None
+        self.slave: Any = None
+        self.instantiated = False
+        self.initialized = False
+        self.unzipdir = str(extract(str(self.path)))
+
+    def instantiate(self, logging_on: bool) -> None:
+        from fmpy.fmi2 import FMU2Slave
+
+        self.slave = FMU2Slave(
+            guid=self.md.guid,
+            unzipDirectory=self.unzipdir,
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=self.instance_name,
+        )
+        self.slave.instantiate(visible=False, callbacks=None, loggingOn=logging_on)
+        self.instantiated = True
+
+    def names(self, causality: str, real_only: bool = True) -> list[str]:
+        return [
+            v.name
+            for v in self.md.modelVariables
+            if v.causality == causality and (not real_only or v.type == "Real")
+        ]
+
+    def var(self, name: str) -> Any:
+        try:
+            return self.vars[name]
+        except KeyError:
+            close = difflib.get_close_matches(name, list(self.vars), n=5)
+            raise CosimError(f"{self.role}: no variable {name!r} in {self.path.name}; close: {close}") from None
+
+    def real_vrs(self, names: Sequence[str]) -> list[int]:
+        vrs = []
+        for nm in names:
+            v = self.var(nm)
+            if v.type != "Real":
+                raise CosimError(f"{self.role}: {nm!r} is {v.type}, not Real")
+            vrs.append(v.valueReference)
+        return vrs
+
+    def set_params(self, params: Mapping[str, Any] | None) -> None:
+        """Set parameters (name -> value), grouped by type, one call per type."""
+        if not params:
+            return
+        expanded = expand_params(params, self.vars)
+        groups: dict[str, tuple[list[int], list[Any]]] = {}
+        for nm, value in expanded.items():
+            v = self.var(nm)
+            if v.causality not in ("parameter", "input"):
+                raise CosimError(f"{self.role}: {nm!r} has causality {v.causality!r}; cannot be set")
+            if v.variability == "constant":
+                raise CosimError(f"{self.role}: {nm!r} is a constant")
+            t = v.type
+            if t == "Real":
+                value = float(value)
+            elif t in ("Integer", "Enumeration"):
+                if isinstance(value, bool) or int(value) != value:
+                    raise CosimError(f"{self.role}: {nm!r} is {t}; got {value!r}")
+                value = int(value)
+                t = "Integer"
+            elif t == "Boolean":
+                if not isinstance(value, (bool, np.bool_)) and value not in (0, 1):
+                    raise CosimError(f"{self.role}: {nm!r} is Boolean; got {value!r}")
+                value = bool(value)
+            elif t == "String":
+                value = str(value)
+            else:
+                raise CosimError(f"{self.role}: {nm!r} has unsupported type {t}")
+            vrs, vals = groups.setdefault(t, ([], []))
+            vrs.append(v.valueReference)
+            vals.append(value)
+        s = self.slave
+        for t, (vrs, vals) in groups.items():
+            if t == "Real":
+                s.setReal(vrs, vals)
+            elif t == "Integer":
+                s.setInteger(vrs, vals)
+            elif t == "Boolean":
+                s.setBoolean(vrs, vals)
+            else:
+                s.setString(vrs, vals)
+
+    def close(self) -> None:
+        """Terminate (if initialized), free, delete the extracted files. Never raises."""
+        if self.slave is not None and self.instantiated:
+            if self.initialized:
+                try:
+                    self.slave.terminate()
+                except Exception:
+                    pass
+            try:
+                self.slave.freeInstance()
+            except Exception:
+                pass
+            self.instantiated = False
+        self.slave = None
+        if self.unzipdir is not None:
+            shutil.rmtree(self.unzipdir, ignore_errors=True)
+            self.unzipdir = None
+
+
+# ---------------------------------------------------------------------------------------------
+# the loop
+# ---------------------------------------------------------------------------------------------
+
+
+def _phi_function(phi: Any, n: int) -> Callable[[float], np.ndarray] | None:
+    if phi is None:
+        return None
+    if callable(phi):
+
+        def f(t: float) -> np.ndarray:
+            out = np.asarray(phi(t), dtype=float).reshape(-1)
+            if out.size != n:
+                raise CosimError(f"phi(t) must return {n} values, got {out.size}")
+            return out
+
+        return f
+    const = np.asarray(phi, dtype=float).reshape(-1)
+    if const.size == 1 and n != 1:
+        const = np.full(n, float(const[0]))
+    if const.size != n:
+        raise CosimError(f"phi must have {n} values, got {const.size}")
+    return lambda t: const
+
+
+def _indexed_names(names: Iterable[str], base: str) -> list[str]:
+    """Names base[i] sorted by i."""
+    found = []
+    for nm in names:
+        m = _INDEX_RE.match(nm)
+        if m and m.group("base") == base and "," not in m.group("idx"):
+            found.append((int(m.group("idx")), nm))
+    return [nm for _, nm in sorted(found)]
+
+
+def simulate_loop(
+    trajectory_fmu: str | Path,
+    controller_fmu: str | Path,
+    plant_fmu: str | Path,
+    *,
+    stop_time: float = 15.0,
+    step: float = 1e-3,
+    start_time: float = 0.0,
+    order: str = "sample-hold",
+    trajectory_params: Mapping[str, Any] | None = None,
+    controller_params: Mapping[str, Any] | None = None,
+    plant_params: Mapping[str, Any] | None = None,
+    phi: Any = None,
+    record: Mapping[str, Sequence[str]] | None = None,
+    csv_path: str | Path | None = None,
+    logging_on: bool = False,
+) -> CosimResult:
+    """Run the closed loop from start_time to stop_time with communication step `step`.
+
+    *_params: name -> value, set in initialization mode (Booleans via setBoolean; array values are
+    expanded to structured names, see expand_params). phi: None, a constant (scalar or n values)
+    or a function t -> n values for the plant's phi[i] inputs. record: {role: [extra Real names]}.
+    csv_path: also write the results there. Returns a CosimResult.
+    """
+    if order not in ORDERS:
+        raise CosimError(f"order must be one of {ORDERS}, got {order!r}")
+    h = float(step)
+    t0 = float(start_time)
+    if not (h > 0.0 and math.isfinite(h)):
+        raise CosimError(f"step must be positive and finite, got {step!r}")
+    span = float(stop_time) - t0
+    n_steps = int(round(span / h))
+    if n_steps < 0 or abs(n_steps * h - span) > 1e-9 * max(1.0, abs(span)):
+        raise CosimError(f"(stop_time - start_time) = {span} is not a whole number of steps {h}")
+    t_stop = t0 + n_steps * h
+    record = dict(record or {})
+    unknown_roles = set(record) - set(ROLES)
+    if unknown_roles:
+        raise CosimError(f"record: unknown roles {sorted(unknown_roles)}; roles are {ROLES}")
+
+    fmus: dict[str, _Fmu] = {}
+    wall0 = _time.perf_counter()
+    try:
+        for role, path in (("trajectory", trajectory_fmu), ("controller", controller_fmu), ("plant", plant_fmu)):
+            fmus[role] = _Fmu(path, role, instance_name=role)
+        traj, ctrl, plant = fmus["trajectory"], fmus["controller"], fmus["plant"]
+
+        # ---- wiring by name ---------------------------------------------------------------
+        traj_out = traj.names("output")
+        plant_out = plant.names("output")
+        ctrl_out = ctrl.names("output")
+        ctrl_in = ctrl.names("input")
+        non_real_in = [nm for nm in ctrl.names("input", real_only=False) if nm not in ctrl_in]
+        if non_real_in:
+            raise CosimError(f"controller has non-Real inputs the master cannot wire: {non_real_in}")
+        traj_set, plant_set = set(traj_out), set(plant_out)
+        from_traj: list[tuple[int, int]] = []  # (controller input position, trajectory output position)
+        from_plant: list[tuple[int, int]] = []
+        unwired = []
+        for pos, nm in enumerate(ctrl_in):
+            if nm in traj_set and nm in plant_set:
+                raise CosimError(f"{nm!r} is an output of both the trajectory and the plant")
+            if nm in traj_set:
+                from_traj.append((pos, traj_out.index(nm)))
+            elif nm in plant_set:
+                from_plant.append((pos, plant_out.index(nm)))
+            else:
+                unwired.append(nm)
+        if unwired:
+            raise CosimError(f"controller inputs with no trajectory or plant output of that name: {unwired}")
+        plant_v = _indexed_names(plant.names("input"), "v")
+        plant_phi = _indexed_names(plant.names("input"), "phi")
+        if not plant_v:
+            raise CosimError("plant has no inputs v[i]")
+        missing_v = [nm for nm in plant_v if nm not in ctrl_out]
+        if missing_v:
+            raise CosimError(f"controller lacks outputs {missing_v} for the plant's inputs")
+        v_src = np.array([ctrl_out.index(nm) for nm in plant_v], dtype=np.intp)
+        phi_fn = _phi_function(phi, len(plant_phi)) if phi is not None else None
+        if phi_fn is not None and not plant_phi:
+            raise CosimError("phi given but the plant has no inputs phi[i]")
+        plant_in = plant_v + (plant_phi if phi_fn is not None else [])
+        n_v = len(plant_v)
+
+        ct_pos = np.array([p for p, _ in from_traj], dtype=np.intp)
+        ct_src = np.array([s for _, s in from_traj], dtype=np.intp)
+        cp_pos = np.array([p for p, _ in from_plant], dtype=np.intp)
+        cp_src = np.array([s for _, s in from_plant], dtype=np.intp)
+
+        # ---- get lists: outputs first, then extra recorded variables ----------------------
+        get_names = {
+            "trajectory": traj_out + [x for x in record.get("trajectory", []) if x not in traj_out],
+            "controller": ctrl_out + [x for x in record.get("controller", []) if x not in ctrl_out],
+            "plant": plant_out + [x for x in record.get("plant", []) if x not in plant_out],
+        }
+
+        # ---- instantiate and initialise ---------------------------------------------------
+        params = {"trajectory": trajectory_params, "controller": controller_params, "plant": plant_params}
+        for role in ROLES:
+            f = fmus[role]
+            f.instantiate(logging_on)
+            f.slave.setupExperiment(startTime=t0, stopTime=t_stop)
+            f.slave.enterInitializationMode()
+            f.initialized = True  # terminate() is legal from here on
+            f.set_params(params[role])
+            f.slave.exitInitializationMode()
+
+        g_traj = _RealIO(traj.slave, traj.real_vrs(get_names["trajectory"]))
+        g_ctrl = _RealIO(ctrl.slave, ctrl.real_vrs(get_names["controller"]))
+        g_plant = _RealIO(plant.slave, plant.real_vrs(get_names["plant"]))
+        s_ctrl = _RealIO(ctrl.slave, ctrl.real_vrs(ctrl_in))
+        s_plant = _RealIO(plant.slave, plant.real_vrs(plant_in))
+
+        # ---- recording buffers --------------------------------------------------------------
+        n_pts = n_steps + 1
+        rec = {
+            "trajectory": np.empty((n_pts, g_traj.n)),
+            "controller": np.empty((n_pts, g_ctrl.n)),
+            "plant": np.empty((n_pts, g_plant.n)),
+            "controller_in": np.empty((n_pts, s_ctrl.n)),
+            "plant_in": np.empty((n_pts, s_plant.n)),
+        }
+        times = t0 + h * np.arange(n_pts)
+        r_traj, r_ctrl, r_plant = rec["trajectory"], rec["controller"], rec["plant"]
+        r_cin, r_pin = rec["controller_in"], rec["plant_in"]
+        yt, yc, yp = g_traj.values, g_ctrl.values, g_plant.values
+        uc, up = s_ctrl.values, s_plant.values
+        ts, cs, ps = traj.slave, ctrl.slave, plant.slave
+
+        def exchange_in_dependency_order(k: int, t: float) -> None:
+            g_traj.get()
+            g_plant.get()
+            uc[ct_pos] = yt[ct_src]
+            uc[cp_pos] = yp[cp_src]
+            s_ctrl.set()
+            g_ctrl.get()
+            up[:n_v] = yc[v_src]
+            if phi_fn is not None:
+                up[n_v:] = phi_fn(t)
+            s_plant.set()
+            r_traj[k] = yt
+            r_plant[k] = yp
+            r_ctrl[k] = yc
+            r_cin[k] = uc
+            r_pin[k] = up
+
+        def exchange_jacobi(k: int, t: float) -> None:
+            g_traj.get()
+            g_plant.get()
+            g_ctrl.get()  # before the controller's inputs change: the delayed value
+            uc[ct_pos] = yt[ct_src]
+            uc[cp_pos] = yp[cp_src]
+            s_ctrl.set()
+            up[:n_v] = yc[v_src]
+            if phi_fn is not None:
+                up[n_v:] = phi_fn(t)
+            s_plant.set()
+            r_traj[k] = yt
+            r_plant[k] = yp
+            r_ctrl[k] = yc
+            r_cin[k] = uc
+            r_pin[k] = up
+
+        exchange_in_dependency_order(0, float(times[0]))
+        if order == "sample-hold":
+            for k in range(n_steps):
+                t = float(times[k])
+                ts.doStep(t, h)
+                cs.doStep(t, h)
+                ps.doStep(t, h)
+                exchange_in_dependency_order(k + 1, float(times[k + 1]))
+        else:
+            for k in range(n_steps):
+                t = float(times[k])
+                ts.doStep(t, h)
+                cs.doStep(t, h)
+                ps.doStep(t, h)
+                exchange_jacobi(k + 1, float(times[k + 1]))
+
+        # ---- results ------------------------------------------------------------------------
+        values: dict[str, np.ndarray] = {}
+        for role, names, arr in (
+            ("trajectory", get_names["trajectory"], r_traj),
+            ("controller", get_names["controller"], r_ctrl),
+            ("plant", get_names["plant"], r_plant),
+            ("controller", ctrl_in, r_cin),
+            ("plant", plant_in, r_pin),
+        ):
+            for j, nm in enumerate(names):
+                values[f"{role}.{nm}"] = arr[:, j].copy()
+        result = CosimResult(
+            time=times,
+            values=values,
+            order=order,
+            step=h,
+            wall_time=_time.perf_counter() - wall0,
+            info={
+                "fmus": {role: str(f.path) for role, f in fmus.items()},
+                "model_names": {role: f.md.modelName for role, f in fmus.items()},
+                "controller_inputs_from_trajectory": [ctrl_in[p] for p, _ in from_traj],
+                "controller_inputs_from_plant": [ctrl_in[p] for p, _ in from_plant],
+                "n_steps": n_steps,
+            },
+        )
+    finally:
+        for f in fmus.values():
+            f.close()
+    if csv_path is not None:
+        result.to_csv(csv_path)
+    return result
+
+
+def run_scenario(
+    controller: str = "dafc",
+    fmu_dir: str | Path | None = None,
+    **kwargs: Any,
+) -> CosimResult:
+    """simulate_loop with Trajectory.fmu, Dafc.fmu or Mfpic.fmu, Plant.fmu from fmu_dir
+    (default: default_fmu_dir()). controller: "dafc" or "mfpic"."""
+    if controller not in ("dafc", "mfpic"):
+        raise CosimError(f"controller must be 'dafc' or 'mfpic', got {controller!r}")
+    p = fmu_paths(fmu_dir)
+    return simulate_loop(p["trajectory"], p[controller], p["plant"], **kwargs)

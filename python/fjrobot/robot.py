@@ -1,0 +1,264 @@
+"""Robot description files (TOML), shared with the Rust side.
+
+Schema (fixed, see the project's robots/scara.toml):
+
+    name = "..."                       # optional
+    gravity = [gx, gy, gz]             # m/s^2, in base frame 0
+    [[joints]]
+    kind = "revolute" | "prismatic"
+    theta = ...   # revolute: offset added to q (theta_i = q_i + theta); prismatic: constant
+    d = ...       # prismatic: offset added to q (d_i = q_i + d);  revolute: constant
+    a = ...
+    alpha = ...
+    [joints.link]
+    mass = ...
+    com = [x, y, z]                    # centre of mass in frame i (standard DH)
+    inertia = { xx, yy, zz, xy, xz, yz }   # about the COM, axes of frame i
+    [joints.motor]
+    J, B, r, K, R, L, Kb, Km, u_max
+
+Standard DH: A_i = Rz(theta_i) . Tz(d_i) . Tx(a_i) . Rx(alpha_i).
+
+The loader is strict: missing keys, unknown keys (typos would silently change the physics),
+wrong types and non-physical values raise RobotDescriptionError.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "RobotDescriptionError",
+    "Link",
+    "Motor",
+    "Joint",
+    "Robot",
+    "parse_robot",
+    "load_robot",
+    "dh_transform",
+    "forward_kinematics",
+]
+
+JOINT_KINDS = ("revolute", "prismatic")
+MOTOR_KEYS = ("J", "B", "r", "K", "R", "L", "Kb", "Km", "u_max")
+INERTIA_KEYS = ("xx", "yy", "zz", "xy", "xz", "yz")
+
+
+class RobotDescriptionError(ValueError):
+    """The robot description is malformed."""
+
+
+@dataclass(frozen=True)
+class Link:
+    mass: float
+    com: np.ndarray  # (3,), frame i
+    inertia: np.ndarray  # (3, 3) symmetric, about the COM, axes of frame i
+
+    def __post_init__(self) -> None:
+        self.com.setflags(write=False)
+        self.inertia.setflags(write=False)
+
+
+@dataclass(frozen=True)
+class Motor:
+    J: float
+    B: float
+    r: float
+    K: float
+    R: float
+    L: float
+    Kb: float
+    Km: float
+    u_max: float
+
+
+@dataclass(frozen=True)
+class Joint:
+    kind: str  # "revolute" | "prismatic"
+    theta: float
+    d: float
+    a: float
+    alpha: float
+    link: Link
+    motor: Motor
+
+    @property
+    def revolute(self) -> bool:
+        return self.kind == "revolute"
+
+    def dh(self, q: float) -> tuple[float, float, float, float]:
+        """(theta_i, d_i, a_i, alpha_i) for joint value q."""
+        if self.revolute:
+            return (q + self.theta, self.d, self.a, self.alpha)
+        return (self.theta, q + self.d, self.a, self.alpha)
+
+
+@dataclass(frozen=True)
+class Robot:
+    name: str
+    gravity: np.ndarray  # (3,)
+    joints: tuple[Joint, ...]
+
+    def __post_init__(self) -> None:
+        self.gravity.setflags(write=False)
+
+    @property
+    def n(self) -> int:
+        return len(self.joints)
+
+    def motor_param(self, key: str) -> np.ndarray:
+        """One motor parameter for all joints, e.g. robot.motor_param("K") -> (n,)."""
+        if key not in MOTOR_KEYS:
+            raise KeyError(key)
+        return np.array([getattr(j.motor, key) for j in self.joints], dtype=float)
+
+    @property
+    def masses(self) -> np.ndarray:
+        return np.array([j.link.mass for j in self.joints], dtype=float)
+
+
+def _err(where: str, msg: str) -> RobotDescriptionError:
+    return RobotDescriptionError(f"{where}: {msg}")
+
+
+def _check_keys(table: Any, where: str, required: tuple[str, ...], optional: tuple[str, ...] = ()) -> None:
+    if not isinstance(table, dict):
+        raise _err(where, f"expected a table, got {type(table).__name__}")
+    missing = [k for k in required if k not in table]
+    if missing:
+        raise _err(where, f"missing key(s) {missing}")
+    unknown = [k for k in table if k not in required and k not in optional]
+    if unknown:
+        raise _err(where, f"unknown key(s) {unknown}")
+
+
+def _num(value: Any, where: str) -> float:
+    # TOML distinguishes int and float; accept both, but not bool or strings.
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _err(where, f"expected a number, got {value!r}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise _err(where, f"not finite: {value!r}")
+    return x
+
+
+def _vec3(value: Any, where: str) -> np.ndarray:
+    if not isinstance(value, list) or len(value) != 3:
+        raise _err(where, f"expected an array of 3 numbers, got {value!r}")
+    return np.array([_num(v, f"{where}[{k}]") for k, v in enumerate(value)], dtype=float)
+
+
+def _parse_link(t: Any, where: str) -> Link:
+    _check_keys(t, where, ("mass", "com", "inertia"))
+    mass = _num(t["mass"], f"{where}.mass")
+    if mass < 0.0:
+        raise _err(f"{where}.mass", f"negative mass {mass}")
+    com = _vec3(t["com"], f"{where}.com")
+    it = t["inertia"]
+    _check_keys(it, f"{where}.inertia", INERTIA_KEYS)
+    v = {k: _num(it[k], f"{where}.inertia.{k}") for k in INERTIA_KEYS}
+    inertia = np.array(
+        [
+            [v["xx"], v["xy"], v["xz"]],
+            [v["xy"], v["yy"], v["yz"]],
+            [v["xz"], v["yz"], v["zz"]],
+        ],
+        dtype=float,
+    )
+    # A physical inertia tensor is positive semi-definite (small tolerance for rounded tables).
+    if np.linalg.eigvalsh(inertia).min() < -1e-12:
+        raise _err(f"{where}.inertia", "tensor is not positive semi-definite")
+    return Link(mass=mass, com=com, inertia=inertia)
+
+
+def _parse_motor(t: Any, where: str) -> Motor:
+    _check_keys(t, where, MOTOR_KEYS)
+    vals = {k: _num(t[k], f"{where}.{k}") for k in MOTOR_KEYS}
+    for k in ("J", "r", "K", "R", "L", "Km", "u_max"):
+        if vals[k] <= 0.0:
+            raise _err(f"{where}.{k}", f"must be > 0, got {vals[k]}")
+    for k in ("B", "Kb"):
+        if vals[k] < 0.0:
+            raise _err(f"{where}.{k}", f"must be >= 0, got {vals[k]}")
+    return Motor(**vals)
+
+
+def _parse_joint(t: Any, where: str) -> Joint:
+    _check_keys(t, where, ("kind", "theta", "d", "a", "alpha", "link", "motor"))
+    kind = t["kind"]
+    if kind not in JOINT_KINDS:
+        raise _err(f"{where}.kind", f"expected one of {JOINT_KINDS}, got {kind!r}")
+    return Joint(
+        kind=kind,
+        theta=_num(t["theta"], f"{where}.theta"),
+        d=_num(t["d"], f"{where}.d"),
+        a=_num(t["a"], f"{where}.a"),
+        alpha=_num(t["alpha"], f"{where}.alpha"),
+        link=_parse_link(t["link"], f"{where}.link"),
+        motor=_parse_motor(t["motor"], f"{where}.motor"),
+    )
+
+
+def parse_robot(doc: dict[str, Any] | str, source: str = "<robot>") -> Robot:
+    """Build a Robot from a parsed TOML document (dict) or TOML text."""
+    if isinstance(doc, str):
+        try:
+            doc = tomllib.loads(doc)
+        except tomllib.TOMLDecodeError as exc:
+            raise RobotDescriptionError(f"{source}: invalid TOML: {exc}") from exc
+    _check_keys(doc, source, ("gravity", "joints"), ("name",))
+    name = doc.get("name", "")
+    if not isinstance(name, str):
+        raise _err(f"{source}.name", "expected a string")
+    joints_t = doc["joints"]
+    if not isinstance(joints_t, list) or not joints_t:
+        raise _err(f"{source}.joints", "expected a non-empty array of tables ([[joints]])")
+    joints = tuple(_parse_joint(j, f"{source}.joints[{k}]") for k, j in enumerate(joints_t))
+    return Robot(name=name, gravity=_vec3(doc["gravity"], f"{source}.gravity"), joints=joints)
+
+
+def load_robot(path: str | Path) -> Robot:
+    """Load a robot description TOML file."""
+    path = Path(path)
+    with path.open("rb") as f:
+        try:
+            doc = tomllib.load(f)
+        except tomllib.TOMLDecodeError as exc:
+            raise RobotDescriptionError(f"{path}: invalid TOML: {exc}") from exc
+    return parse_robot(doc, str(path))
+
+
+# ---- plain numpy DH kinematics (independent of Pinocchio; used to check its placements) ----
+
+
+def dh_transform(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
+    """4x4 homogeneous A = Rz(theta) Tz(d) Tx(a) Rx(alpha)."""
+    ct, st = math.cos(theta), math.sin(theta)
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    return np.array(
+        [
+            [ct, -st * ca, st * sa, a * ct],
+            [st, ct * ca, -ct * sa, a * st],
+            [0.0, sa, ca, d],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
+
+
+def forward_kinematics(robot: Robot, q: Any) -> list[np.ndarray]:
+    """Homogeneous transforms T_0^i of DH frames i = 1..n (list of 4x4)."""
+    q = np.asarray(q, dtype=float)
+    if q.shape != (robot.n,):
+        raise ValueError(f"q must have shape ({robot.n},), got {q.shape}")
+    T = np.eye(4)
+    out = []
+    for j, qi in zip(robot.joints, q):
+        T = T @ dh_transform(*j.dh(float(qi)))
+        out.append(T)
+    return out
