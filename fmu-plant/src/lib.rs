@@ -1,0 +1,715 @@
+//! The plant FMU (SPEC.md §1, §7): an electrically driven flexible-joint serial robot, eqs. (1)–(6),
+//! with motor voltages `v[i]` and voltage disturbances `phi[i]` as inputs.
+//!
+//! The robot (joint count, joint kinds, default parameters) comes from `resources/robot.toml`
+//! (the paper's SCARA when there is none). Every physical constant of the description is a
+//! parameter; at initialization the parameters are assembled into a robot description again and
+//! validated, so a bad value is rejected with the name of its FMI variable. The dynamics and the
+//! integrator are those of the `flexible-robot` crate ([`FlexibleJointPlant`]); this crate only
+//! maps them onto FMI variables.
+#![deny(unsafe_code)]
+
+use std::path::Path;
+
+use flexible_robot::{
+    FlexibleJointPlant, IntegrationMethod, IntegratorSettings, JointDescription, JointKind,
+    PlantState, Robot, RobotDescription,
+};
+use fmi_export::{
+    BooleanRef, DefaultExperiment, IntegerRef, Interface, Model, RealRef, Role, Values, Variables,
+};
+use serde::{Deserialize, Serialize};
+
+/// Units of a joint-side quantity, by joint kind: (revolute, prismatic).
+#[derive(Clone, Copy)]
+enum Unit {
+    Same(&'static str),
+    ByKind(&'static str, &'static str),
+}
+
+impl Unit {
+    fn of(self, kind: JointKind) -> &'static str {
+        match (self, kind) {
+            (Unit::Same(u), _) => u,
+            (Unit::ByKind(u, _), JointKind::Revolute) => u,
+            (Unit::ByKind(_, u), JointKind::Prismatic) => u,
+        }
+    }
+}
+
+/// A per-joint physical constant: its FMI name (`{i}` is the joint index), unit, meaning, and
+/// where it lives in the robot description.
+struct JointParameter {
+    name: &'static str,
+    unit: Unit,
+    description: &'static str,
+    field: fn(&mut JointDescription) -> &mut f64,
+    /// Path of the field in the TOML description (for error messages).
+    path: &'static str,
+}
+
+macro_rules! parameter {
+    ($name:literal, $unit:expr, $description:literal, $path:literal, |$j:ident| $field:expr) => {
+        JointParameter {
+            name: $name,
+            unit: $unit,
+            description: $description,
+            field: |$j| &mut $field,
+            path: $path,
+        }
+    };
+}
+
+/// Every per-joint constant of the description, in declaration order.
+const JOINT_PARAMETERS: &[JointParameter] = &[
+    parameter!(
+        "dh_theta[{i}]",
+        Unit::Same("rad"),
+        "DH theta_i: offset added to q_i (revolute) or constant (prismatic)",
+        "theta",
+        |j| j.theta
+    ),
+    parameter!(
+        "dh_d[{i}]",
+        Unit::Same("m"),
+        "DH d_i: constant (revolute) or offset added to q_i (prismatic)",
+        "d",
+        |j| j.d
+    ),
+    parameter!(
+        "dh_a[{i}]",
+        Unit::Same("m"),
+        "DH a_i: link length",
+        "a",
+        |j| j.a
+    ),
+    parameter!(
+        "dh_alpha[{i}]",
+        Unit::Same("rad"),
+        "DH alpha_i: link twist",
+        "alpha",
+        |j| j.alpha
+    ),
+    parameter!(
+        "m[{i}]",
+        Unit::Same("kg"),
+        "Mass of link i",
+        "link.mass",
+        |j| j.link.mass
+    ),
+    parameter!(
+        "com[{i},1]",
+        Unit::Same("m"),
+        "Centre of mass of link i, x in frame i",
+        "link.com",
+        |j| j.link.com[0]
+    ),
+    parameter!(
+        "com[{i},2]",
+        Unit::Same("m"),
+        "Centre of mass of link i, y in frame i",
+        "link.com",
+        |j| j.link.com[1]
+    ),
+    parameter!(
+        "com[{i},3]",
+        Unit::Same("m"),
+        "Centre of mass of link i, z in frame i",
+        "link.com",
+        |j| j.link.com[2]
+    ),
+    parameter!(
+        "I_xx[{i}]",
+        Unit::Same("kg.m2"),
+        "Inertia of link i about its centre of mass, xx (frame i)",
+        "link.inertia",
+        |j| j.link.inertia.xx
+    ),
+    parameter!(
+        "I_yy[{i}]",
+        Unit::Same("kg.m2"),
+        "Inertia of link i about its centre of mass, yy (frame i)",
+        "link.inertia",
+        |j| j.link.inertia.yy
+    ),
+    parameter!(
+        "I_zz[{i}]",
+        Unit::Same("kg.m2"),
+        "Inertia of link i about its centre of mass, zz (frame i)",
+        "link.inertia",
+        |j| j.link.inertia.zz
+    ),
+    parameter!(
+        "I_xy[{i}]",
+        Unit::Same("kg.m2"),
+        "Inertia of link i about its centre of mass, xy (frame i)",
+        "link.inertia",
+        |j| j.link.inertia.xy
+    ),
+    parameter!(
+        "I_xz[{i}]",
+        Unit::Same("kg.m2"),
+        "Inertia of link i about its centre of mass, xz (frame i)",
+        "link.inertia",
+        |j| j.link.inertia.xz
+    ),
+    parameter!(
+        "I_yz[{i}]",
+        Unit::Same("kg.m2"),
+        "Inertia of link i about its centre of mass, yz (frame i)",
+        "link.inertia",
+        |j| j.link.inertia.yz
+    ),
+    parameter!(
+        "J[{i}]",
+        Unit::Same("kg.m2"),
+        "Rotor inertia J of motor i, eq. (2)",
+        "motor.J",
+        |j| j.motor.rotor_inertia
+    ),
+    parameter!(
+        "B[{i}]",
+        Unit::Same("N.m.s/rad"),
+        "Rotor damping B of motor i, eq. (2)",
+        "motor.B",
+        |j| j.motor.rotor_damping
+    ),
+    parameter!(
+        "r[{i}]",
+        Unit::ByKind("1", "m/rad"),
+        "Gear reduction r of joint i, eqs. (1)-(2)",
+        "motor.r",
+        |j| j.motor.gear_ratio
+    ),
+    parameter!(
+        "K[{i}]",
+        Unit::ByKind("N.m/rad", "N/m"),
+        "Joint stiffness K of joint i, eqs. (1)-(2)",
+        "motor.K",
+        |j| j.motor.joint_stiffness
+    ),
+    parameter!(
+        "R[{i}]",
+        Unit::Same("Ohm"),
+        "Armature resistance R of motor i, eq. (3)",
+        "motor.R",
+        |j| j.motor.armature_resistance
+    ),
+    parameter!(
+        "L[{i}]",
+        Unit::Same("H"),
+        "Armature inductance L of motor i, eq. (3)",
+        "motor.L",
+        |j| j.motor.armature_inductance
+    ),
+    parameter!(
+        "Kb[{i}]",
+        Unit::Same("V.s/rad"),
+        "Back-emf constant Kb of motor i, eq. (3)",
+        "motor.Kb",
+        |j| j.motor.back_emf_constant
+    ),
+    parameter!(
+        "Km[{i}]",
+        Unit::Same("N.m/A"),
+        "Torque constant Km of motor i, eq. (4)",
+        "motor.Km",
+        |j| j.motor.torque_constant
+    ),
+    parameter!(
+        "u_max[{i}]",
+        Unit::Same("V"),
+        "Voltage limit of motor i (informational: the plant applies the voltage it is given)",
+        "motor.u_max",
+        |j| j.motor.u_max
+    ),
+];
+
+/// A per-joint vector variable of the state or the outputs.
+struct JointVector {
+    name: &'static str,
+    unit: Unit,
+    description: &'static str,
+}
+
+const STATE_UNITS: [Unit; 5] = [
+    Unit::ByKind("rad", "m"),
+    Unit::ByKind("rad/s", "m/s"),
+    Unit::Same("rad"),
+    Unit::Same("rad/s"),
+    Unit::Same("A"),
+];
+
+const OUTPUTS: [JointVector; 7] = [
+    JointVector {
+        name: "q",
+        unit: STATE_UNITS[0],
+        description: "Joint position q (link side)",
+    },
+    JointVector {
+        name: "dq",
+        unit: STATE_UNITS[1],
+        description: "Joint velocity q'",
+    },
+    JointVector {
+        name: "theta_m",
+        unit: STATE_UNITS[2],
+        description: "Rotor angle theta_m (motor side)",
+    },
+    JointVector {
+        name: "dtheta_m",
+        unit: STATE_UNITS[3],
+        description: "Rotor velocity theta_m'",
+    },
+    JointVector {
+        name: "i_a",
+        unit: STATE_UNITS[4],
+        description: "Armature current Ia",
+    },
+    JointVector {
+        name: "tau_s",
+        unit: Unit::ByKind("N.m", "N"),
+        description: "Spring torque K (r theta_m - q)",
+    },
+    JointVector {
+        name: "ddq",
+        unit: Unit::ByKind("rad/s2", "m/s2"),
+        description: "Joint acceleration q'' from eq. (1)",
+    },
+];
+
+const INITIAL_STATE: [JointVector; 5] = [
+    JointVector {
+        name: "q0",
+        unit: STATE_UNITS[0],
+        description: "Initial joint position",
+    },
+    JointVector {
+        name: "dq0",
+        unit: STATE_UNITS[1],
+        description: "Initial joint velocity (ignored at an equilibrium start)",
+    },
+    JointVector {
+        name: "theta_m0",
+        unit: STATE_UNITS[2],
+        description: "Initial rotor angle (ignored at an equilibrium start)",
+    },
+    JointVector {
+        name: "dtheta_m0",
+        unit: STATE_UNITS[3],
+        description: "Initial rotor velocity (ignored at an equilibrium start)",
+    },
+    JointVector {
+        name: "i_a0",
+        unit: STATE_UNITS[4],
+        description: "Initial armature current (ignored at an equilibrium start)",
+    },
+];
+
+/// Value references of the variables (the first of each per-joint vector; joint i at +i).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Layout {
+    joints: usize,
+    v: RealRef,
+    phi: RealRef,
+    /// q, dq, theta_m, dtheta_m, i_a, tau_s, ddq.
+    outputs: [RealRef; 7],
+    /// First reference of each entry of [`JOINT_PARAMETERS`].
+    joint_parameters: Vec<RealRef>,
+    gravity: RealRef,
+    /// q0, dq0, theta_m0, dtheta_m0, i_a0.
+    initial_state: [RealRef; 5],
+    start_at_equilibrium: BooleanRef,
+    max_internal_step: RealRef,
+    integration_method: IntegerRef,
+}
+
+fn index(name: &str, i: usize) -> String {
+    name.replace("{i}", &(i + 1).to_string())
+}
+
+/// Declares every variable (the one table both the model description and the model use).
+fn declare(robot: &RobotDescription) -> (Layout, Variables) {
+    let mut v = Variables::new();
+    let kinds: Vec<JointKind> = robot.joints.iter().map(|j| j.kind).collect();
+    let n = kinds.len();
+    let vector = |v: &mut Variables, spec: &JointVector, role: &dyn Fn(usize) -> Role| {
+        let refs: Vec<RealRef> = (0..n)
+            .map(|i| {
+                v.real(
+                    &format!("{}[{}]", spec.name, i + 1),
+                    Some(spec.unit.of(kinds[i])),
+                    role(i),
+                    &format!("{} of joint {}", spec.description, i + 1),
+                )
+            })
+            .collect();
+        refs[0]
+    };
+    let voltage = JointVector {
+        name: "v",
+        unit: Unit::Same("V"),
+        description: "Motor voltage v, eq. (3)",
+    };
+    let disturbance = JointVector {
+        name: "phi",
+        unit: Unit::Same("V"),
+        description: "Voltage disturbance phi, eq. (3)",
+    };
+    let v_in = vector(&mut v, &voltage, &|_| Role::Input(0.0));
+    let phi = vector(&mut v, &disturbance, &|_| Role::Input(0.0));
+    let outputs = OUTPUTS
+        .each_ref()
+        .map(|spec| vector(&mut v, spec, &|_| Role::Output));
+    let mut joint_parameters = Vec::with_capacity(JOINT_PARAMETERS.len());
+    for parameter in JOINT_PARAMETERS {
+        let first = (0..n)
+            .map(|i| {
+                let mut joint = robot.joints[i].clone();
+                v.real(
+                    &index(parameter.name, i),
+                    Some(parameter.unit.of(kinds[i])),
+                    Role::Parameter(*(parameter.field)(&mut joint)),
+                    &format!("{} (joint {})", parameter.description, i + 1),
+                )
+            })
+            .collect::<Vec<_>>()[0];
+        joint_parameters.push(first);
+    }
+    let gravity = (0..3)
+        .map(|k| {
+            v.real(
+                &format!("g[{}]", k + 1),
+                Some("m/s2"),
+                Role::Parameter(robot.gravity[k]),
+                &format!(
+                    "Gravitational acceleration, component {} in the base frame 0",
+                    ["x", "y", "z"][k]
+                ),
+            )
+        })
+        .collect::<Vec<_>>()[0];
+    let initial_state = INITIAL_STATE
+        .each_ref()
+        .map(|spec| vector(&mut v, spec, &|_| Role::Parameter(0.0)));
+    let start_at_equilibrium = v.boolean_parameter(
+        "start_at_equilibrium",
+        false,
+        "Start at the static equilibrium at q0 (SPEC §1): theta_m(0) = (q0 + g(q0)/K)/r, \
+         Ia(0) = r g(q0)/Km, velocities zero; the holding voltage is R Ia(0)",
+    );
+    let max_internal_step = v.real_bounded(
+        "max_internal_step",
+        Some("s"),
+        Role::Parameter(IntegratorSettings::DEFAULT_MAX_INTERNAL_STEP),
+        Some((1e-9, 1.0)),
+        "Largest internal integration step; each communication step is split into equal steps no larger",
+    );
+    let integration_method = v.integer_parameter(
+        "integration_method",
+        1,
+        (1, 2),
+        "Internal integrator: 1 = exponential RK4 (ETDRK4, exact for the stiff joint-local linear part), \
+         2 = classic RK4",
+    );
+    let layout = Layout {
+        joints: n,
+        v: v_in,
+        phi,
+        outputs,
+        joint_parameters,
+        gravity,
+        initial_state,
+        start_at_equilibrium,
+        max_internal_step,
+        integration_method,
+    };
+    (layout, v)
+}
+
+/// Translates a TOML path in a description error (`joints[1].motor.K`) into FMI names (`K[2]`).
+fn fmi_message(message: &str) -> String {
+    let mut out = message.to_owned();
+    for (k, _) in message.match_indices("joints[") {
+        let rest = &message[k + "joints[".len()..];
+        let Some(close) = rest.find(']') else {
+            continue;
+        };
+        let Ok(joint) = rest[..close].parse::<usize>() else {
+            continue;
+        };
+        let path_start = &rest[close + 1..];
+        let path = path_start.trim_start_matches('.');
+        let path: String = path
+            .chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_' || *c == '.')
+            .collect();
+        let names: Vec<String> = JOINT_PARAMETERS
+            .iter()
+            .filter(|p| p.path == path)
+            .map(|p| index(p.name, joint))
+            .collect();
+        if !names.is_empty() {
+            let original = format!("joints[{joint}].{path}");
+            out = out.replacen(
+                &original,
+                &format!("{original} (FMI {})", names.join(", ")),
+                1,
+            );
+        }
+    }
+    out
+}
+
+/// The plant FMU's model.
+#[derive(Clone, Serialize, Deserialize)]
+#[serde(into = "Saved", try_from = "Saved")]
+pub struct Plant {
+    layout: Layout,
+    /// The robot as the parameters describe it (the configuration before initialization).
+    robot: RobotDescription,
+    /// Built at initialization; `None` before.
+    plant: Option<FlexibleJointPlant>,
+}
+
+/// What an FMU state stores of the plant: the parameters it was built from and its state.
+#[derive(Serialize, Deserialize)]
+struct Saved {
+    layout: Layout,
+    robot: RobotDescription,
+    settings: Option<IntegratorSettings>,
+    state: Option<PlantState>,
+}
+
+impl From<Plant> for Saved {
+    fn from(plant: Plant) -> Self {
+        Saved {
+            layout: plant.layout,
+            robot: plant.robot,
+            settings: plant.plant.as_ref().map(|p| *p.settings()),
+            state: plant.plant.as_ref().map(|p| p.state().clone()),
+        }
+    }
+}
+
+impl TryFrom<Saved> for Plant {
+    type Error = String;
+
+    fn try_from(saved: Saved) -> Result<Self, String> {
+        let plant = match (saved.settings, saved.state) {
+            (Some(settings), Some(state)) => {
+                let robot = Robot::new(saved.robot.clone()).map_err(|e| e.to_string())?;
+                let mut plant =
+                    FlexibleJointPlant::new(robot, settings).map_err(|e| e.to_string())?;
+                plant.restore(&state).map_err(|e| e.to_string())?;
+                Some(plant)
+            }
+            _ => None,
+        };
+        Ok(Plant {
+            layout: saved.layout,
+            robot: saved.robot,
+            plant,
+        })
+    }
+}
+
+impl Plant {
+    fn at(first: RealRef, i: usize) -> RealRef {
+        RealRef(first.0 + i as u32)
+    }
+
+    /// The robot description the parameters stand for.
+    fn robot_from(&self, values: &Values) -> RobotDescription {
+        let mut robot = self.robot.clone();
+        for (parameter, &first) in JOINT_PARAMETERS.iter().zip(&self.layout.joint_parameters) {
+            for (i, joint) in robot.joints.iter_mut().enumerate() {
+                *(parameter.field)(joint) = values.real(Self::at(first, i));
+            }
+        }
+        for k in 0..3 {
+            robot.gravity[k] = values.real(Self::at(self.layout.gravity, k));
+        }
+        robot
+    }
+
+    fn write_outputs(&mut self, values: &mut Values) -> Result<(), String> {
+        let n = self.layout.joints;
+        let plant = self.plant.as_mut().ok_or("the plant is not initialized")?;
+        let [q, dq, theta_m, dtheta_m, i_a, tau_s, ddq] = self.layout.outputs;
+        values.reals_mut(q, n).copy_from_slice(plant.q());
+        values.reals_mut(dq, n).copy_from_slice(plant.dq());
+        values
+            .reals_mut(theta_m, n)
+            .copy_from_slice(plant.theta_m());
+        values
+            .reals_mut(dtheta_m, n)
+            .copy_from_slice(plant.dtheta_m());
+        values
+            .reals_mut(i_a, n)
+            .copy_from_slice(plant.armature_current());
+        for i in 0..n {
+            values.set_real(Self::at(tau_s, i), plant.spring_torque(i));
+        }
+        let acceleration = plant.ddq().map_err(|e| e.to_string())?;
+        values.reals_mut(ddq, n).copy_from_slice(acceleration);
+        Ok(())
+    }
+}
+
+impl Model for Plant {
+    const MODEL_IDENTIFIER: &'static str = "Plant";
+    type Config = RobotDescription;
+
+    fn configure(resources: Option<&Path>) -> Result<RobotDescription, String> {
+        RobotDescription::from_resources(resources)
+    }
+
+    fn interface(robot: &RobotDescription) -> Interface {
+        Interface {
+            model_name: "Plant".into(),
+            description: format!(
+                "Electrically driven flexible-joint robot `{}` ({} joints, {} states): eqs. (1)-(6) \
+                 of Decentralized Direct Adaptive Fuzzy Control for Flexible-Joint Robots",
+                robot.name,
+                robot.joint_count(),
+                5 * robot.joint_count()
+            ),
+            default_experiment: DefaultExperiment {
+                start_time: 0.0,
+                stop_time: 15.0,
+                tolerance: None,
+                step_size: 1e-3,
+            },
+            variables: declare(robot).1,
+        }
+    }
+
+    fn new(robot: &RobotDescription) -> Self {
+        Plant {
+            layout: declare(robot).0,
+            robot: robot.clone(),
+            plant: None,
+        }
+    }
+
+    fn initialize(&mut self, values: &mut Values, start_time: f64) -> Result<(), String> {
+        let n = self.layout.joints;
+        let description = self.robot_from(values);
+        let robot = Robot::new(description.clone()).map_err(|e| {
+            format!(
+                "the parameters describe an invalid robot: {}",
+                fmi_message(&e.to_string())
+            )
+        })?;
+        let method = match values.integer(self.layout.integration_method) {
+            1 => IntegrationMethod::ExponentialRk4,
+            2 => IntegrationMethod::Rk4,
+            other => return Err(format!("integration_method must be 1 or 2 (got {other})")),
+        };
+        let settings = IntegratorSettings {
+            method,
+            max_internal_step: values.real(self.layout.max_internal_step),
+        };
+        let mut plant = FlexibleJointPlant::new(robot, settings).map_err(|e| e.to_string())?;
+        let [q0, dq0, theta_m0, dtheta_m0, i_a0] = self.layout.initial_state;
+        if values.boolean(self.layout.start_at_equilibrium) {
+            plant
+                .set_initial_state_at_equilibrium(values.reals(q0, n))
+                .map_err(|e| format!("equilibrium start: {e}"))?;
+        } else {
+            plant
+                .set_state(
+                    values.reals(q0, n),
+                    values.reals(dq0, n),
+                    values.reals(theta_m0, n),
+                    values.reals(dtheta_m0, n),
+                    values.reals(i_a0, n),
+                )
+                .map_err(|e| e.to_string())?;
+        }
+        plant.set_time(start_time);
+        self.robot = description;
+        self.plant = Some(plant);
+        self.write_outputs(values)
+    }
+
+    fn calculate(&mut self, _values: &mut Values) -> Result<(), String> {
+        // No output depends directly on the inputs: they act through the state (eq. (3)).
+        Ok(())
+    }
+
+    fn do_step(&mut self, _time: f64, step: f64, values: &mut Values) -> Result<(), String> {
+        let n = self.layout.joints;
+        let plant = self.plant.as_mut().ok_or("the plant is not initialized")?;
+        plant
+            .advance(
+                step,
+                values.reals(self.layout.v, n),
+                values.reals(self.layout.phi, n),
+            )
+            .map_err(|e| e.to_string())?;
+        self.write_outputs(values)
+    }
+
+    fn documentation(robot: &RobotDescription) -> Option<String> {
+        Some(format!(
+            "Plant FMU: the electrically driven flexible-joint robot `{name}` with {n} joints.\n\n\
+             D(q) q'' + C(q,q') q' + g(q) = K (r theta_m - q)      (1)\n\
+             J theta_m'' + B theta_m' + r K (r theta_m - q) = Km Ia (2)+(4)\n\
+             L Ia' + R Ia + Kb theta_m' + phi = v                  (3)\n\n\
+             Inputs v[i], phi[i] are held constant over each communication step (zero-order hold).\n\
+             Outputs q, dq, theta_m, dtheta_m, i_a, tau_s = K (r theta_m - q), ddq (from eq. (1)).\n\
+             Standard DH: A_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i); gravity g[1..3] in frame 0.\n\
+             Link centres of mass com[i,k] and inertia tensors I_..[i] (about the centre of mass)\n\
+             are expressed in frame i. Rotor inertia does not enter D(q).\n\
+             Integrator: see max_internal_step and integration_method.\n\
+             The robot description this FMU was built from is resources/robot.toml.",
+            name = robot.name,
+            n = robot.joint_count()
+        ))
+    }
+}
+
+fmi_export::export_fmu!(Plant);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_description_constant_is_a_parameter() {
+        let robot = RobotDescription::scara();
+        let (layout, variables) = declare(&robot);
+        assert_eq!(layout.joint_parameters.len(), JOINT_PARAMETERS.len());
+        let names: Vec<&str> = variables.list().iter().map(|v| v.name.as_str()).collect();
+        for name in [
+            "K[1]",
+            "r[3]",
+            "com[2,1]",
+            "I_zz[4]",
+            "dh_alpha[2]",
+            "g[3]",
+            "v[4]",
+            "phi[1]",
+            "ddq[4]",
+        ] {
+            assert!(names.contains(&name), "{name} missing");
+        }
+        let plant = Plant::new(&robot);
+        let values = variables.start_values();
+        assert_eq!(
+            plant.robot_from(&values),
+            robot,
+            "start values reproduce the description"
+        );
+    }
+
+    #[test]
+    fn description_errors_name_the_fmi_variable() {
+        let message = fmi_message("joints[1].motor.K must be positive (got -1)");
+        assert!(message.contains("K[2]"), "{message}");
+        let message = fmi_message("joints[0].link.inertia is not positive semi-definite");
+        assert!(message.contains("I_xx[1]"), "{message}");
+    }
+}
