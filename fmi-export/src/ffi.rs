@@ -1165,3 +1165,167 @@ macro_rules! export_fmu {
         }
     };
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_model::{GAIN, Integrator, U, Y};
+
+    /// The integrator of the layer's tests, but its step panics when u is negative.
+    #[derive(Clone, serde::Serialize, serde::Deserialize)]
+    struct Panicky(Integrator);
+
+    impl Model for Panicky {
+        const MODEL_IDENTIFIER: &'static str = "Panicky";
+        type Config = ();
+        fn configure(_: Option<&std::path::Path>) -> Result<(), String> {
+            Ok(())
+        }
+        fn interface(config: &()) -> crate::Interface {
+            Integrator::interface(config)
+        }
+        fn new(config: &()) -> Self {
+            Panicky(Integrator::new(config))
+        }
+        fn initialize(&mut self, values: &mut crate::Values, t: f64) -> Result<(), String> {
+            self.0.initialize(values, t)
+        }
+        fn calculate(&mut self, values: &mut crate::Values) -> Result<(), String> {
+            self.0.calculate(values)
+        }
+        fn do_step(&mut self, t: f64, h: f64, values: &mut crate::Values) -> Result<(), String> {
+            assert!(values.real(U) >= 0.0, "u must not be negative");
+            self.0.do_step(t, h, values)
+        }
+    }
+
+    fn callbacks() -> Fmi2CallbackFunctions {
+        Fmi2CallbackFunctions {
+            logger: None,
+            allocate_memory: None,
+            free_memory: None,
+            step_finished: None,
+            component_environment: std::ptr::null_mut(),
+        }
+    }
+
+    unsafe fn instantiate_running<M: Model<Config = ()>>() -> Fmi2Component {
+        let guid = CString::new(crate::model_description::<M>(&()).guid().unwrap()).unwrap();
+        let functions = callbacks();
+        unsafe {
+            let c = instantiate::<M>(
+                c"x".as_ptr(),
+                1,
+                guid.as_ptr(),
+                std::ptr::null(),
+                &functions,
+                0,
+                0,
+            );
+            assert!(!c.is_null());
+            assert_eq!(enter_initialization_mode::<M>(c), 0);
+            assert_eq!(exit_initialization_mode::<M>(c), 0);
+            c
+        }
+    }
+
+    #[test]
+    fn a_panic_in_the_model_is_fatal_not_an_unwind_into_the_importer() {
+        unsafe {
+            let c = instantiate_running::<Panicky>();
+            assert_eq!(set_real::<Panicky>(c, &U.0, 1, &-1.0), 0);
+            assert_eq!(
+                do_step::<Panicky>(c, 0.0, 0.1, 0),
+                Status::Fatal as Fmi2Status
+            );
+            assert_eq!(
+                do_step::<Panicky>(c, 0.0, 0.1, 0),
+                Status::Error as Fmi2Status,
+                "fatal is final"
+            );
+            free_instance::<Panicky>(c);
+        }
+    }
+
+    #[test]
+    fn null_pointers_are_errors() {
+        unsafe {
+            assert_eq!(do_step::<Integrator>(std::ptr::null_mut(), 0.0, 0.1, 0), 3);
+            let functions = callbacks();
+            let guid =
+                CString::new(crate::model_description::<Integrator>(&()).guid().unwrap()).unwrap();
+            assert!(
+                instantiate::<Integrator>(
+                    std::ptr::null(),
+                    1,
+                    guid.as_ptr(),
+                    std::ptr::null(),
+                    &functions,
+                    0,
+                    0
+                )
+                .is_null()
+            );
+            assert!(
+                instantiate::<Integrator>(
+                    c"x".as_ptr(),
+                    1,
+                    std::ptr::null(),
+                    std::ptr::null(),
+                    &functions,
+                    0,
+                    0
+                )
+                .is_null()
+            );
+            assert!(
+                instantiate::<Integrator>(
+                    c"x".as_ptr(),
+                    1,
+                    guid.as_ptr(),
+                    std::ptr::null(),
+                    std::ptr::null(),
+                    0,
+                    0
+                )
+                .is_null()
+            );
+            let c = instantiate_running::<Integrator>();
+            assert_eq!(get_real::<Integrator>(c, std::ptr::null(), 1, &mut 0.0), 3);
+            let c2 = instantiate_running::<Integrator>();
+            assert_eq!(set_real::<Integrator>(c2, &GAIN.0, 1, std::ptr::null()), 3);
+            let c3 = instantiate_running::<Integrator>();
+            assert_eq!(get_fmu_state::<Integrator>(c3, std::ptr::null_mut()), 3);
+            let c4 = instantiate_running::<Integrator>();
+            let mut y = 0.0;
+            assert_eq!(
+                get_real::<Integrator>(c4, &Y.0, 1, &mut y),
+                0,
+                "zero-length and valid calls work"
+            );
+            assert_eq!(
+                get_real::<Integrator>(c4, std::ptr::null(), 0, std::ptr::null_mut()),
+                0
+            );
+            for c in [c, c2, c3, c4] {
+                free_instance::<Integrator>(c);
+            }
+        }
+    }
+
+    #[test]
+    fn resource_locations() {
+        assert_eq!(
+            resource_path("file:///tmp/a%20b/resources"),
+            Some(PathBuf::from("/tmp/a b/resources"))
+        );
+        assert_eq!(resource_path("file:/tmp/r"), Some(PathBuf::from("/tmp/r")));
+        assert_eq!(
+            resource_path("file://localhost/tmp/r"),
+            Some(PathBuf::from("/tmp/r"))
+        );
+        assert_eq!(resource_path("file://otherhost/tmp/r"), None);
+        assert_eq!(resource_path("http://x/y"), None);
+        assert_eq!(resource_path("file:///bad%zz"), None);
+    }
+}

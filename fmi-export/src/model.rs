@@ -154,6 +154,39 @@ impl Variables {
         RealRef(vr)
     }
 
+    /// A Real calculated parameter (`causality="calculatedParameter"`, `variability="fixed"`,
+    /// `initial="calculated"`): computed by the model from the parameters in
+    /// [`Model::initialize`], readable from initialization mode on, never settable, and listed
+    /// in `InitialUnknowns`.
+    pub fn calculated_parameter(
+        &mut self,
+        name: &str,
+        unit: Option<&str>,
+        description: &str,
+    ) -> RealRef {
+        let index = self.list.len();
+        let vr = self.push(
+            0,
+            ScalarVariable {
+                name: name.into(),
+                value_reference: 0,
+                description: description.into(),
+                causality: Causality::CalculatedParameter,
+                variability: Variability::Fixed,
+                initial: Some(Initial::Calculated),
+                kind: Kind::Real {
+                    unit: unit.map(Into::into),
+                    start: None,
+                    min: None,
+                    max: None,
+                },
+                depends_on: vec![],
+            },
+        );
+        self.real_index.push(index);
+        RealRef(vr)
+    }
+
     /// A fixed Integer parameter.
     pub fn integer_parameter(
         &mut self,
@@ -273,5 +306,30 @@ pub(crate) fn settable(variable: &ScalarVariable, initialized: bool) -> Result<(
         (Causality::Output, _) => Err("is an output and cannot be set"),
         _ if variable.initial == Some(Initial::Exact) && !initialized => Ok(()),
         _ => Err("cannot be set"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn calculated_parameters_are_initial_unknowns_and_cannot_be_set() {
+        let mut v = Variables::new();
+        let k = v.real("k", None, Role::Parameter(2.0), "a parameter");
+        let p = v.calculated_parameter("p", Some("s"), "computed from k");
+        assert_eq!((k, p), (RealRef(0), RealRef(1)));
+        let variable = v.real_variable(p.0).unwrap();
+        assert_eq!(variable.causality, Causality::CalculatedParameter);
+        assert_eq!(variable.effective_initial(), Some(Initial::Calculated));
+        assert!(settable(variable, false).is_err());
+        assert!(settable(variable, true).is_err());
+        let description = model_description::ModelDescription {
+            variables: v.list().to_vec(),
+            ..crate::model_description::<crate::test_model::Integrator>(&())
+        };
+        description.check().unwrap();
+        assert_eq!(description.initial_unknowns().collect::<Vec<_>>(), vec![1]);
+        assert_eq!(v.start_values().reals(k, 2), &[2.0, 0.0]);
     }
 }
