@@ -1,0 +1,4 @@
+//! Writes the Mfpic FMU's model description: `<resources-dir> <output-dir>`.
+fn main() -> std::process::ExitCode {
+    fmi_export::describe::main::<fmu_mfpic::MfpicFmu>()
+}
