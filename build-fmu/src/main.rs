@@ -174,7 +174,11 @@ fn add_file(
 
 fn package(fmu: &Fmu, robot_toml: &str, target: &Path, out: &Path) -> Result<PathBuf, Failure> {
     let release = target.join("release");
-    let stage = target.join("fmu-stage").join(fmu.model_identifier);
+    // A staging folder of this run only, so that concurrent runs cannot mix robots.
+    let stage =
+        target
+            .join("fmu-stage")
+            .join(format!("{}-{}", fmu.model_identifier, std::process::id()));
     if stage.exists() {
         fs::remove_dir_all(&stage).map_err(io(&stage))?;
     }
@@ -201,7 +205,13 @@ fn package(fmu: &Fmu, robot_toml: &str, target: &Path, out: &Path) -> Result<Pat
 
     let library = release.join(format!("lib{}.so", fmu.crate_name.replace('-', "_")));
     let fmu_path = out.join(format!("{}.fmu", fmu.model_identifier));
-    let file = fs::File::create(&fmu_path).map_err(io(&fmu_path))?;
+    // Written beside the target and renamed at the end: a reader never sees half a zip.
+    let partial = out.join(format!(
+        ".{}.fmu.{}",
+        fmu.model_identifier,
+        std::process::id()
+    ));
+    let file = fs::File::create(&partial).map_err(io(&partial))?;
     let mut zip = zip::ZipWriter::new(file);
     let options = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated)
@@ -235,6 +245,8 @@ fn package(fmu: &Fmu, robot_toml: &str, target: &Path, out: &Path) -> Result<Pat
         path: fmu_path.clone(),
         source,
     })?;
+    fs::rename(&partial, &fmu_path).map_err(io(&fmu_path))?;
+    fs::remove_dir_all(&stage).map_err(io(&stage))?;
     Ok(fmu_path)
 }
 

@@ -157,10 +157,22 @@ unsafe fn slice_mut<'a, T>(pointer: *mut T, len: usize) -> Option<&'a mut [T]> {
 /// # Safety
 /// `text` must be NULL or a NUL-terminated string.
 unsafe fn text<'a>(text: Fmi2String) -> Option<&'a str> {
+    unsafe { c_text(text) }.ok().flatten()
+}
+
+/// A string argument: `Ok(None)` when NULL, `Err(())` when it is not UTF-8 (so that a caller can
+/// tell "missing" from "unreadable" and say which).
+///
+/// # Safety
+/// `text` must be NULL or a NUL-terminated string.
+unsafe fn c_text<'a>(text: Fmi2String) -> Result<Option<&'a str>, ()> {
     if text.is_null() {
-        None
+        Ok(None)
     } else {
-        unsafe { CStr::from_ptr(text) }.to_str().ok()
+        unsafe { CStr::from_ptr(text) }
+            .to_str()
+            .map(Some)
+            .map_err(|_| ())
     }
 }
 
@@ -223,20 +235,33 @@ pub unsafe fn instantiate<M: Model>(
     }
     // SAFETY: non-NULL, and an fmi2CallbackFunctions by the standard; copied, not kept.
     let functions = unsafe { &*functions };
-    let name = unsafe { text(instance_name) }.unwrap_or("");
+    // The logger gets the name as given (lossily if it is not UTF-8); it is checked below.
+    let raw_name = (!instance_name.is_null()).then(|| unsafe { CStr::from_ptr(instance_name) });
     let logger = CLogger {
         logger: functions.logger,
         environment: functions.component_environment,
-        instance_name: c_string(name),
+        instance_name: raw_name
+            .map(|name| c_string(&name.to_string_lossy()))
+            .unwrap_or_default(),
     };
     let result = catch_unwind(AssertUnwindSafe(|| {
-        let Some(guid) = (unsafe { text(guid) }) else {
+        let refuse = |why: &str| {
             logger.log(
                 Status::Error,
                 "logStatusError",
-                "fmi2Instantiate: the GUID is NULL",
+                &format!("fmi2Instantiate: {why}"),
             );
-            return None;
+            None
+        };
+        let name = match raw_name.map(CStr::to_str) {
+            None => return refuse("the instance name is NULL"),
+            Some(Err(_)) => return refuse("the instance name is not valid UTF-8"),
+            Some(Ok(name)) => name,
+        };
+        let guid = match unsafe { c_text(guid) } {
+            Ok(Some(guid)) => guid,
+            Ok(None) => return refuse("the GUID is NULL"),
+            Err(()) => return refuse("the GUID is not valid UTF-8"),
         };
         let fmu_type = match fmu_type {
             0 => FmuType::ModelExchange,
@@ -250,7 +275,15 @@ pub unsafe fn instantiate<M: Model>(
                 return None;
             }
         };
-        let location = unsafe { text(resource_location) };
+        let location = match unsafe { c_text(resource_location) } {
+            Ok(location) => location,
+            // Not ignored: falling back to the default resources would hide the importer's error.
+            Err(()) => {
+                return refuse(
+                    "the resource location is not valid UTF-8 (a URI is ASCII: percent-encode the path)",
+                );
+            }
+        };
         let resources = match location {
             None | Some("") => None,
             Some(uri) => {
@@ -1311,6 +1344,48 @@ mod tests {
                 free_instance::<Integrator>(c);
             }
         }
+    }
+
+    #[test]
+    fn strings_that_are_not_utf8_are_refused_not_taken_for_null() {
+        let functions = callbacks();
+        let guid =
+            CString::new(crate::model_description::<Integrator>(&()).guid().unwrap()).unwrap();
+        let bad = c"\xff\xfe";
+        let ok_location = c"file:///tmp";
+        let calls: [(&CStr, &CStr, &CStr); 3] = [
+            (bad, guid.as_c_str(), ok_location),
+            (c"x", bad, ok_location),
+            // before: ignored, as if NULL, so the FMU fell back to its default resources
+            (c"x", guid.as_c_str(), bad),
+        ];
+        for (name, guid, location) in calls {
+            let c = unsafe {
+                instantiate::<Integrator>(
+                    name.as_ptr(),
+                    1,
+                    guid.as_ptr(),
+                    location.as_ptr(),
+                    &functions,
+                    0,
+                    0,
+                )
+            };
+            assert!(c.is_null(), "{name:?} {guid:?} {location:?}");
+        }
+        let c = unsafe {
+            instantiate::<Integrator>(
+                c"x".as_ptr(),
+                1,
+                guid.as_ptr(),
+                ok_location.as_ptr(),
+                &functions,
+                0,
+                0,
+            )
+        };
+        assert!(!c.is_null(), "the same call with valid strings works");
+        unsafe { free_instance::<Integrator>(c) };
     }
 
     #[test]

@@ -208,3 +208,29 @@ fn unknown_units_are_rejected() {
         Err(Error::UnknownUnit { .. })
     ));
 }
+
+#[test]
+fn reals_are_written_compactly_and_exactly() {
+    for x in [
+        0.0,
+        1.0,
+        -2.5,
+        0.001,
+        4.3e-5,
+        1e-300,
+        f64::MAX,
+        f64::MIN_POSITIVE,
+        0.1 + 0.2,
+        123456.789,
+    ] {
+        let text = xml::number(x);
+        assert!(text.len() <= 24, "{text}");
+        assert_eq!(
+            text.parse::<f64>().unwrap().to_bits(),
+            x.to_bits(),
+            "{text}"
+        );
+    }
+    assert_eq!(xml::number(0.001), "0.001");
+    assert_eq!(xml::number(1e-300), "1e-300");
+}

@@ -120,13 +120,13 @@ pub struct CategoryXml {
 #[derive(Debug, Serialize, Deserialize)]
 pub struct DefaultExperimentXml {
     #[serde(rename = "@startTime")]
-    pub start_time: f64,
+    pub start_time: String,
     #[serde(rename = "@stopTime")]
-    pub stop_time: f64,
+    pub stop_time: String,
     #[serde(rename = "@tolerance", skip_serializing_if = "Option::is_none")]
-    pub tolerance: Option<f64>,
+    pub tolerance: Option<String>,
     #[serde(rename = "@stepSize")]
-    pub step_size: f64,
+    pub step_size: String,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -166,11 +166,11 @@ pub struct RealXml {
     #[serde(rename = "@unit", skip_serializing_if = "Option::is_none")]
     pub unit: Option<String>,
     #[serde(rename = "@min", skip_serializing_if = "Option::is_none")]
-    pub min: Option<f64>,
+    pub min: Option<String>,
     #[serde(rename = "@max", skip_serializing_if = "Option::is_none")]
-    pub max: Option<f64>,
+    pub max: Option<String>,
     #[serde(rename = "@start", skip_serializing_if = "Option::is_none")]
-    pub start: Option<f64>,
+    pub start: Option<String>,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -239,6 +239,17 @@ fn initial(i: Initial) -> &'static str {
         Initial::Exact => "exact",
         Initial::Approx => "approx",
         Initial::Calculated => "calculated",
+    }
+}
+
+/// A Real as XML text: the shortest decimal that reads back to the same `f64`, in plain notation
+/// for moderate magnitudes and in exponent notation otherwise (`1e-300`, not 300 zeros).
+pub fn number(x: f64) -> String {
+    let magnitude = x.abs();
+    if magnitude == 0.0 || (1e-5..1e15).contains(&magnitude) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
     }
 }
 
@@ -339,10 +350,10 @@ pub fn to_xml_types(description: &ModelDescription, guid: &str) -> FmiModelDescr
                 .collect(),
         },
         default_experiment: DefaultExperimentXml {
-            start_time: description.default_experiment.start_time,
-            stop_time: description.default_experiment.stop_time,
-            tolerance: description.default_experiment.tolerance,
-            step_size: description.default_experiment.step_size,
+            start_time: number(description.default_experiment.start_time),
+            stop_time: number(description.default_experiment.stop_time),
+            tolerance: description.default_experiment.tolerance.map(number),
+            step_size: number(description.default_experiment.step_size),
         },
         model_variables: ModelVariables {
             variables: description
@@ -363,9 +374,9 @@ pub fn to_xml_types(description: &ModelDescription, guid: &str) -> FmiModelDescr
                             max,
                         } => KindXml::Real(RealXml {
                             unit: unit.clone(),
-                            min: *min,
-                            max: *max,
-                            start: *start,
+                            min: min.map(number),
+                            max: max.map(number),
+                            start: start.map(number),
                         }),
                         Kind::Integer { start, min, max } => KindXml::Integer(IntegerXml {
                             min: *min,
