@@ -1,0 +1,629 @@
+//! Rigid-body dynamics of a serial DH chain, Pinocchio-style: free functions over a
+//! [`Robot`] (constants) and a [`Workspace`] (every buffer they write).
+//!
+//! They give the terms of the link equation (1) of the paper,
+//! `D(q) q'' + C(q,q') q' + g(q) = τ`, with τ = K (r θm − q) in the plant (SPEC §1):
+//!
+//! * [`rnea`]: inverse dynamics τ = D q'' + C q' + g (recursive Newton–Euler);
+//! * [`crba`]: D(q) (composite rigid-body algorithm); rotor inertia is NOT in D (SPEC §1);
+//! * [`nonlinear_effects`] = C q' + g, [`coriolis_vector`] = C q', [`gravity_vector`] = g;
+//! * [`forward_dynamics`]: q'' = D⁻¹(τ − C q' − g) by Cholesky in the workspace.
+//!
+//! Conventions (SPEC §1): standard DH `A_i = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i)`; joint i moves
+//! link i about/along z_{i−1}; link i's centre of mass and inertia (about the centre of mass)
+//! are given in frame i; gravity is a vector in frame 0. Nothing here allocates.
+
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+
+use crate::Robot;
+use crate::description::JointKind;
+
+/// Every buffer the algorithms write (Pinocchio's "data"). Build one per robot with
+/// [`Workspace::new`] or [`Robot::workspace`]; it is reused without allocation.
+///
+/// Its contents are scratch: every algorithm overwrites what it reads, so a workspace never
+/// carries information from one call to the next (which keeps restored simulations
+/// bit-identical).
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    pub(crate) n: usize,
+    /// R_i: orientation of frame i in frame i−1.
+    rot: Vec<Matrix3<f64>>,
+    /// p*_i: O_{i−1} → O_i, in frame i.
+    pstar: Vec<Vector3<f64>>,
+    /// O_{i−1} → O_i in frame i−1: R_i p*_i = (a cos θ, a sin θ, d).
+    offset: Vec<Vector3<f64>>,
+    /// Net force m a_c on link i (frame i).
+    link_force: Vec<Vector3<f64>>,
+    /// Net moment about the centre of mass on link i (frame i).
+    link_moment: Vec<Vector3<f64>>,
+    /// Composite mass of links i..n.
+    comp_mass: Vec<f64>,
+    /// Composite first moment about O_i, frame i.
+    comp_first_moment: Vec<Vector3<f64>>,
+    /// Composite rotational inertia about O_i, frame i.
+    comp_inertia: Vec<Matrix3<f64>>,
+    /// Joint forces from [`rnea`] and friends.
+    pub(crate) tau: DVector<f64>,
+    /// D(q) from [`crba`].
+    pub(crate) mass_matrix: DMatrix<f64>,
+    /// Cholesky factor of D (lower triangle).
+    chol: DMatrix<f64>,
+    /// q'' from [`forward_dynamics`].
+    pub(crate) ddq: DVector<f64>,
+}
+
+impl Workspace {
+    /// Allocates the buffers for `robot`.
+    pub fn new(robot: &Robot) -> Self {
+        let n = robot.joint_count();
+        Self {
+            n,
+            rot: vec![Matrix3::identity(); n],
+            pstar: vec![Vector3::zeros(); n],
+            offset: vec![Vector3::zeros(); n],
+            link_force: vec![Vector3::zeros(); n],
+            link_moment: vec![Vector3::zeros(); n],
+            comp_mass: vec![0.0; n],
+            comp_first_moment: vec![Vector3::zeros(); n],
+            comp_inertia: vec![Matrix3::zeros(); n],
+            tau: DVector::zeros(n),
+            mass_matrix: DMatrix::zeros(n, n),
+            chol: DMatrix::zeros(n, n),
+            ddq: DVector::zeros(n),
+        }
+    }
+
+    /// Number of joints this workspace is sized for.
+    pub fn joint_count(&self) -> usize {
+        self.n
+    }
+
+    /// The last D(q) computed by [`crba`] (or by the plant).
+    pub fn mass_matrix(&self) -> &DMatrix<f64> {
+        &self.mass_matrix
+    }
+}
+
+/// Link-frame kinematics at q: R_i = Rz(θ_i) Rx(α_i) and p*_i = (a_i, d_i sin α_i, d_i cos α_i).
+pub(crate) fn update_kinematics(robot: &Robot, ws: &mut Workspace, q: &[f64]) {
+    debug_assert_eq!(q.len(), ws.n);
+    for (i, link) in robot.links.iter().enumerate() {
+        let (st, ct, d) = match link.kind {
+            JointKind::Revolute => {
+                let (st, ct) = (q[i] + link.theta).sin_cos();
+                (st, ct, link.d)
+            }
+            JointKind::Prismatic => (link.sin_theta, link.cos_theta, q[i] + link.d),
+        };
+        let (sa, ca) = (link.sin_alpha, link.cos_alpha);
+        #[rustfmt::skip]
+        let r = Matrix3::new(
+            ct, -st * ca, st * sa,
+            st, ct * ca, -ct * sa,
+            0.0, sa, ca,
+        );
+        ws.rot[i] = r;
+        ws.pstar[i] = Vector3::new(link.a, d * sa, d * ca);
+        ws.offset[i] = Vector3::new(link.a * ct, link.a * st, d);
+    }
+}
+
+/// Recursive Newton–Euler on the kinematics already in `ws`; writes `ws.tau`.
+/// `ddq = None` means q'' = 0; `with_gravity` adds g(q) (base accelerated by −gravity).
+fn rnea_from_kinematics(
+    robot: &Robot,
+    ws: &mut Workspace,
+    dq: Option<&[f64]>,
+    ddq: Option<&[f64]>,
+    with_gravity: bool,
+) {
+    let n = ws.n;
+    let mut w = Vector3::zeros();
+    let mut dw = Vector3::zeros();
+    // Gravity enters as an upward acceleration of the base (Luh–Walker–Paul).
+    let mut acc = if with_gravity {
+        -robot.gravity
+    } else {
+        Vector3::zeros()
+    };
+    // Forward recursion: velocities and accelerations of each link, frame i.
+    for (i, link) in robot.links.iter().enumerate() {
+        let r = &ws.rot[i];
+        let z = link.axis;
+        let ps = ws.pstar[i];
+        let qd = dq.map_or(0.0, |v| v[i]);
+        let qdd = ddq.map_or(0.0, |a| a[i]);
+        let w_par = r.tr_mul(&w);
+        let dw_par = r.tr_mul(&dw);
+        let a_par = r.tr_mul(&acc);
+        match link.kind {
+            JointKind::Revolute => {
+                w = w_par + z * qd;
+                dw = dw_par + z * qdd + w_par.cross(&z) * qd;
+                acc = a_par + dw.cross(&ps) + w.cross(&w.cross(&ps));
+            }
+            JointKind::Prismatic => {
+                w = w_par;
+                dw = dw_par;
+                acc = a_par
+                    + z * qdd
+                    + w.cross(&z) * (2.0 * qd)
+                    + dw.cross(&ps)
+                    + w.cross(&w.cross(&ps));
+            }
+        }
+        let acc_com = acc + dw.cross(&link.com) + w.cross(&w.cross(&link.com));
+        ws.link_force[i] = acc_com * link.mass;
+        ws.link_moment[i] = link.inertia_com * dw + w.cross(&(link.inertia_com * w));
+    }
+    // Backward recursion: force f_i and moment n_i (about O_{i−1}) that link i−1 exerts on
+    // link i, frame i; the joint force is their component along the joint axis.
+    let mut f = Vector3::zeros();
+    let mut m = Vector3::zeros();
+    for i in (0..n).rev() {
+        let link = &robot.links[i];
+        let (f_child, m_child) = if i + 1 < n {
+            (ws.rot[i + 1] * f, ws.rot[i + 1] * m)
+        } else {
+            (Vector3::zeros(), Vector3::zeros())
+        };
+        let ps = ws.pstar[i];
+        m = m_child
+            + ps.cross(&f_child)
+            + (ps + link.com).cross(&ws.link_force[i])
+            + ws.link_moment[i];
+        f = f_child + ws.link_force[i];
+        let z = link.axis;
+        ws.tau[i] = match link.kind {
+            JointKind::Revolute => m.dot(&z),
+            JointKind::Prismatic => f.dot(&z),
+        };
+    }
+}
+
+/// Composite rigid-body algorithm on the kinematics already in `ws`; writes `ws.mass_matrix`.
+fn crba_from_kinematics(robot: &Robot, ws: &mut Workspace) {
+    let n = ws.n;
+    // Composite inertia of links i..n about O_i in frame i, tip to base.
+    for i in (0..n).rev() {
+        let link = &robot.links[i];
+        let mut mass = link.mass;
+        let mut h = link.first_moment;
+        let mut inertia = link.inertia_origin;
+        if i + 1 < n {
+            let r = &ws.rot[i + 1];
+            let p = ws.offset[i + 1];
+            let mc = ws.comp_mass[i + 1];
+            let rh = r * ws.comp_first_moment[i + 1];
+            mass += mc;
+            h += rh + p * mc;
+            // Parallel-axis shift of a rotated inertia about a new origin:
+            // Ī_A = R Ī_B Rᵀ − m [p]×² − [p]×[u]× − [u]×[p]× with u = R h, i.e. (using
+            // [a]×[b]× = b aᵀ − (a·b) I)
+            // Ī_A = R Ī_B Rᵀ + (m |p|² + 2 p·u) I − m p pᵀ − u pᵀ − p uᵀ.
+            let w = p * mc + rh; // m p + u
+            let diagonal = mc * p.norm_squared() + 2.0 * p.dot(&rh);
+            let mut shift = -(w * p.transpose()) - p * rh.transpose();
+            for d in 0..3 {
+                shift[(d, d)] += diagonal;
+            }
+            inertia += r * ws.comp_inertia[i + 1] * r.transpose() + shift;
+        }
+        ws.comp_mass[i] = mass;
+        ws.comp_first_moment[i] = h;
+        ws.comp_inertia[i] = inertia;
+    }
+    // Column i: spatial force F = I_c S_i carried to each ancestor j, D_ji = S_jᵀ F.
+    for i in 0..n {
+        let (ws_i, vs_i) = motion_subspace(robot, ws, i);
+        let mass = ws.comp_mass[i];
+        let h = ws.comp_first_moment[i];
+        let mut torque = ws.comp_inertia[i] * ws_i + h.cross(&vs_i);
+        let mut force = vs_i * mass - h.cross(&ws_i);
+        ws.mass_matrix[(i, i)] = ws_i.dot(&torque) + vs_i.dot(&force);
+        for j in (0..i).rev() {
+            let r = &ws.rot[j + 1];
+            let p = ws.offset[j + 1];
+            force = r * force;
+            torque = r * torque + p.cross(&force);
+            let (ws_j, vs_j) = motion_subspace(robot, ws, j);
+            let dji = ws_j.dot(&torque) + vs_j.dot(&force);
+            ws.mass_matrix[(j, i)] = dji;
+            ws.mass_matrix[(i, j)] = dji;
+        }
+    }
+}
+
+/// Motion subspace S_i of joint i in frame i at O_i: (angular, linear) parts.
+#[inline]
+fn motion_subspace(robot: &Robot, ws: &Workspace, i: usize) -> (Vector3<f64>, Vector3<f64>) {
+    let link = &robot.links[i];
+    let z = link.axis;
+    match link.kind {
+        // Rotation about the axis through O_{i−1}: the velocity of O_i is z × p*_i.
+        JointKind::Revolute => (z, z.cross(&ws.pstar[i])),
+        JointKind::Prismatic => (Vector3::zeros(), z),
+    }
+}
+
+/// In-place Cholesky D = L Lᵀ into `ws.chol`; Err(pivot index) if D is not positive definite.
+fn cholesky_factor(ws: &mut Workspace) -> Result<(), usize> {
+    let n = ws.n;
+    let (a, l) = (&ws.mass_matrix, &mut ws.chol);
+    for j in 0..n {
+        let mut s = a[(j, j)];
+        for k in 0..j {
+            s -= l[(j, k)] * l[(j, k)];
+        }
+        if s.is_nan() || s <= 0.0 {
+            return Err(j);
+        }
+        let ljj = s.sqrt();
+        l[(j, j)] = ljj;
+        for i in j + 1..n {
+            let mut s = a[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s / ljj;
+        }
+    }
+    Ok(())
+}
+
+/// Solves L Lᵀ x = b in place (`x` holds b on entry).
+fn cholesky_solve(chol: &DMatrix<f64>, x: &mut DVector<f64>) {
+    let n = x.len();
+    for i in 0..n {
+        let mut s = x[i];
+        for k in 0..i {
+            s -= chol[(i, k)] * x[k];
+        }
+        x[i] = s / chol[(i, i)];
+    }
+    for i in (0..n).rev() {
+        let mut s = x[i];
+        for k in i + 1..n {
+            s -= chol[(k, i)] * x[k];
+        }
+        x[i] = s / chol[(i, i)];
+    }
+}
+
+/// Inverse dynamics τ = D(q) q'' + C(q,q') q' + g(q) (left side of eq. (1)), by recursive
+/// Newton–Euler. Returns `ws`'s τ buffer.
+pub fn rnea<'a>(
+    robot: &Robot,
+    ws: &'a mut Workspace,
+    q: &[f64],
+    dq: &[f64],
+    ddq: &[f64],
+) -> &'a DVector<f64> {
+    update_kinematics(robot, ws, q);
+    rnea_from_kinematics(robot, ws, Some(dq), Some(ddq), true);
+    &ws.tau
+}
+
+/// The link inertia matrix D(q) of eq. (1) (composite rigid-body algorithm). Rotor inertia
+/// is not included (SPEC §1).
+pub fn crba<'a>(robot: &Robot, ws: &'a mut Workspace, q: &[f64]) -> &'a DMatrix<f64> {
+    update_kinematics(robot, ws, q);
+    crba_from_kinematics(robot, ws);
+    &ws.mass_matrix
+}
+
+/// C(q,q') q' + g(q), the nonlinear effects of eq. (1) (RNEA with q'' = 0).
+pub fn nonlinear_effects<'a>(
+    robot: &Robot,
+    ws: &'a mut Workspace,
+    q: &[f64],
+    dq: &[f64],
+) -> &'a DVector<f64> {
+    update_kinematics(robot, ws, q);
+    rnea_from_kinematics(robot, ws, Some(dq), None, true);
+    &ws.tau
+}
+
+/// The full Coriolis/centrifugal vector C(q,q') q' of eq. (1) (RNEA, no gravity, q'' = 0).
+pub fn coriolis_vector<'a>(
+    robot: &Robot,
+    ws: &'a mut Workspace,
+    q: &[f64],
+    dq: &[f64],
+) -> &'a DVector<f64> {
+    update_kinematics(robot, ws, q);
+    rnea_from_kinematics(robot, ws, Some(dq), None, false);
+    &ws.tau
+}
+
+/// The gravity vector g(q) of eq. (1) (RNEA at rest). For the SCARA, g_3 = −(m3 + m4)·9.81 N.
+pub fn gravity_vector<'a>(robot: &Robot, ws: &'a mut Workspace, q: &[f64]) -> &'a DVector<f64> {
+    update_kinematics(robot, ws, q);
+    rnea_from_kinematics(robot, ws, None, None, true);
+    &ws.tau
+}
+
+/// Forward dynamics of the rigid chain: q'' = D(q)⁻¹ (τ − C(q,q') q' − g(q)), eq. (1) solved
+/// for q'' (the second block row of f(x) in eq. (6)). D is factored by Cholesky in `ws`.
+///
+/// Errors with the 0-based failing pivot if D(q) is not positive definite.
+pub fn forward_dynamics<'a>(
+    robot: &Robot,
+    ws: &'a mut Workspace,
+    q: &[f64],
+    dq: &[f64],
+    tau: &[f64],
+) -> Result<&'a DVector<f64>, usize> {
+    update_kinematics(robot, ws, q);
+    forward_dynamics_from_kinematics(robot, ws, dq, tau)?;
+    Ok(&ws.ddq)
+}
+
+/// As [`forward_dynamics`], on the kinematics already in `ws`; result in `ws.ddq`.
+pub(crate) fn forward_dynamics_from_kinematics(
+    robot: &Robot,
+    ws: &mut Workspace,
+    dq: &[f64],
+    tau: &[f64],
+) -> Result<(), usize> {
+    rnea_from_kinematics(robot, ws, Some(dq), None, true);
+    crba_from_kinematics(robot, ws);
+    for i in 0..ws.n {
+        ws.ddq[i] = tau[i] - ws.tau[i];
+    }
+    cholesky_factor(ws)?;
+    cholesky_solve(&ws.chol, &mut ws.ddq);
+    Ok(())
+}
+
+/// Kinetic energy of the links, ½ q'ᵀ D(q) q'.
+pub fn kinetic_energy(robot: &Robot, ws: &mut Workspace, q: &[f64], dq: &[f64]) -> f64 {
+    let d = crba(robot, ws, q);
+    let mut e = 0.0;
+    for i in 0..dq.len() {
+        for j in 0..dq.len() {
+            e += dq[i] * d[(i, j)] * dq[j];
+        }
+    }
+    0.5 * e
+}
+
+/// Gravitational potential energy of the links, −Σ m_i gᵀ p_ci(q) (frame 0, zero at O_0).
+pub fn potential_energy(robot: &Robot, ws: &mut Workspace, q: &[f64]) -> f64 {
+    update_kinematics(robot, ws, q);
+    let mut orientation = Matrix3::identity();
+    let mut origin = Vector3::zeros();
+    let mut u = 0.0;
+    for (i, link) in robot.links.iter().enumerate() {
+        // O_i in frame 0: o_{i−1} + R_{0,i−1} R_i p*_i.
+        orientation *= ws.rot[i];
+        origin += orientation * ws.pstar[i];
+        let com = origin + orientation * link.com;
+        u -= link.mass * robot.gravity.dot(&com);
+    }
+    u
+}
+
+/// Diagonal of D(q)⁻¹ into `out` (Cholesky of D, then ‖L⁻¹ e_i‖²). Err(pivot) if D(q) is not
+/// positive definite.
+pub(crate) fn inverse_mass_matrix_diagonal(
+    robot: &Robot,
+    ws: &mut Workspace,
+    q: &[f64],
+    out: &mut [f64],
+) -> Result<(), usize> {
+    update_kinematics(robot, ws, q);
+    crba_from_kinematics(robot, ws);
+    cholesky_factor(ws)?;
+    let n = ws.n;
+    let (l, y) = (&ws.chol, &mut ws.ddq);
+    for (i, o) in out.iter_mut().enumerate() {
+        // Forward substitution of L y = e_i (y_k = 0 for k < i).
+        let mut sum = 0.0;
+        for k in i..n {
+            let mut s = if k == i { 1.0 } else { 0.0 };
+            for j in i..k {
+                s -= l[(k, j)] * y[j];
+            }
+            y[k] = s / l[(k, k)];
+            sum += y[k] * y[k];
+        }
+        *o = sum;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use approx::assert_relative_eq;
+    use nalgebra::{DMatrix, DVector};
+
+    use super::*;
+    use crate::RobotDescription;
+    use crate::test_robots::{assert_close, planar_arm, planar_link};
+
+    fn robots() -> Vec<Robot> {
+        [
+            RobotDescription::scara(),
+            RobotDescription::puma560(),
+            RobotDescription::chain12(),
+        ]
+        .into_iter()
+        .map(|d| Robot::new(d).unwrap())
+        .collect()
+    }
+
+    /// Deterministic pseudo-random numbers in [−1, 1) (no dev-dependency needed).
+    fn sample(seed: &mut u64, len: usize, scale: f64) -> Vec<f64> {
+        (0..len)
+            .map(|_| {
+                *seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                scale * (((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn mass_matrix_is_symmetric_positive_definite() {
+        let mut seed = 1;
+        for robot in robots() {
+            let mut ws = robot.workspace();
+            for _ in 0..20 {
+                let q = sample(&mut seed, robot.joint_count(), 2.0);
+                let d = crba(&robot, &mut ws, &q).clone();
+                assert_close(d.as_slice(), d.transpose().as_slice(), 1e-15, 0.0);
+                let eigenvalues = d.symmetric_eigenvalues();
+                assert!(eigenvalues.min() > 0.0, "{eigenvalues}");
+            }
+        }
+    }
+
+    #[test]
+    fn rnea_equals_d_ddq_plus_c_dq_plus_g() {
+        let mut seed = 2;
+        for robot in robots() {
+            let n = robot.joint_count();
+            let mut ws = robot.workspace();
+            for _ in 0..20 {
+                let q = sample(&mut seed, n, 2.0);
+                let dq = sample(&mut seed, n, 1.5);
+                let ddq = sample(&mut seed, n, 3.0);
+                let tau = rnea(&robot, &mut ws, &q, &dq, &ddq).clone();
+                let d = crba(&robot, &mut ws, &q).clone();
+                let c = coriolis_vector(&robot, &mut ws, &q, &dq).clone();
+                let g = gravity_vector(&robot, &mut ws, &q).clone();
+                let expected = &d * DVector::from_column_slice(&ddq) + &c + &g;
+                assert_close(tau.as_slice(), expected.as_slice(), 1e-10, 1e-11);
+                let nle = nonlinear_effects(&robot, &mut ws, &q, &dq).clone();
+                assert_close(nle.as_slice(), (c + g).as_slice(), 1e-12, 1e-12);
+                // Forward dynamics inverts it.
+                let back = forward_dynamics(&robot, &mut ws, &q, &dq, tau.as_slice()).unwrap();
+                assert_close(back.as_slice(), &ddq, 1e-8, 1e-9);
+            }
+        }
+    }
+
+    /// q'ᵀ (Ḋ − 2C) q' = 0, with Ḋ = dD/dt along q' by central differences.
+    #[test]
+    fn coriolis_vector_satisfies_skew_symmetry_property() {
+        let mut seed = 3;
+        for robot in robots() {
+            let n = robot.joint_count();
+            let mut ws = robot.workspace();
+            for _ in 0..20 {
+                let q = sample(&mut seed, n, 2.0);
+                let dq = DVector::from_vec(sample(&mut seed, n, 1.5));
+                let eps = 1e-6;
+                let shifted = |s: f64| -> Vec<f64> {
+                    q.iter().zip(dq.iter()).map(|(q, v)| q + s * v).collect()
+                };
+                let d_plus: DMatrix<f64> = crba(&robot, &mut ws, &shifted(eps)).clone();
+                let d_minus: DMatrix<f64> = crba(&robot, &mut ws, &shifted(-eps)).clone();
+                let d_dot = (d_plus - d_minus) / (2.0 * eps);
+                let c = coriolis_vector(&robot, &mut ws, &q, dq.as_slice()).clone();
+                let lhs = dq.dot(&(&d_dot * &dq));
+                let rhs = 2.0 * dq.dot(&c);
+                let scale = lhs.abs().max(rhs.abs()).max(1e-3);
+                assert!(
+                    (lhs - rhs).abs() < 1e-7 * scale,
+                    "{}: q'ᵀḊq' = {lhs}, 2 q'ᵀCq' = {rhs}",
+                    robot.description().name
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn one_link_pendulum_matches_closed_form() {
+        let (l, lc, m, izz, g0) = (0.7, 0.3, 2.5, 0.04, 9.81);
+        let robot = Robot::new(planar_arm(vec![planar_link(l, lc, m, izz)], g0)).unwrap();
+        let mut ws = robot.workspace();
+        for &(q, dq, ddq) in &[(0.0, 0.0, 0.0), (0.4, 1.3, -2.0), (-2.1, -0.7, 5.0)] {
+            let inertia = izz + m * lc * lc;
+            let gravity = m * g0 * lc * f64::cos(q);
+            let tau = rnea(&robot, &mut ws, &[q], &[dq], &[ddq])[0];
+            assert_relative_eq!(tau, inertia * ddq + gravity, epsilon = 1e-12);
+            assert_relative_eq!(
+                crba(&robot, &mut ws, &[q])[(0, 0)],
+                inertia,
+                epsilon = 1e-14
+            );
+            assert_relative_eq!(
+                coriolis_vector(&robot, &mut ws, &[q], &[dq])[0],
+                0.0,
+                epsilon = 1e-14
+            );
+            assert_relative_eq!(
+                potential_energy(&robot, &mut ws, &[q]),
+                m * g0 * lc * f64::sin(q),
+                epsilon = 1e-12
+            );
+        }
+    }
+
+    /// Spong, Hutchinson & Vidyasagar, "Robot Modeling and Control", §7.4 (two-link planar
+    /// elbow arm).
+    #[test]
+    fn two_link_planar_arm_matches_textbook() {
+        let (l1, lc1, m1, i1) = (0.8, 0.35, 3.0, 0.09);
+        let (l2, lc2, m2, i2) = (0.6, 0.25, 1.7, 0.05);
+        let g0 = 9.81;
+        let robot = Robot::new(planar_arm(
+            vec![planar_link(l1, lc1, m1, i1), planar_link(l2, lc2, m2, i2)],
+            g0,
+        ))
+        .unwrap();
+        let mut ws = robot.workspace();
+        let mut seed = 4;
+        for _ in 0..20 {
+            let q = sample(&mut seed, 2, 3.0);
+            let dq = sample(&mut seed, 2, 2.0);
+            let ddq = sample(&mut seed, 2, 4.0);
+            let c2 = q[1].cos();
+            let d11 = m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * c2) + i1 + i2;
+            let d12 = m2 * (lc2 * lc2 + l1 * lc2 * c2) + i2;
+            let d22 = m2 * lc2 * lc2 + i2;
+            let h = -m2 * l1 * lc2 * q[1].sin();
+            let g1 = (m1 * lc1 + m2 * l1) * g0 * q[0].cos() + m2 * lc2 * g0 * (q[0] + q[1]).cos();
+            let g2 = m2 * lc2 * g0 * (q[0] + q[1]).cos();
+            let tau1 = d11 * ddq[0] + d12 * ddq[1] + h * (2.0 * dq[0] * dq[1] + dq[1] * dq[1]) + g1;
+            let tau2 = d12 * ddq[0] + d22 * ddq[1] - h * dq[0] * dq[0] + g2;
+            let tau = rnea(&robot, &mut ws, &q, &dq, &ddq).clone();
+            assert_relative_eq!(tau[0], tau1, epsilon = 1e-11);
+            assert_relative_eq!(tau[1], tau2, epsilon = 1e-11);
+            let d = crba(&robot, &mut ws, &q);
+            assert_relative_eq!(d[(0, 0)], d11, epsilon = 1e-13);
+            assert_relative_eq!(d[(0, 1)], d12, epsilon = 1e-13);
+            assert_relative_eq!(d[(1, 1)], d22, epsilon = 1e-13);
+        }
+    }
+
+    #[test]
+    fn scara_gravity_follows_spec_convention() {
+        let robot = Robot::scara();
+        let mut ws = robot.workspace();
+        let g = gravity_vector(&robot, &mut ws, &[0.3, -0.2, 0.1, 0.5]).clone();
+        // SPEC §1: z2 points down, so g3 = −(m3 + m4) 9.81 N; the other axes are vertical.
+        assert_relative_eq!(g[2], -(2.35 + 0.38) * 9.81, epsilon = 1e-12);
+        for i in [0, 1, 3] {
+            assert!(g[i].abs() < 1e-12, "g[{i}] = {}", g[i]);
+        }
+    }
+
+    #[test]
+    fn singular_mass_matrix_is_reported() {
+        let mut d = RobotDescription::scara();
+        d.joints[3].link.mass = 0.0;
+        d.joints[3].link.inertia.zz = 0.0;
+        let robot = Robot::new(d).unwrap();
+        let mut ws = robot.workspace();
+        let zero = [0.0; 4];
+        assert_eq!(
+            forward_dynamics(&robot, &mut ws, &zero, &zero, &zero),
+            Err(3)
+        );
+    }
+}
