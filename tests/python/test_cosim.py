@@ -300,3 +300,17 @@ def test_paper_scenario_s1_runs(tmp_path):
     print("max errors   ", [f"{e[k[i], i]:+.4g}" for i in range(N_J)], " paper: 0.049, -0.069, 0.007, 0.005")
     print("max currents ", [f"{ia[kc[i], i]:+.4g}" for i in range(N_J)], " paper: 0.61, 0.53, -3.7, 0.003")
     assert (tmp_path / "s1.csv").stat().st_size > 0
+
+
+@needs_trajectory
+def test_trajectory_fmu_gives_eqs_41_42_at_mid_time():
+    """Eqs. (41)-(42) at t = t_f/2 = 7.5 s: half way, pi/4 rad and 0.05 pi m, at the peak velocity."""
+    from fmpy import simulate_fmu
+
+    out = simulate_fmu(str(PATHS["trajectory"]), stop_time=7.5, output_interval=0.5, validate=True)
+    assert out["time"][-1] == 7.5
+    expected = [np.pi / 4, np.pi / 4, 0.05 * np.pi, np.pi / 4]
+    for i, q in enumerate(expected, start=1):
+        assert abs(out[f"q_ref[{i}]"][-1] - q) <= 1e-12
+        assert abs(out[f"dq_ref[{i}]"][-1] - 1.5 * 2 * q / 15.0) <= 1e-12
+        assert abs(out[f"ddq_ref[{i}]"][-1]) <= 1e-12
