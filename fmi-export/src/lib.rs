@@ -18,6 +18,7 @@ mod model;
 pub mod snapshot;
 #[cfg(test)]
 mod test_model;
+pub mod testing;
 mod values;
 
 pub use instance::{FmuType, Instance, LOG_CATEGORIES, Log, StatusKind};
