@@ -388,16 +388,26 @@ def simulate_loop(
     record: Mapping[str, Sequence[str]] | None = None,
     csv_path: str | Path | None = None,
     logging_on: bool = False,
+    progress: Callable[[float, float], None] | None = None,
+    progress_every: int = 100,
+    time_grid: str = "float",
 ) -> CosimResult:
     """Run the closed loop from start_time to stop_time with communication step `step`.
 
     *_params: name -> value, set in initialization mode (Booleans via setBoolean; array values are
     expanded to structured names, see expand_params). phi: None, a constant (scalar or n values)
     or a function t -> n values for the plant's phi[i] inputs. record: {role: [extra Real names]}.
-    csv_path: also write the results there. Returns a CosimResult.
+    csv_path: also write the results there. progress: called as progress(t, t_stop) after every
+    `progress_every` communication steps and after the last one (for progress displays; it must
+    not touch the FMUs). time_grid: "float" (default) t_k = start + k*step, every doStep with
+    `step`; "ns" libcosim's clock: times are integer nanoseconds, t_k = (start_ns + k*step_ns)/1e9
+    and doStep(t_k, t_k+1 - t_k) (so the step varies by an ulp); with order="delayed" this
+    reproduces libcosim's fixed-step loop bit for bit (see libcosim.py). Returns a CosimResult.
     """
     if order not in ORDERS:
         raise CosimError(f"order must be one of {ORDERS}, got {order!r}")
+    if time_grid not in ("float", "ns"):
+        raise CosimError(f"time_grid must be 'float' or 'ns', got {time_grid!r}")
     h = float(step)
     t0 = float(start_time)
     if not (h > 0.0 and math.isfinite(h)):
@@ -494,7 +504,15 @@ def simulate_loop(
             "controller_in": np.empty((n_pts, s_ctrl.n)),
             "plant_in": np.empty((n_pts, s_plant.n)),
         }
-        times = t0 + h * np.arange(n_pts)
+        if time_grid == "ns":
+            h_ns, t0_ns = round(h * 1e9), round(t0 * 1e9)
+            if h_ns <= 0 or abs(h_ns - h * 1e9) > 1e-3 or abs(t0_ns - t0 * 1e9) > 1e-3:
+                raise CosimError(f"time_grid='ns' needs whole nanoseconds; step {h!r}, start {t0!r}")
+            times = (t0_ns + np.arange(n_pts, dtype=np.int64) * h_ns) / 1e9
+            steps = np.diff(times)
+        else:
+            times = t0 + h * np.arange(n_pts)
+            steps = np.full(max(n_steps, 0), h)
         r_traj, r_ctrl, r_plant = rec["trajectory"], rec["controller"], rec["plant"]
         r_cin, r_pin = rec["controller_in"], rec["plant_in"]
         yt, yc, yp = g_traj.values, g_ctrl.values, g_plant.values
@@ -536,20 +554,29 @@ def simulate_loop(
             r_pin[k] = up
 
         exchange_in_dependency_order(0, float(times[0]))
+        every = max(1, int(progress_every))
+        if progress is not None:
+            progress(float(times[0]), t_stop)
         if order == "sample-hold":
             for k in range(n_steps):
                 t = float(times[k])
-                ts.doStep(t, h)
-                cs.doStep(t, h)
-                ps.doStep(t, h)
+                hk = float(steps[k])
+                ts.doStep(t, hk)
+                cs.doStep(t, hk)
+                ps.doStep(t, hk)
                 exchange_in_dependency_order(k + 1, float(times[k + 1]))
+                if progress is not None and ((k + 1) % every == 0 or k + 1 == n_steps):
+                    progress(float(times[k + 1]), t_stop)
         else:
             for k in range(n_steps):
                 t = float(times[k])
-                ts.doStep(t, h)
-                cs.doStep(t, h)
-                ps.doStep(t, h)
+                hk = float(steps[k])
+                ts.doStep(t, hk)
+                cs.doStep(t, hk)
+                ps.doStep(t, hk)
                 exchange_jacobi(k + 1, float(times[k + 1]))
+                if progress is not None and ((k + 1) % every == 0 or k + 1 == n_steps):
+                    progress(float(times[k + 1]), t_stop)
 
         # ---- results ------------------------------------------------------------------------
         values: dict[str, np.ndarray] = {}
@@ -569,6 +596,7 @@ def simulate_loop(
             step=h,
             wall_time=_time.perf_counter() - wall0,
             info={
+                "time_grid": time_grid,
                 "fmus": {role: str(f.path) for role, f in fmus.items()},
                 "model_names": {role: f.md.modelName for role, f in fmus.items()},
                 "controller_inputs_from_trajectory": [ctrl_in[p] for p, _ in from_traj],

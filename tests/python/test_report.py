@@ -1,0 +1,216 @@
+"""`python -m fjrobot.report` on the real FMUs, short stop time: every promised file is there.
+
+Runs the command as the project runs it (a subprocess, from the repository root) for 0.5 s of
+simulated time and checks report.md (each section), the PNG figures (valid, non-empty), the CSVs
+(time and every recorded variable, one row per communication point) and summary.json (keys),
+for S1, S1-stable and S2; then the failure paths: a stability analysis that fails or proposes no
+design skips S1-stable with a clear message and a non-zero exit status.
+
+S1-stable needs a design alpha. The stability bin (`cargo run -p stability`) is run once; if its
+design exists, the full-report test uses that JSON; if the analysis proposes no stable design, the
+full-report test is given a minimal hand-written stability JSON (other schema, design alpha =
+paper alpha / 10, marked as a test fixture) so the S1-stable plumbing is still exercised, and
+test_report_with_the_real_analysis checks the skip path on the real one.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from fjrobot.cosim import fmu_paths
+
+REPO = Path(__file__).resolve().parents[2]
+PATHS = fmu_paths()
+MISSING = [PATHS[k].name for k in ("trajectory", "dafc", "mfpic", "plant") if not PATHS[k].is_file()]
+pytestmark = pytest.mark.skipif(bool(MISSING), reason=f"FMUs missing in {PATHS['plant'].parent}: {MISSING}")
+
+STOP, STEP = 0.5, 1e-3
+N_J = 4
+SECTIONS = ["# Paper report", "## Runs", "## Per-scenario results", "### S1 —", "### S1-stable —", "### S2 —",
+            "## Stability analysis (SPEC §6)", "## DAFC (as written, stable design) vs MFPIC", "## Diagnostic runs",
+            "## Differences from the paper",
+            "## Environment"]
+PNG = {
+    "S1": ["fig3-4_trajectories", "fig5_errors", "fig6_voltages", "fig7_currents", "fig8_yhat"],
+    "S1-stable": ["fig3-4_trajectories", "fig5_errors", "fig6_voltages", "fig7_currents", "fig8_yhat"],
+    "S2": ["fig3-4_trajectories", "fig10_errors", "fig11_voltages", "fig11_torque", "fig7_currents"],
+}
+JOINT_KEYS = {"joint", "max_abs_e", "max_e_signed", "t_max_e", "rms_e", "max_i_signed", "max_abs_i", "rms_i",
+              "peak_abs_v", "peak_v_signed", "rms_v", "t_sat", "frac_sat", "first_sat", "v_max"}
+
+
+def run_report(out: Path, *extra: str, scenarios: str = "S1,S1-stable,S2", timeout: float = 1800) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO / "python"), os.environ.get("PYTHONPATH", "")]))
+    cmd = [sys.executable, "-m", "fjrobot.report", "--fmu-dir", str(PATHS["plant"].parent), "--out", str(out),
+           "--stop-time", str(STOP), "--step", str(STEP), "--scenarios", scenarios, *extra]
+    return subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def real_analysis(tmp_path_factory):
+    """The stability bin's own JSON (None if cargo is unavailable or the bin fails)."""
+    if shutil.which("cargo") is None:
+        return None
+    path = tmp_path_factory.mktemp("stability") / "stability.json"
+    proc = subprocess.run(["cargo", "run", "--release", "-q", "-p", "stability", "--", "--json", str(path)],
+                          cwd=REPO, capture_output=True, text=True, timeout=1800)
+    if proc.returncode != 0 or not path.is_file():
+        return None
+    return path
+
+
+@pytest.fixture(scope="module")
+def design_json(real_analysis, tmp_path_factory):
+    """A stability JSON with a design alpha: the real one if it has a design, else a fixture."""
+    if real_analysis is not None:
+        doc = json.loads(real_analysis.read_text())
+        if isinstance(doc.get("design"), dict) and doc["design"].get("alpha"):
+            return real_analysis, "real"
+    path = tmp_path_factory.mktemp("stability-fixture") / "fixture.json"
+    path.write_text(json.dumps({
+        "comment": "test fixture, not an analysis result",
+        "paper": {"alpha": [200, 600, 500, 400], "spectral_radius": 1.01},
+        "design": {"alpha": [20, 60, 50, 40], "spectral_radius": 0.999},
+    }))
+    return path, "fixture"
+
+
+@pytest.fixture(scope="module")
+def full_report(design_json, tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    proc = run_report(out, "--stability-json", str(design_json[0]))
+    return out, proc
+
+
+def read_csv_header(path: Path) -> tuple[list[str], int]:
+    with path.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], len(rows) - 1
+
+
+def test_full_report_exit_status_and_progress(full_report):
+    out, proc = full_report
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    # a progress line per scenario with simulated time / stop time and the wall time
+    for sc in ("S1", "S1-stable", "S2"):
+        assert f"[{sc}] t =   {STOP:.3f} / {STOP:g} s (100.0 %), wall" in proc.stderr
+
+
+def test_full_report_markdown_sections(full_report):
+    out, _ = full_report
+    md = (out / "report.md").read_text()
+    for s in SECTIONS:
+        assert s in md, s
+    # a per-joint table per scenario, beside the paper's numbers
+    assert md.count("| joint | max abs(e) | signed max e | paper max e |") == 3
+    assert "0.049 rad" in md and "-0.069 rad" in md and "0.25 rad" in md  # the paper's values quoted
+    # wall times reported
+    assert "wall time" in md
+    for sc in ("S1", "S1-stable", "S2"):
+        for f in PNG[sc]:
+            assert f"]({sc}_{f}.png)" in md
+
+
+def test_full_report_figures(full_report):
+    out, _ = full_report
+    for sc, names in PNG.items():
+        for f in names:
+            p = out / f"{sc}_{f}.png"
+            assert p.is_file(), p
+            data = p.read_bytes()
+            assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, (p, len(data))
+    assert (out / "compare_errors.png").stat().st_size > 10_000
+
+
+def test_full_report_csvs(full_report):
+    out, _ = full_report
+    n_rows = int(round(STOP / STEP)) + 1
+    for sc, ctrl_only in (("S1", "yhat"), ("S1-stable", "yhat"), ("S2", "tau_d")):
+        header, rows = read_csv_header(out / f"{sc}.csv")
+        assert rows == n_rows
+        assert header[0] == "time"
+        for i in range(1, N_J + 1):
+            for name in (f"trajectory.q_ref[{i}]", f"trajectory.dq_ref[{i}]", f"plant.q[{i}]", f"plant.dq[{i}]",
+                         f"plant.i_a[{i}]", f"plant.tau_s[{i}]", f"plant.v[{i}]", f"controller.v[{i}]",
+                         f"controller.q[{i}]"):
+                assert name in header, (sc, name)
+        if ctrl_only == "yhat":
+            assert all(f"controller.yhat[{i},{l}]" in header for i in range(1, N_J + 1) for l in range(1, 10))
+        else:
+            assert all(f"controller.tau_d[{i}]" in header for i in range(1, N_J + 1))
+            assert all(f"controller.tau_s[{i}]" in header for i in range(1, N_J + 1))
+
+
+def test_full_report_summary_json(full_report, design_json):
+    out, _ = full_report
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("generated", "fmu_dir", "stop_time", "step", "order", "units", "paper", "stability", "scenarios",
+                "differences", "failed", "exit_code", "wall_time", "holding_point", "diagnostics"):
+        assert key in s, key
+    assert s["exit_code"] == 0 and s["failed"] == []
+    assert s["units"] == ["rad", "rad", "m", "rad"]
+    st = s["stability"]
+    assert st["ok"] and st["design_alpha"] and len(st["design_alpha"]) == N_J
+    for sc in ("S1", "S1-stable", "S2"):
+        d = s["scenarios"][sc]
+        assert d["status"] == "ok" and d["wall_time"] > 0
+        assert d["csv"] == f"{sc}.csv" and len(d["figures"]) >= 5
+        assert len(d["joints"]) == N_J
+        for j in d["joints"]:
+            assert JOINT_KEYS <= set(j), JOINT_KEYS - set(j)
+            assert j["max_abs_e"] == pytest.approx(abs(j["max_e_signed"]))
+            assert 0.0 <= j["t_sat"] <= STOP
+    assert s["scenarios"]["S1-stable"]["params"] == {"alpha": st["design_alpha"]}
+    assert s["scenarios"]["S1"]["params"] == {}
+    diag = {d["name"]: d for d in s["diagnostics"]}
+    for name in ("S1 from equilibrium", "S1-stable from equilibrium", "S2 from equilibrium", "S1-stable, delayed exchange"):
+        assert diag[name]["status"] == "ok" and len(diag[name]["joints"]) == N_J, name
+    assert s["holding_point"]["i_a"][2] < 0  # motor 3 holds links 3-4 against gravity (SPEC §1 sign)
+    topics = [d["topic"] for d in s["differences"]]
+    assert any(t.startswith("S1 as written") for t in topics)
+    assert any(t.startswith("S2") for t in topics)
+    assert any("ŷ" in t for t in topics)
+
+
+def test_report_stability_failure_skips_s1_stable(tmp_path):
+    bad = tmp_path / "broken.json"
+    bad.write_text("{ not json")
+    out = tmp_path / "out"
+    proc = run_report(out, "--stability-json", str(bad))
+    assert proc.returncode != 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["scenarios"]["S1-stable"]["status"] == "skipped"
+    assert s["scenarios"]["S1"]["status"] == "ok" and s["scenarios"]["S2"]["status"] == "ok"
+    assert s["failed"] == ["S1-stable"] and s["exit_code"] == proc.returncode
+    md = (out / "report.md").read_text()
+    assert "The stability analysis failed" in md
+    assert "S1-stable" in md and "Not run (skipped)" in md
+    assert (out / "S1.csv").is_file() and (out / "S2.csv").is_file() and not (out / "S1-stable.csv").exists()
+
+
+def test_report_with_the_real_analysis(real_analysis, tmp_path):
+    """The report runs the stability bin itself; S1-stable runs iff the analysis has a design."""
+    if real_analysis is None:
+        pytest.skip("the stability bin is not available")
+    out = tmp_path / "out"
+    proc = run_report(out, scenarios="S1-stable")
+    s = json.loads((out / "summary.json").read_text())
+    st = s["stability"]
+    assert st["ran"], st["message"]
+    assert st["paper_spectral_radius"] is not None and st["paper_modes"]
+    assert (out / "stability.json").is_file()
+    if st["ok"]:
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        assert s["scenarios"]["S1-stable"]["status"] == "ok"
+    else:
+        assert proc.returncode != 0
+        assert s["scenarios"]["S1-stable"]["status"] == "skipped"
+        assert "No stable design" in (out / "report.md").read_text()
