@@ -15,6 +15,7 @@ Plant.fmu; the MFPIC tests also need Mfpic.fmu. Checks:
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -314,3 +315,37 @@ def test_trajectory_fmu_gives_eqs_41_42_at_mid_time():
         assert abs(out[f"q_ref[{i}]"][-1] - q) <= 1e-12
         assert abs(out[f"dq_ref[{i}]"][-1] - 1.5 * 2 * q / 15.0) <= 1e-12
         assert abs(out[f"ddq_ref[{i}]"][-1]) <= 1e-12
+
+
+def _run_in_child(controller, order):
+    """The closed loop in a fresh Python process; returns every recorded array."""
+    import json
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, json, numpy as np; sys.path.insert(0, sys.argv[1]);"
+        "from fjrobot.cosim import fmu_paths, simulate_loop; p = fmu_paths();"
+        f"r = simulate_loop(p['trajectory'], p['{controller}'], p['plant'], stop_time=1.0, step=1e-3, order='{order}');"
+        "print(json.dumps({k: np.asarray(v).tobytes().hex() for k, v in r.values.items()}))"
+    )
+    import fjrobot
+
+    python_dir = str(Path(fjrobot.__file__).resolve().parents[1])
+    out = subprocess.run([sys.executable, "-c", code, python_dir], capture_output=True, text=True, check=True)
+    return json.loads(out.stdout)
+
+
+@needs_loop
+@needs_mfpic
+@pytest.mark.parametrize("controller,order", [("dafc", "sample-hold"), ("dafc", "delayed"), ("mfpic", "sample-hold")])
+def test_closed_loop_is_deterministic_across_runs_and_processes(controller, order):
+    """Two runs in this process and one in another give the same bits for every variable."""
+    first, second = run(controller, 1.0, order), run(controller, 1.0, order)
+    assert first.values.keys() == second.values.keys()
+    for name in first.values:
+        assert np.array_equal(first.values[name].view(np.uint64), second.values[name].view(np.uint64)), name
+    other = _run_in_child(controller, order)
+    assert other.keys() == first.values.keys()
+    for name, hexed in other.items():
+        assert np.asarray(first.values[name]).tobytes().hex() == hexed, name
