@@ -90,3 +90,57 @@ impl<M: Model> StepLoop<M> {
         }
     }
 }
+
+/// A global allocator that counts allocations, for tests that the hot path allocates nothing.
+pub struct CountingAllocator;
+
+/// Allocations made through [`CountingAllocator`] since the start of the process.
+pub static ALLOCATIONS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+// SAFETY: forwards every call to the system allocator unchanged; only counts.
+#[allow(unsafe_code)]
+unsafe impl std::alloc::GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+}
+
+/// Steps `M` 1000 times at 1 ms through the layer (set inputs, get outputs, doStep, get
+/// outputs) and returns how many allocations that made, after 10 steps of warm-up. Meaningful
+/// only in a test binary whose global allocator is [`CountingAllocator`]
+/// (see [`allocation_test!`](crate::allocation_test)).
+pub fn allocations_per_1000_steps<M: Model>() -> usize {
+    use std::sync::atomic::Ordering;
+    let mut fmu = StepLoop::<M>::new(1e-3);
+    let input = |j: usize, t: f64| 0.5 * (j as f64 + 1.0) * (3.0 * t).sin() - 0.2;
+    fmu.run(10, input);
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    fmu.run(1000, input);
+    let count = ALLOCATIONS.load(Ordering::Relaxed) - before;
+    assert!(fmu.output_values.iter().all(|x| x.is_finite()));
+    count
+}
+
+/// A test binary proving that a model's communication step allocates nothing:
+/// `fmi_export::allocation_test!(my_crate::MyModel);` in `tests/no_allocation.rs`.
+#[macro_export]
+macro_rules! allocation_test {
+    ($model:ty) => {
+        #[global_allocator]
+        static COUNTING: $crate::testing::CountingAllocator = $crate::testing::CountingAllocator;
+
+        #[test]
+        fn a_communication_step_allocates_nothing() {
+            assert_eq!(
+                $crate::testing::allocations_per_1000_steps::<$model>(),
+                0,
+                "allocations in 1000 steps"
+            );
+        }
+    };
+}
