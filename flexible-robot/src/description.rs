@@ -63,6 +63,12 @@ pub struct RobotDescription {
     pub gravity: [f64; 3],
     /// Joints 1..n, base to tip.
     pub joints: Vec<JointDescription>,
+    /// Largest internal integration step (s) this robot's dynamics need, when the integrator's
+    /// default ([`IntegratorSettings::DEFAULT_MAX_INTERNAL_STEP`](crate::IntegratorSettings),
+    /// converged for the SCARA) is not enough: optional, the Plant FMU's default of its
+    /// `max_internal_step` parameter.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_internal_step: Option<f64>,
 }
 
 /// One DH row with the link it moves and the motor that drives it.
@@ -233,6 +239,9 @@ impl RobotDescription {
         if self.joints.is_empty() {
             return Err(Error::NoJoints);
         }
+        if let Some(step) = self.max_internal_step {
+            positive("max_internal_step", step)?;
+        }
         for (i, joint) in self.joints.iter().enumerate() {
             let p = format!("joints[{i}]");
             finite(&format!("{p}.theta"), joint.theta)?;
@@ -322,7 +331,7 @@ fn non_negative(field: &str, value: f64) -> Result<(), Error> {
 /// Checks that each table holds exactly the schema's keys, so that the error can name the
 /// field by its full path (serde alone reports only the key, not where it is).
 fn check_schema(root: &toml::Table) -> Result<(), Error> {
-    check_keys(root, "", ROBOT_FIELDS)?;
+    check_keys_with_optional(root, "", ROBOT_FIELDS, OPTIONAL_ROBOT_FIELDS)?;
     let joints = match &root["joints"] {
         toml::Value::Array(joints) => joints,
         other => return Err(wrong_type("joints", "an array of tables", other)),
@@ -370,7 +379,19 @@ fn wrong_type(path: &str, expected: &str, got: &toml::Value) -> Error {
     }
 }
 
+/// Keys of the top level that may be absent.
+const OPTIONAL_ROBOT_FIELDS: &[&str] = &["max_internal_step"];
+
 fn check_keys(table: &toml::Table, path: &str, fields: &[&str]) -> Result<(), Error> {
+    check_keys_with_optional(table, path, fields, &[])
+}
+
+fn check_keys_with_optional(
+    table: &toml::Table,
+    path: &str,
+    fields: &[&str],
+    optional: &[&str],
+) -> Result<(), Error> {
     let join = |key: &str| {
         if path.is_empty() {
             key.to_owned()
@@ -378,10 +399,16 @@ fn check_keys(table: &toml::Table, path: &str, fields: &[&str]) -> Result<(), Er
             format!("{path}.{key}")
         }
     };
-    if let Some(unknown) = table.keys().find(|k| !fields.contains(&k.as_str())) {
+    let known = |k: &str| fields.contains(&k) || optional.contains(&k);
+    if let Some(unknown) = table.keys().find(|k| !known(k.as_str())) {
         return Err(Error::UnknownField {
             field: join(unknown),
-            expected: fields.join(", "),
+            expected: fields
+                .iter()
+                .chain(optional)
+                .copied()
+                .collect::<Vec<_>>()
+                .join(", "),
         });
     }
     if let Some(missing) = fields.iter().find(|f| !table.contains_key(**f)) {
@@ -395,6 +422,27 @@ fn check_keys(table: &toml::Table, path: &str, fields: &[&str]) -> Result<(), Er
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_optional_internal_step_is_checked() {
+        assert_eq!(RobotDescription::scara().max_internal_step, None);
+        assert_eq!(RobotDescription::puma560().max_internal_step, Some(1e-4));
+        let with = |line: &str| scara_with(|t| *t = format!("{line}\n{t}"));
+        assert_eq!(
+            with("max_internal_step = 2e-4").unwrap().max_internal_step,
+            Some(2e-4)
+        );
+        let error = with("max_internal_step = -1.0").unwrap_err().to_string();
+        assert!(
+            error.contains("max_internal_step must be positive"),
+            "{error}"
+        );
+        let error = with("max_internal_stp = 1e-4").unwrap_err().to_string();
+        assert!(
+            error.contains("max_internal_stp is not a known field"),
+            "{error}"
+        );
+    }
 
     fn scara_with(edit: impl FnOnce(&mut String)) -> Result<RobotDescription, Error> {
         let mut text = SCARA_TOML.to_owned();

@@ -49,6 +49,7 @@ pub(crate) fn planar_arm(links: Vec<JointDescription>, g: f64) -> RobotDescripti
         name: "planar arm".to_owned(),
         gravity: [0.0, -g, 0.0],
         joints: links,
+        max_internal_step: None,
     }
 }
 

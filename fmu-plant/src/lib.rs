@@ -401,9 +401,14 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
     let max_internal_step = v.real_bounded(
         "max_internal_step",
         Some("s"),
-        Role::Parameter(IntegratorSettings::DEFAULT_MAX_INTERNAL_STEP),
+        Role::Parameter(
+            robot
+                .max_internal_step
+                .unwrap_or(IntegratorSettings::DEFAULT_MAX_INTERNAL_STEP),
+        ),
         Some((1e-9, 1.0)),
-        "Largest internal integration step; each communication step is split into equal steps no larger",
+        "Largest internal integration step; each communication step is split into equal steps no larger \
+         (default: the robot description's max_internal_step, else 0.5 ms, converged for the SCARA)",
     );
     let integration_method = v.integer_parameter(
         "integration_method",
@@ -703,6 +708,19 @@ mod tests {
             robot,
             "start values reproduce the description"
         );
+    }
+
+    #[test]
+    fn the_internal_step_defaults_to_the_robots_own() {
+        let start = |robot: &RobotDescription| {
+            let (layout, variables) = declare(robot);
+            variables.start_values().real(layout.max_internal_step)
+        };
+        assert_eq!(
+            start(&RobotDescription::scara()),
+            IntegratorSettings::DEFAULT_MAX_INTERNAL_STEP
+        );
+        assert_eq!(start(&RobotDescription::puma560()), 1e-4);
     }
 
     #[test]

@@ -212,7 +212,10 @@ def parse_robot(doc: dict[str, Any] | str, source: str = "<robot>") -> Robot:
             doc = tomllib.loads(doc)
         except tomllib.TOMLDecodeError as exc:
             raise RobotDescriptionError(f"{source}: invalid TOML: {exc}") from exc
-    _check_keys(doc, source, ("gravity", "joints"), ("name",))
+    _check_keys(doc, source, ("gravity", "joints"), ("name", "max_internal_step"))
+    step = doc.get("max_internal_step")
+    if step is not None and not (isinstance(step, (int, float)) and not isinstance(step, bool) and math.isfinite(step) and step > 0):
+        raise _err(f"{source}.max_internal_step", f"must be a positive number of seconds (got {step!r})")
     name = doc.get("name", "")
     if not isinstance(name, str):
         raise _err(f"{source}.name", "expected a string")
