@@ -66,8 +66,9 @@ pub struct RobotDescription {
     /// Largest internal integration step (s) this robot's dynamics need, when the integrator's
     /// default ([`IntegratorSettings::DEFAULT_MAX_INTERNAL_STEP`](crate::IntegratorSettings),
     /// converged for the SCARA) is not enough: optional, the Plant FMU's default of its
-    /// `max_internal_step` parameter.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// `max_internal_step` parameter. (No `skip_serializing_if`: the FMU state's postcard
+    /// encoding is not self-describing and needs every field; TOML omits `None` by itself.)
+    #[serde(default)]
     pub max_internal_step: Option<f64>,
 }
 
@@ -442,6 +443,15 @@ mod tests {
             error.contains("max_internal_stp is not a known field"),
             "{error}"
         );
+        for robot in [RobotDescription::scara(), RobotDescription::puma560()] {
+            let toml = robot.to_toml_string().unwrap();
+            assert_eq!(RobotDescription::from_toml_str(&toml).unwrap(), robot);
+            let bytes = postcard::to_stdvec(&robot).unwrap();
+            assert_eq!(
+                postcard::from_bytes::<RobotDescription>(&bytes).unwrap(),
+                robot
+            );
+        }
     }
 
     fn scara_with(edit: impl FnOnce(&mut String)) -> Result<RobotDescription, Error> {
