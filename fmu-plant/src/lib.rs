@@ -13,7 +13,7 @@ use std::path::Path;
 
 use flexible_robot::{
     FlexibleJointPlant, IntegrationMethod, IntegratorSettings, JointDescription, JointKind,
-    PlantState, Robot, RobotDescription,
+    PlantState, Robot, RobotDescription, Workspace, gravity_vector,
 };
 use fmi_export::{
     BooleanRef, DefaultExperiment, IntegerRef, Interface, Model, RealRef, Role, Values, Variables,
@@ -322,6 +322,8 @@ struct Layout {
     start_at_equilibrium: BooleanRef,
     max_internal_step: RealRef,
     integration_method: IntegerRef,
+    /// The holding voltage at q0 (calculated parameter).
+    v_hold: RealRef,
 }
 
 fn index(name: &str, i: usize) -> String {
@@ -417,6 +419,19 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
         "Internal integrator: 1 = exponential RK4 (ETDRK4, exact for the stiff joint-local linear part), \
          2 = classic RK4",
     );
+    let v_hold = (0..n)
+        .map(|i| {
+            v.calculated_parameter(
+                &format!("v_hold[{}]", i + 1),
+                Some("V"),
+                &format!(
+                    "Voltage that holds the static equilibrium at q0 (SPEC 1): R Ia(0) = R r g(q0)/Km, \
+                     with phi = 0; 0 where Km = 0 (joint {})",
+                    i + 1
+                ),
+            )
+        })
+        .collect::<Vec<_>>()[0];
     let layout = Layout {
         joints: n,
         v: v_in,
@@ -428,6 +443,7 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
         start_at_equilibrium,
         max_internal_step,
         integration_method,
+        v_hold,
     };
     (layout, v)
 }
@@ -634,6 +650,19 @@ impl Model for Plant {
                 .map_err(|e| e.to_string())?;
         }
         plant.set_time(start_time);
+        // v_hold = R Ia(0) = R r g(q0)/Km (eq. (3) at rest); 0 where Km = 0 (no voltage holds).
+        let mut workspace = Workspace::new(plant.robot());
+        let gravity = gravity_vector(plant.robot(), &mut workspace, values.reals(q0, n));
+        let motors = plant.robot().motors();
+        for i in 0..n {
+            let km = motors.torque_constant[i];
+            let hold = if km > 0.0 {
+                motors.armature_resistance[i] * motors.gear_ratio[i] * gravity[i] / km
+            } else {
+                0.0
+            };
+            values.set_real(Self::at(self.layout.v_hold, i), hold);
+        }
         self.robot = description;
         self.plant = Some(plant);
         self.write_outputs(values)
@@ -721,6 +750,28 @@ mod tests {
             IntegratorSettings::DEFAULT_MAX_INTERNAL_STEP
         );
         assert_eq!(start(&RobotDescription::puma560()), 1e-4);
+    }
+
+    #[test]
+    fn the_holding_voltage_holds_the_equilibrium() {
+        let robot = RobotDescription::scara();
+        let (layout, variables) = declare(&robot);
+        let mut values = variables.start_values();
+        values.set_real(Plant::at(layout.initial_state[0], 1), 0.7);
+        let mut plant = Plant::new(&robot);
+        plant.initialize(&mut values, 0.0).unwrap();
+        let hold = values.reals(layout.v_hold, 4).to_vec();
+        let (m3, m4) = (robot.joints[2].link.mass, robot.joints[3].link.mass);
+        let motor = &robot.joints[2].motor;
+        // SPEC 1: g3 = -(m3 + m4) 9.81, Ia = r g3 / Km, v = R Ia.
+        let expected = motor.armature_resistance * motor.gear_ratio * (-(m3 + m4) * 9.81)
+            / motor.torque_constant;
+        assert!((hold[2] - expected).abs() < 1e-12, "{hold:?} vs {expected}");
+        assert_eq!(
+            [hold[0], hold[1], hold[3]],
+            [0.0; 3],
+            "no gravity torque on joints 1, 2, 4"
+        );
     }
 
     #[test]

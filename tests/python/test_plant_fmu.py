@@ -477,6 +477,8 @@ def test_equilibrium_start_stays_at_rest(which, q0, request):
     garbage = {b: np.full(n, 0.5) for b in ("dq0", "theta_m0", "dtheta_m0", "i_a0")}  # must be ignored
     with plant.instance({"q0": q0, **garbage, "start_at_equilibrium": True, "v": v_hold}) as inst:
         y0 = {b: inst.get(b) for b in OUTPUTS}
+        # The FMU's own holding voltage (calculated parameter) is the independent one.
+        np.testing.assert_allclose(inst.get("v_hold"), v_hold, rtol=1e-12, atol=1e-12)
         history = {b: [y0[b]] for b in OUTPUTS}
         for _ in range(1000):
             inst.step(1e-3)
