@@ -35,19 +35,30 @@ Use:
 
 from __future__ import annotations
 
-import ctypes
 import difflib
 import itertools
-import math
 import os
-import re
 import shutil
 import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
+
+from .wiring import (
+    INDEX_RE,
+    ROLES,
+    CosimError,
+    ModelDesc,
+    expand_params,
+    indexed_names,
+    phi_function,
+    positive_step,
+    settable_values,
+    whole_steps,
+    wire,
+)
 
 __all__ = [
     "ORDERS",
@@ -62,14 +73,7 @@ __all__ = [
 ]
 
 ORDERS = ("sample-hold", "delayed")
-ROLES = ("trajectory", "controller", "plant")
 FMU_FILES = {"trajectory": "Trajectory.fmu", "plant": "Plant.fmu", "dafc": "Dafc.fmu", "mfpic": "Mfpic.fmu"}
-
-_INDEX_RE = re.compile(r"^(?P<base>[^\[\]]+)\[(?P<idx>\d+(?:,\d+)*)\]$")
-
-
-class CosimError(RuntimeError):
-    """Wrong set-up of a co-simulation (unknown variable, missing connection, bad step...)."""
 
 
 def default_fmu_dir() -> Path:
@@ -84,6 +88,14 @@ def fmu_paths(fmu_dir: str | Path | None = None) -> dict[str, Path]:
     """{"trajectory", "plant", "dafc", "mfpic"} -> path in fmu_dir (existence not checked)."""
     d = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir()
     return {k: d / v for k, v in FMU_FILES.items()}
+
+
+def scenario_fmus(controller: str, fmu_dir: str | Path | None = None) -> tuple[Path, Path, Path]:
+    """(trajectory, controller, plant) FMU paths in fmu_dir; controller: "dafc" or "mfpic"."""
+    if controller not in ("dafc", "mfpic"):
+        raise CosimError(f"controller must be 'dafc' or 'mfpic', got {controller!r}")
+    p = fmu_paths(fmu_dir)
+    return p["trajectory"], p[controller], p["plant"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -120,7 +132,7 @@ class CosimResult:
         for key, arr in self.values.items():
             if not key.startswith(prefix):
                 continue
-            m = _INDEX_RE.match(key[len(prefix) :])
+            m = INDEX_RE.match(key[len(prefix) :])
             if m and m.group("base") == base:
                 out[tuple(int(s) for s in m.group("idx").split(","))] = arr
         if not out:
@@ -162,36 +174,6 @@ class CosimResult:
 
 
 # ---------------------------------------------------------------------------------------------
-# parameters
-# ---------------------------------------------------------------------------------------------
-
-
-def expand_params(params: Mapping[str, Any] | None, known: Iterable[str]) -> dict[str, Any]:
-    """Expand array shorthands into FMI structured names.
-
-    A name that is a variable is kept as is. Otherwise an array value is expanded with 1-based
-    indices: {"alpha": [1, 2]} -> {"alpha[1]": 1, "alpha[2]": 2}; {"yhat0": 4x9} -> "yhat0[i,l]".
-    Every resulting name must be a variable (unknown names raise CosimError).
-    """
-    known = set(known)
-    out: dict[str, Any] = {}
-    for name, value in (params or {}).items():
-        if name in known:
-            out[name] = value
-            continue
-        arr = np.asarray(value, dtype=object)
-        if arr.ndim == 0:
-            close = difflib.get_close_matches(name, sorted(known), n=5)
-            raise CosimError(f"unknown variable {name!r}; close matches: {close}")
-        for idx in np.ndindex(arr.shape):
-            full = f"{name}[{','.join(str(i + 1) for i in idx)}]"
-            if full not in known:
-                raise CosimError(f"{name!r} expands to {full!r}, which is not a variable")
-            out[full] = arr[idx]
-    return out
-
-
-# ---------------------------------------------------------------------------------------------
 # one FMU
 # ---------------------------------------------------------------------------------------------
 
@@ -220,20 +202,11 @@ class _RealIO:
             self.slave.fmi2SetReal(self.slave.component, self._vr, self.n, self._buf)
 
 
-class _Fmu:
+class _Fmu(ModelDesc):
     def __init__(self, path: str | Path, role: str, instance_name: str) -> None:
-        from fmpy import extract, read_model_description
+        from fmpy import extract
 
-        self.path = Path(path)
-        self.role = role
-        if not self.path.is_file():
-            raise CosimError(f"{role}: FMU not found: {self.path}")
-        self.md = read_model_description(str(self.path))
-        if self.md.fmiVersion != "2.0":
-            raise CosimError(f"{role}: {self.path.name} is FMI {self.md.fmiVersion}, not 2.0")
-        if self.md.coSimulation is None:
-            raise CosimError(f"{role}: {self.path.name} has no co-simulation interface")
-        self.vars = {v.name: v for v in self.md.modelVariables}
+        super().__init__(path, role)
         self.instance_name = instance_name
         self.unzipdir: str | None = None
         self.slave: Any = None
@@ -253,20 +226,6 @@ class _Fmu:
         self.slave.instantiate(visible=False, callbacks=None, loggingOn=logging_on)
         self.instantiated = True
 
-    def names(self, causality: str, real_only: bool = True) -> list[str]:
-        return [
-            v.name
-            for v in self.md.modelVariables
-            if v.causality == causality and (not real_only or v.type == "Real")
-        ]
-
-    def var(self, name: str) -> Any:
-        try:
-            return self.vars[name]
-        except KeyError:
-            close = difflib.get_close_matches(name, list(self.vars), n=5)
-            raise CosimError(f"{self.role}: no variable {name!r} in {self.path.name}; close: {close}") from None
-
     def real_vrs(self, names: Sequence[str]) -> list[int]:
         vrs = []
         for nm in names:
@@ -278,32 +237,9 @@ class _Fmu:
 
     def set_params(self, params: Mapping[str, Any] | None) -> None:
         """Set parameters (name -> value), grouped by type, one call per type."""
-        if not params:
-            return
-        expanded = expand_params(params, self.vars)
         groups: dict[str, tuple[list[int], list[Any]]] = {}
-        for nm, value in expanded.items():
-            v = self.var(nm)
-            if v.causality not in ("parameter", "input"):
-                raise CosimError(f"{self.role}: {nm!r} has causality {v.causality!r}; cannot be set")
-            if v.variability == "constant":
-                raise CosimError(f"{self.role}: {nm!r} is a constant")
-            t = v.type
-            if t == "Real":
-                value = float(value)
-            elif t in ("Integer", "Enumeration"):
-                if isinstance(value, bool) or int(value) != value:
-                    raise CosimError(f"{self.role}: {nm!r} is {t}; got {value!r}")
-                value = int(value)
-                t = "Integer"
-            elif t == "Boolean":
-                if not isinstance(value, (bool, np.bool_)) and value not in (0, 1):
-                    raise CosimError(f"{self.role}: {nm!r} is Boolean; got {value!r}")
-                value = bool(value)
-            elif t == "String":
-                value = str(value)
-            else:
-                raise CosimError(f"{self.role}: {nm!r} has unsupported type {t}")
+        for v, value in settable_values(self, params):
+            t = "Integer" if v.type == "Enumeration" else v.type
             vrs, vals = groups.setdefault(t, ([], []))
             vrs.append(v.valueReference)
             vals.append(value)
@@ -342,36 +278,6 @@ class _Fmu:
 # ---------------------------------------------------------------------------------------------
 
 
-def _phi_function(phi: Any, n: int) -> Callable[[float], np.ndarray] | None:
-    if phi is None:
-        return None
-    if callable(phi):
-
-        def f(t: float) -> np.ndarray:
-            out = np.asarray(phi(t), dtype=float).reshape(-1)
-            if out.size != n:
-                raise CosimError(f"phi(t) must return {n} values, got {out.size}")
-            return out
-
-        return f
-    const = np.asarray(phi, dtype=float).reshape(-1)
-    if const.size == 1 and n != 1:
-        const = np.full(n, float(const[0]))
-    if const.size != n:
-        raise CosimError(f"phi must have {n} values, got {const.size}")
-    return lambda t: const
-
-
-def _indexed_names(names: Iterable[str], base: str) -> list[str]:
-    """Names base[i] sorted by i."""
-    found = []
-    for nm in names:
-        m = _INDEX_RE.match(nm)
-        if m and m.group("base") == base and "," not in m.group("idx"):
-            found.append((int(m.group("idx")), nm))
-    return [nm for _, nm in sorted(found)]
-
-
 def simulate_loop(
     trajectory_fmu: str | Path,
     controller_fmu: str | Path,
@@ -408,13 +314,11 @@ def simulate_loop(
         raise CosimError(f"order must be one of {ORDERS}, got {order!r}")
     if time_grid not in ("float", "ns"):
         raise CosimError(f"time_grid must be 'float' or 'ns', got {time_grid!r}")
-    h = float(step)
     t0 = float(start_time)
-    if not (h > 0.0 and math.isfinite(h)):
-        raise CosimError(f"step must be positive and finite, got {step!r}")
+    h = positive_step(step)
     span = float(stop_time) - t0
-    n_steps = int(round(span / h))
-    if n_steps < 0 or abs(n_steps * h - span) > 1e-9 * max(1.0, abs(span)):
+    n_steps = whole_steps(span, h)
+    if n_steps is None or n_steps < 0:
         raise CosimError(f"(stop_time - start_time) = {span} is not a whole number of steps {h}")
     t_stop = t0 + n_steps * h
     record = dict(record or {})
@@ -429,40 +333,19 @@ def simulate_loop(
             fmus[role] = _Fmu(path, role, instance_name=role)
         traj, ctrl, plant = fmus["trajectory"], fmus["controller"], fmus["plant"]
 
-        # ---- wiring by name ---------------------------------------------------------------
+        # ---- wiring by name (wiring.wire), as index arrays ------------------------------------
+        connections = wire(traj, ctrl, plant)
         traj_out = traj.names("output")
         plant_out = plant.names("output")
         ctrl_out = ctrl.names("output")
         ctrl_in = ctrl.names("input")
-        non_real_in = [nm for nm in ctrl.names("input", real_only=False) if nm not in ctrl_in]
-        if non_real_in:
-            raise CosimError(f"controller has non-Real inputs the master cannot wire: {non_real_in}")
-        traj_set, plant_set = set(traj_out), set(plant_out)
-        from_traj: list[tuple[int, int]] = []  # (controller input position, trajectory output position)
-        from_plant: list[tuple[int, int]] = []
-        unwired = []
-        for pos, nm in enumerate(ctrl_in):
-            if nm in traj_set and nm in plant_set:
-                raise CosimError(f"{nm!r} is an output of both the trajectory and the plant")
-            if nm in traj_set:
-                from_traj.append((pos, traj_out.index(nm)))
-            elif nm in plant_set:
-                from_plant.append((pos, plant_out.index(nm)))
-            else:
-                unwired.append(nm)
-        if unwired:
-            raise CosimError(f"controller inputs with no trajectory or plant output of that name: {unwired}")
-        plant_v = _indexed_names(plant.names("input"), "v")
-        plant_phi = _indexed_names(plant.names("input"), "phi")
-        if not plant_v:
-            raise CosimError("plant has no inputs v[i]")
-        missing_v = [nm for nm in plant_v if nm not in ctrl_out]
-        if missing_v:
-            raise CosimError(f"controller lacks outputs {missing_v} for the plant's inputs")
+        # (controller input position, trajectory / plant output position)
+        from_traj = [(ctrl_in.index(dn), traj_out.index(sn)) for src, sn, _, dn in connections if src == "trajectory"]
+        from_plant = [(ctrl_in.index(dn), plant_out.index(sn)) for src, sn, _, dn in connections if src == "plant"]
+        plant_v = [dn for _, _, dst, dn in connections if dst == "plant"]
         v_src = np.array([ctrl_out.index(nm) for nm in plant_v], dtype=np.intp)
-        phi_fn = _phi_function(phi, len(plant_phi)) if phi is not None else None
-        if phi_fn is not None and not plant_phi:
-            raise CosimError("phi given but the plant has no inputs phi[i]")
+        plant_phi = indexed_names(plant.names("input"), "phi")
+        phi_fn = phi_function(phi, plant_phi)
         plant_in = plant_v + (plant_phi if phi_fn is not None else [])
         n_v = len(plant_v)
 
@@ -619,7 +502,4 @@ def run_scenario(
 ) -> CosimResult:
     """simulate_loop with Trajectory.fmu, Dafc.fmu or Mfpic.fmu, Plant.fmu from fmu_dir
     (default: default_fmu_dir()). controller: "dafc" or "mfpic"."""
-    if controller not in ("dafc", "mfpic"):
-        raise CosimError(f"controller must be 'dafc' or 'mfpic', got {controller!r}")
-    p = fmu_paths(fmu_dir)
-    return simulate_loop(p["trajectory"], p[controller], p["plant"], **kwargs)
+    return simulate_loop(*scenario_fmus(controller, fmu_dir), **kwargs)

@@ -1,7 +1,7 @@
 """The same closed loop as `cosim.simulate_loop`, coupled by ecos (ecospy) instead of fmpy.
 
 Three model instances, "trajectory", "controller", "plant", connected by the FMI variable names
-of SPEC §7 exactly as cosim.py wires them:
+of SPEC §7 exactly as cosim.py wires them (`wiring.wire`):
 
     controller input X  <- trajectory output X if the trajectory has one, else plant output X
                            (DAFC: q_ref, dq_ref, q, dq; MFPIC also tau_s, dtheta_m)
@@ -11,8 +11,8 @@ of SPEC §7 exactly as cosim.py wires them:
 Parameters (and a constant phi) go into an ecos parameter set ("ecos.py") that `init` applies
 after enterInitializationMode, with the same array shorthands as cosim.py
 (`{"alpha": [200, 600, 500, 400]}`); names and types are checked against the model description
-first (ecos itself only logs a warning for an unknown name). The loop is ecos's
-`fixed_step_algorithm` (`EcosSimulation.step`); values are read with `EcosSimulation.get_real`
+first, as in cosim.py (`wiring.settable_values`; ecos itself only logs a warning for an unknown
+name). The loop is ecos's `fixed_step_algorithm` (`EcosSimulation.step`); values are read with `EcosSimulation.get_real`
 after init and after every step (`record_every`), and returned as a `cosim.CosimResult`
 (order "ecos") with cosim.py's keys:
 
@@ -77,7 +77,6 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import math
 import os
 import re
 import sys
@@ -88,11 +87,21 @@ from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 
-from .cosim import CosimError, CosimResult, _indexed_names, expand_params, fmu_paths
+from .cosim import CosimResult, scenario_fmus
+from .wiring import (
+    ROLES,
+    CosimError,
+    ModelDesc,
+    indexed_names,
+    phi_function,
+    positive_step,
+    settable_values,
+    whole_steps,
+    wire,
+)
 
 __all__ = ["simulate_loop_ecos", "run_scenario_ecos", "semantics_note", "load_npz", "ecos_available"]
 
-ROLES = ("trajectory", "controller", "plant")
 PARAMETER_SET = "ecos.py"
 
 
@@ -148,54 +157,6 @@ def _replay(lines: Sequence[str]) -> None:
         sys.stdout.flush()
 
 
-class _Desc:
-    """Model description of one FMU, via fmpy (names, types, causalities, dependencies)."""
-
-    def __init__(self, path: Path, role: str) -> None:
-        from fmpy import read_model_description
-
-        if not path.is_file():
-            raise CosimError(f"{role}: FMU not found: {path}")
-        self.path = path
-        self.role = role
-        self.md = read_model_description(str(path))
-        if self.md.fmiVersion != "2.0" or self.md.coSimulation is None:
-            raise CosimError(f"{role}: {path.name} is not an FMI 2.0 co-simulation FMU")
-        self.vars = {v.name: v for v in self.md.modelVariables}
-        # outputs whose ModelStructure lists input dependencies (absent attribute: all inputs)
-        self.feedthrough = set()
-        for u in self.md.outputs:
-            deps = u.dependencies
-            if deps is None or any(d.causality == "input" for d in deps):
-                self.feedthrough.add(u.variable.name)
-
-    def names(self, causality: str) -> list[str]:
-        return [v.name for v in self.md.modelVariables if v.causality == causality and v.type == "Real"]
-
-
-def _parameter_entries(role: str, d: _Desc, params: Mapping[str, Any] | None) -> dict[str, Any]:
-    """{"<role>::<name>": python value of the FMI type} for ecos's parameter set."""
-    out: dict[str, Any] = {}
-    for nm, value in expand_params(params, d.vars).items():
-        v = d.vars[nm]
-        if v.causality not in ("parameter", "input") or v.variability == "constant":
-            raise CosimError(f"{role}: {nm!r} cannot be set (causality {v.causality}, {v.variability})")
-        if v.type == "Real":
-            value = float(value)
-        elif v.type in ("Integer", "Enumeration"):
-            if isinstance(value, bool) or int(value) != value:
-                raise CosimError(f"{role}: {nm!r} is {v.type}; got {value!r}")
-            value = int(value)
-        elif v.type == "Boolean":
-            if not isinstance(value, (bool, np.bool_)) and value not in (0, 1):
-                raise CosimError(f"{role}: {nm!r} is Boolean; got {value!r}")
-            value = bool(value)
-        else:
-            value = str(value)
-        out[f"{role}::{nm}"] = value
-    return out
-
-
 def simulate_loop_ecos(
     trajectory_fmu: str | Path,
     controller_fmu: str | Path,
@@ -230,59 +191,28 @@ def simulate_loop_ecos(
     from ecospy import EcosLib, EcosSimulation, EcosSimulationStructure
 
     EcosLib.set_log_level("debug" if check_fmi_status else log_level)
-    h = float(step)
-    if not (h > 0.0 and math.isfinite(h)):
-        raise CosimError(f"step must be positive and finite, got {step!r}")
-    n_steps = int(round(float(stop_time) / h))
-    if n_steps < 1 or abs(n_steps * h - float(stop_time)) > 1e-9 * max(1.0, abs(float(stop_time))):
+    h = positive_step(step)
+    n_steps = whole_steps(float(stop_time), h)
+    if n_steps is None or n_steps < 1:
         raise CosimError(f"stop_time {stop_time} is not a positive whole number of steps {h}")
     every = max(1, int(record_every))
 
     wall0 = _time.perf_counter()
     paths = {"trajectory": Path(trajectory_fmu), "controller": Path(controller_fmu), "plant": Path(plant_fmu)}
-    desc = {role: _Desc(p, role) for role, p in paths.items()}
-    traj, ctrl, plant = desc["trajectory"], desc["controller"], desc["plant"]
-
-    # ---- wiring, as cosim.py ------------------------------------------------------------------
-    traj_out, plant_out, ctrl_out = set(traj.names("output")), set(plant.names("output")), set(ctrl.names("output"))
-    connections: list[tuple[str, str, str, str]] = []  # (src role, src name, dst role, dst name)
-    for nm in ctrl.names("input"):
-        if nm in traj_out and nm in plant_out:
-            raise CosimError(f"{nm!r} is an output of both the trajectory and the plant")
-        if nm in traj_out:
-            connections.append(("trajectory", nm, "controller", nm))
-        elif nm in plant_out:
-            connections.append(("plant", nm, "controller", nm))
-        else:
-            raise CosimError(f"controller input {nm!r} has no trajectory or plant output of that name")
-    non_real = [v.name for v in ctrl.md.modelVariables if v.causality == "input" and v.type != "Real"]
-    if non_real:
-        raise CosimError(f"controller has non-Real inputs the master cannot wire: {non_real}")
-    plant_v = _indexed_names(plant.names("input"), "v")
-    plant_phi = _indexed_names(plant.names("input"), "phi")
-    if not plant_v:
-        raise CosimError("plant has no inputs v[i]")
-    for nm in plant_v:
-        if nm not in ctrl_out:
-            raise CosimError(f"controller lacks output {nm!r} for the plant")
-        connections.append(("controller", nm, "plant", nm))
+    desc = {role: ModelDesc(p, role) for role, p in paths.items()}
+    connections = wire(desc["trajectory"], desc["controller"], desc["plant"])
 
     # ---- parameters (+ constant phi) ------------------------------------------------------------
     entries: dict[str, Any] = {}
     for role, params in (("trajectory", trajectory_params), ("controller", controller_params), ("plant", plant_params)):
-        entries.update(_parameter_entries(role, desc[role], params))
+        entries.update({f"{role}::{v.name}": value for v, value in settable_values(desc[role], params)})
     phi_set: list[str] = []
     if phi is not None:
         if callable(phi):
             raise CosimError("ecos.py supports a constant phi only (no per-step input from Python)")
-        const = np.asarray(phi, dtype=float).reshape(-1)
-        if const.size == 1 and len(plant_phi) != 1:
-            const = np.full(len(plant_phi), float(const[0]))
-        if not plant_phi or const.size != len(plant_phi):
-            raise CosimError(f"phi must have {len(plant_phi)} values, got {const.size}")
-        for nm, val in zip(plant_phi, const):
+        phi_set = indexed_names(desc["plant"].names("input"), "phi")
+        for nm, val in zip(phi_set, phi_function(phi, phi_set)(0.0)):
             entries[f"plant::{nm}"] = float(val)
-        phi_set = list(plant_phi)
 
     # ---- what is recorded ---------------------------------------------------------------------
     sink_of = {(s, sn): (d, dn) for s, sn, d, dn in connections}
@@ -413,10 +343,7 @@ def simulate_loop_ecos(
 
 def run_scenario_ecos(controller: str = "dafc", fmu_dir: str | Path | None = None, **kwargs: Any) -> CosimResult:
     """simulate_loop_ecos with Trajectory.fmu, Dafc.fmu or Mfpic.fmu, Plant.fmu from fmu_dir."""
-    if controller not in ("dafc", "mfpic"):
-        raise CosimError(f"controller must be 'dafc' or 'mfpic', got {controller!r}")
-    p = fmu_paths(fmu_dir)
-    return simulate_loop_ecos(p["trajectory"], p[controller], p["plant"], **kwargs)
+    return simulate_loop_ecos(*scenario_fmus(controller, fmu_dir), **kwargs)
 
 
 def load_npz(path: str | Path) -> CosimResult:

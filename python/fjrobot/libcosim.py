@@ -1,17 +1,17 @@
 """The same closed loop as `cosim.simulate_loop`, coupled by libcosim (libcosimpy) instead of fmpy.
 
 Three slaves, "trajectory", "controller", "plant", connected by the FMI variable names of SPEC §7
-exactly as cosim.py wires them:
+exactly as cosim.py wires them (`wiring.wire`):
 
     controller input X  <- trajectory output X if the trajectory has one, else plant output X
     plant input v[i]    <- controller output v[i]
 
 Parameters are set with libcosim's initial values (`cosim_execution_set_*_initial_value`), with
-the same array shorthands as cosim.py (`{"alpha": [200, 600, 500, 400]}`). Times are integer
-nanoseconds (the step must be a whole number of ns). The loop runs with libcosim's fixed-step
-algorithm; a time-series observer records every Real variable of every slave at every step, and
-the result is returned as a `cosim.CosimResult` with the same keys and recording rules as the fmpy
-master's "delayed" order:
+the same array shorthands and type checks as cosim.py (`{"alpha": [200, 600, 500, 400]}`, see
+`wiring.settable_values`). Times are integer nanoseconds (the step must be a whole number of ns).
+The loop runs with libcosim's fixed-step algorithm; a time-series observer records every Real
+variable of every slave at every step, and the result is returned as a `cosim.CosimResult` with
+the same keys and recording rules as the fmpy master's "delayed" order:
 
 - "<role>.<output>" at row k: the value libcosim read after the step to t_k (row 0: after
   initialisation);
@@ -55,7 +55,8 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .cosim import CosimError, CosimResult, _indexed_names, expand_params, fmu_paths
+from .cosim import CosimResult, scenario_fmus
+from .wiring import ROLES, CosimError, ModelDesc, settable_values, wire
 
 __all__ = ["simulate_loop_libcosim", "run_scenario_libcosim", "semantics_note", "load_npz", "NS"]
 
@@ -71,34 +72,6 @@ def _to_ns(t: float, what: str) -> int:
     if abs(ns - float(t) * NS) > 1e-3:
         raise CosimError(f"{what} = {t!r} s is not a whole number of nanoseconds")
     return ns
-
-
-class _Desc:
-    """Model description of one FMU, via fmpy (names, value references, types, causalities)."""
-
-    def __init__(self, path: Path, role: str) -> None:
-        from fmpy import read_model_description
-
-        if not path.is_file():
-            raise CosimError(f"{role}: FMU not found: {path}")
-        self.path = path
-        self.role = role
-        self.md = read_model_description(str(path))
-        if self.md.fmiVersion != "2.0" or self.md.coSimulation is None:
-            raise CosimError(f"{role}: {path.name} is not an FMI 2.0 co-simulation FMU")
-        self.vars = {v.name: v for v in self.md.modelVariables}
-
-    def names(self, causality: str) -> list[str]:
-        return [v.name for v in self.md.modelVariables if v.causality == causality and v.type == "Real"]
-
-    def real_names(self) -> list[str]:
-        return [v.name for v in self.md.modelVariables if v.type == "Real"]
-
-    def vr(self, name: str) -> int:
-        try:
-            return self.vars[name].valueReference
-        except KeyError:
-            raise CosimError(f"{self.role}: no variable {name!r} in {self.path.name}") from None
 
 
 def _get_real_samples_fn():
@@ -159,35 +132,15 @@ def simulate_loop_libcosim(
 
     wall0 = _time.perf_counter()
     paths = {"trajectory": Path(trajectory_fmu), "controller": Path(controller_fmu), "plant": Path(plant_fmu)}
-    desc = {role: _Desc(p, role) for role, p in paths.items()}
-    traj, ctrl, plant = desc["trajectory"], desc["controller"], desc["plant"]
-
-    # ---- wiring, as cosim.py ------------------------------------------------------------------
-    traj_out, plant_out, ctrl_out = set(traj.names("output")), set(plant.names("output")), set(ctrl.names("output"))
-    connections: list[tuple[str, str, str, str]] = []  # (src role, src name, dst role, dst name)
-    for nm in ctrl.names("input"):
-        if nm in traj_out and nm in plant_out:
-            raise CosimError(f"{nm!r} is an output of both the trajectory and the plant")
-        if nm in traj_out:
-            connections.append(("trajectory", nm, "controller", nm))
-        elif nm in plant_out:
-            connections.append(("plant", nm, "controller", nm))
-        else:
-            raise CosimError(f"controller input {nm!r} has no trajectory or plant output of that name")
-    plant_v = _indexed_names(plant.names("input"), "v")
-    if not plant_v:
-        raise CosimError("plant has no inputs v[i]")
-    for nm in plant_v:
-        if nm not in ctrl_out:
-            raise CosimError(f"controller lacks output {nm!r} for the plant")
-        connections.append(("controller", nm, "plant", nm))
+    desc = {role: ModelDesc(p, role) for role, p in paths.items()}
+    connections = wire(desc["trajectory"], desc["controller"], desc["plant"])
 
     execution = CosimExecution.from_step_size(step_size=h_ns)
     slaves = {}
     index: dict[str, int] = {}
     observer = None
     try:
-        for role in ("trajectory", "controller", "plant"):
+        for role in ROLES:
             slaves[role] = CosimLocalSlave(fmu_path=str(paths[role].resolve()), instance_name=role)
             idx = execution.add_local_slave(local_slave=slaves[role])
             if idx < 0:
@@ -200,21 +153,17 @@ def simulate_loop_libcosim(
 
         # ---- parameters -----------------------------------------------------------------------
         for role, params in (("trajectory", trajectory_params), ("controller", controller_params), ("plant", plant_params)):
-            d = desc[role]
-            for nm, value in expand_params(params, d.vars).items():
-                v = d.vars[nm]
-                if v.causality not in ("parameter", "input") or v.variability == "constant":
-                    raise CosimError(f"{role}: {nm!r} cannot be set (causality {v.causality}, {v.variability})")
+            for v, value in settable_values(desc[role], params):
                 if v.type == "Real":
-                    ok = execution.real_initial_value(index[role], v.valueReference, float(value))
+                    ok = execution.real_initial_value(index[role], v.valueReference, value)
                 elif v.type in ("Integer", "Enumeration"):
-                    ok = execution.integer_initial_value(index[role], v.valueReference, int(value))
+                    ok = execution.integer_initial_value(index[role], v.valueReference, value)
                 elif v.type == "Boolean":
-                    ok = execution.boolean_initial_value(index[role], v.valueReference, bool(value))
+                    ok = execution.boolean_initial_value(index[role], v.valueReference, value)
                 else:
-                    ok = execution.string_initial_value(index[role], v.valueReference, str(value))
+                    ok = execution.string_initial_value(index[role], v.valueReference, value)
                 if not ok:
-                    raise CosimError(f"libcosim: cannot set {role}.{nm} = {value!r}: {get_last_error_message()}")
+                    raise CosimError(f"libcosim: cannot set {role}.{v.name} = {value!r}: {get_last_error_message()}")
 
         # ---- observer: every Real variable, every step ------------------------------------------
         observer = CosimObserver.create_time_series(buffer_size=n_steps + 2)
@@ -318,10 +267,7 @@ def simulate_loop_libcosim(
 
 def run_scenario_libcosim(controller: str = "dafc", fmu_dir: str | Path | None = None, **kwargs: Any) -> CosimResult:
     """simulate_loop_libcosim with Trajectory.fmu, Dafc.fmu or Mfpic.fmu, Plant.fmu from fmu_dir."""
-    if controller not in ("dafc", "mfpic"):
-        raise CosimError(f"controller must be 'dafc' or 'mfpic', got {controller!r}")
-    p = fmu_paths(fmu_dir)
-    return simulate_loop_libcosim(p["trajectory"], p[controller], p["plant"], **kwargs)
+    return simulate_loop_libcosim(*scenario_fmus(controller, fmu_dir), **kwargs)
 
 
 def _main(argv: Sequence[str] | None = None) -> int:
