@@ -10,8 +10,9 @@ Scenarios (all on fmpy, `cosim.simulate_loop`, sample-hold order: no added delay
   S2         the MFPIC of SPEC §4 with its defaults (Table 4), tau_s and dtheta_m wired from the plant
 
 Writes into the output folder: report.md, summary.json, <scenario>.csv (time and every recorded
-variable), PNG figures like the paper's Figs. 3-8 (S1, S1-stable) and 10-11 (S2), and
-stability.json (the analysis's own output). Exit status 0 only if every requested scenario ran;
+variable), PNG figures like the paper's Figs. 3-8 (S1, S1-stable) and 10-11 (S2),
+stability.json (the analysis's own output) and, with the diagnostic runs, stability-h0.2ms.json
+(the analysis rerun at h = 0.2 ms, whose design is used only if strictly stable). Exit status 0 only if every requested scenario ran;
 a scenario that cannot run (FMU missing, simulation error, stability analysis failed for
 S1-stable) is reported in report.md and summary.json and makes the exit status non-zero.
 
@@ -594,14 +595,20 @@ def parse_stability(doc: Any, n: int = 4) -> StabilityInfo:
 
 
 def run_stability(out_dir: Path, json_path: Path | None = None, timeout: float = 1800.0,
-                  n: int = 4, note: Callable[[str], None] = print) -> StabilityInfo:
-    """Run `cargo run --release -q -p stability -- --json FILE` from the repo root (unless
-    json_path is given: then just read that file) and adapt its output."""
-    target = out_dir / "stability.json"
+                  n: int = 4, note: Callable[[str], None] = print, step: float | None = None,
+                  name: str = "stability.json") -> StabilityInfo:
+    """Run `cargo run --release -q -p stability -- --json FILE [--step H]` from the repo root
+    (unless json_path is given: then just read that file) and adapt its output. FILE is
+    out_dir/name; a stale copy from an earlier report is removed first, so a failed run can
+    never be read as this one's result."""
+    target = out_dir / name
     cmd: list[str] = []
     t0 = _time.perf_counter()
     if json_path is None:
         cmd = ["cargo", "run", "--release", "-q", "-p", "stability", "--", "--json", str(target.resolve())]
+        if step is not None:
+            cmd += ["--step", repr(float(step))]
+        target.unlink(missing_ok=True)
         note("== stability analysis: " + " ".join(cmd))
         try:
             proc = subprocess.run(cmd, cwd=REPO_ROOT, capture_output=True, text=True, timeout=timeout)
@@ -836,6 +843,71 @@ class Diagnostic:
     wall_time: float | None = None
     metrics: list[dict[str, Any]] = field(default_factory=list)
     params: dict[str, Any] = field(default_factory=dict)
+    step: float | None = None  # the communication step of the run (None: the report's h)
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+# The strictly stable design: at the paper's h = 1 ms the analysis may find no strictly stable
+# alpha (a resonance above Nyquist) and fall back to its resolved-band criterion; at a step below
+# that mode's limit it can design a strictly stable loop. This diagnostic reruns the analysis at
+# STRICT_STEP and runs the closed loop at that step with its design, if (and only if) strict.
+STRICT_STEP = 2e-4
+STRICT_JSON = f"stability-h{STRICT_STEP * 1e3:g}ms.json"
+STRICT_NAME = f"S1-stable at h = {STRICT_STEP * 1e3:g} ms (strictly stable design)"
+
+
+def _strict_design_diagnostic(runs: Mapping[str, Run], paths: Mapping[str, Path], plant_vars: Mapping[str, Any],
+                              n: int, stop_time: float, out: Path, progress: Progress) -> Diagnostic | None:
+    """S1-stable rerun at h = STRICT_STEP with the design alpha of the stability analysis run at
+    that step (its JSON kept as STRICT_JSON), used only if the analysis says `strictly_stable`;
+    otherwise the diagnostic is skipped with the reason. None if S1-stable was not requested."""
+    base = runs.get("S1-stable")
+    if base is None:
+        return None
+    n_steps = int(round(stop_time / STRICT_STEP))
+    d = Diagnostic(STRICT_NAME, "S1-stable",
+                   f"h = {STRICT_STEP * 1e3:g} ms ({n_steps} steps) with the design alpha of the stability analysis rerun "
+                   f"with --step {STRICT_STEP:g} (`{STRICT_JSON}`), used only if strictly stable",
+                   step=STRICT_STEP)
+    if base.status != "ok":
+        d.status, d.reason = "skipped", f"S1-stable did not run ({base.reason or base.status}); there is no 1 ms run to compare with"
+        progress.note(f"[{d.name}] SKIPPED: {d.reason}")
+        return d
+    st2 = run_stability(out, n=n, note=progress.note, step=STRICT_STEP, name=STRICT_JSON)
+    d.extra["stability"] = {
+        "json": STRICT_JSON, "command": st2.command, "wall_time": st2.wall_time, "ran": st2.ran, "ok": st2.ok,
+        "message": st2.message, "step": st2.step, "alpha": st2.design_alpha, "criterion": st2.design_criterion,
+        "strictly_stable": st2.design_strictly_stable, "spectral_radius": st2.design_spectral_radius,
+    }
+    reason = None
+    if not st2.ran:
+        reason = f"the stability analysis at h = {STRICT_STEP * 1e3:g} ms failed ({st2.message})"
+    elif st2.step is None or not math.isclose(float(st2.step), STRICT_STEP, rel_tol=1e-9):
+        reason = f"the stability analysis reports step {st2.step}, not the requested {STRICT_STEP:g} s"
+    elif not st2.ok:
+        reason = f"the stability analysis at h = {STRICT_STEP * 1e3:g} ms gives no usable design ({st2.message})"
+    elif st2.design_strictly_stable is not True:
+        reason = (f"the stability analysis at h = {STRICT_STEP * 1e3:g} ms gives no strictly stable design "
+                  f"(strictly_stable = {json.dumps(st2.design_strictly_stable)}, criterion \"{st2.design_criterion}\", "
+                  f"spectral radius {_f(st2.design_spectral_radius, 10)}); its design alpha is not used")
+    if reason is not None:
+        d.status, d.reason = "skipped", reason
+        progress.note(f"[{d.name}] SKIPPED: {reason}")
+        return d
+    d.params = {"alpha": list(st2.design_alpha)}
+    d.change = (f"h = {STRICT_STEP * 1e3:g} ms ({n_steps} steps) and the strictly stable design alpha = "
+                + ", ".join(_f(a) for a in st2.design_alpha)
+                + f" (spectral radius {_f(st2.design_spectral_radius, 10)}) of the stability analysis rerun with "
+                f"--step {STRICT_STEP:g} (`{STRICT_JSON}`, wall time {st2.wall_time:.1f} s)")
+    tmp = Run(base.scenario, params=d.params)
+    _run_one(tmp, paths, stop_time, STRICT_STEP, progress, label=d.name)
+    d.status, d.reason, d.wall_time = tmp.status, tmp.reason, tmp.wall_time
+    if tmp.status == "ok":
+        cvars = _md_vars(paths[base.scenario.controller])
+        d.metrics = joint_metrics(tmp.result, _v_max_for(cvars, plant_vars, n, d.params))
+        d.extra["n_steps"] = tmp.result.info.get("n_steps")
+        d.extra["simulated"] = [float(tmp.result.time[0]), float(tmp.result.time[-1])]
+    return d
 
 
 def _diagnostics(runs: Mapping[str, Run], paths: Mapping[str, Path], hold: dict | None, plant_vars: Mapping[str, Any],
@@ -1405,8 +1477,8 @@ def _comparison_section(runs: Mapping[str, Run], units: Sequence[str]) -> str:
 
 def _diagnostics_section(diags: Sequence[Diagnostic], runs: Mapping[str, Run], units: Sequence[str]) -> str:
     lines = ["## Diagnostic runs", "",
-             "Variations of the scenarios above, run to test the explanations below (same plant, trajectory, h and stop "
-             "time; not part of the paper's set).", ""]
+             "Variations of the scenarios above, run to test the explanations below (same plant, trajectory and stop "
+             "time, and the base scenario's h unless the change says otherwise; not part of the paper's set).", ""]
     if not diags:
         return "\n".join(lines + ["None run.", ""])
     rows = []
@@ -1562,9 +1634,17 @@ def _differences(runs: Mapping[str, Run], st: StabilityInfo | None, units: Seque
             if s1 is not None and s1.status == "ok":
                 parts.append("Compared with S1: max |e| " + ", ".join(
                     f"joint {a['joint']} {_f(a['max_abs_e'])} → {_f(b['max_abs_e'])}" for a, b in zip(s1.metrics, ms)) + ".")
-            add("S1 with a stable design", " ".join(parts),
-                {"design_alpha": st.design_alpha if st else None, "max_abs_e": [m["max_abs_e"] for m in ms],
-                 "t_sat": [m["t_sat"] for m in ms]})
+            ev_s: dict[str, Any] = {"design_alpha": st.design_alpha if st else None, "max_abs_e": [m["max_abs_e"] for m in ms],
+                                    "t_sat": [m["t_sat"] for m in ms]}
+            dstrict = next((d for d in diags if d.name == STRICT_NAME), None)
+            if dstrict is not None:
+                parts.append(_strict_design_sentence(dstrict, s1s, st, units))
+                ev_s["strict_design"] = {"status": dstrict.status, "reason": dstrict.reason, "step": dstrict.step,
+                                         "stability": dstrict.extra.get("stability"),
+                                         "max_abs_e": [m["max_abs_e"] for m in dstrict.metrics],
+                                         "max_i_signed": [m["max_i_signed"] for m in dstrict.metrics],
+                                         "t_sat": [m["t_sat"] for m in dstrict.metrics], "wall_time": dstrict.wall_time}
+            add("S1 with a stable design", " ".join(parts), ev_s)
         else:
             add("S1 with a stable design", f"Not run: {s1s.reason}", {})
 
@@ -1737,6 +1817,42 @@ def _differences(runs: Mapping[str, Run], st: StabilityInfo | None, units: Seque
     return out
 
 
+def _strict_design_sentence(d: Diagnostic, base: Run, st: StabilityInfo | None, units: Sequence[str]) -> str:
+    """One sentence: the strictly stable design at d.step against S1-stable at the report's h."""
+    hd = f"{(d.step or 0.0) * 1e3:g} ms"
+    hb = f"{base.result.step * 1e3:g} ms" if base.result is not None else "the report's h"
+    if d.status != "ok":
+        return f"The diagnostic run with a strictly stable design at h = {hd} was not run ({d.status}): {d.reason}."
+    sx = d.extra.get("stability") or {}
+    alpha = sx.get("alpha") or []
+
+    def ratio(a: float | None, b: float | None) -> str:
+        return f"×{a / b:.3g}" if a is not None and b else "×—"
+
+    text = (f"At h = {hd} the analysis rerun with --step {d.step:g} (`{sx.get('json')}`) finds a strictly stable design, "
+            f"alpha = " + ", ".join(_f(a) for a in alpha))
+    if st is not None and st.design_alpha and len(st.design_alpha) == len(alpha):
+        text += " (" + ", ".join(ratio(a, b) for a, b in zip(alpha, st.design_alpha)) + f" the {hb} design's)"
+    text += f", spectral radius {_f(sx.get('spectral_radius'), 10)} < 1"
+    if st is not None and st.design_spectral_radius is not None:
+        text += (f" (at {hb}: {_f(st.design_spectral_radius, 10)}, "
+                 + ("strictly stable" if st.design_strictly_stable else "not strictly stable") + ")")
+    ms, mb = d.metrics, base.metrics
+    t_end = (d.extra.get("simulated") or [0.0, 0.0])[1]
+    text += (f"; run with it at h = {hd} for {t_end:g} s ({d.extra.get('n_steps')} steps, diagnostic run, wall time "
+             f"{d.wall_time:.2g} s) the loop has max |e| " + ", ".join(
+                 f"{_f(a['max_abs_e'])} {units[a['joint'] - 1]}" for a in ms) + f" on joints 1–{len(ms)} ("
+             + ", ".join(ratio(a["max_abs_e"], b["max_abs_e"]) for a, b in zip(ms, mb)) + f" those of S1-stable at {hb}), "
+             "peak i_a " + ", ".join(_f(a["max_i_signed"]) for a in ms) + " A (at " + hb + ": "
+             + ", ".join(_f(b["max_i_signed"]) for b in mb) + " A) and time in saturation "
+             + ", ".join(_f(a["t_sat"]) for a in ms) + " s (at " + hb + ": " + ", ".join(_f(b["t_sat"]) for b in mb) + " s)")
+    pairs = [(a["joint"], a["max_abs_e"] / b["max_abs_e"]) for a, b in zip(ms, mb) if a["max_abs_e"] > 0 and b["max_abs_e"] > 0]
+    if pairs:
+        j, r = max(pairs, key=lambda jr: abs(math.log(jr[1])))
+        text += f", the largest change of max |e| being on joint {j} (×{r:.3g})"
+    return text + "."
+
+
 def _bandwidth(lin: Mapping[str, Any], plant_vars: Mapping[str, Any]) -> float | None:
     """r kP / Kb: the position-loop crossover of the linearised DAFC with an ideal velocity-source motor."""
     j = lin.get("joint")
@@ -1784,7 +1900,8 @@ def _parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                     help="use this stability-analysis JSON instead of running the stability bin")
     ap.add_argument("--no-stability", action="store_true", help="do not run the stability analysis (S1-stable needs it)")
     ap.add_argument("--no-diagnostics", action="store_true",
-                    help="skip the diagnostic runs (equilibrium start, delayed exchange) behind 'Differences from the paper'")
+                    help="skip the diagnostic runs (equilibrium start, delayed exchange, the strictly stable design at "
+                         f"h = {STRICT_STEP * 1e3:g} ms with its second stability analysis) behind 'Differences from the paper'")
     return ap.parse_args(argv)
 
 
@@ -1862,9 +1979,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     hold = _holding_point(paths)
     diags: list[Diagnostic] = []
+    (out / STRICT_JSON).unlink(missing_ok=True)  # only this report's second analysis may be in the folder
     if not args.no_diagnostics:
         note("== diagnostic runs (variations that test the explanations)")
         diags = _diagnostics(runs, paths, hold, plant_vars, n, args.stop_time, args.step, progress)
+        strict = _strict_design_diagnostic(runs, paths, plant_vars, n, args.stop_time, out, progress)
+        if strict is not None:
+            diags.append(strict)
     common_files: list[str] = []
     comparison_figure(list(runs.values()), out, units, common_files)
     diffs = _differences(runs, st, units, hold, plant_vars, args.stop_time, diags)
@@ -1938,7 +2059,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         },
         "holding_point": hold,
         "diagnostics": [{"name": d.name, "base": d.base, "change": d.change, "status": d.status, "reason": d.reason,
-                         "wall_time": d.wall_time, "params": d.params, "joints": d.metrics} for d in diags],
+                         "wall_time": d.wall_time, "params": d.params, "step": d.step if d.step is not None else args.step,
+                         "extra": d.extra, "joints": d.metrics} for d in diags],
         "comparison_figure": common_files,
         "differences": diffs,
         "failed": failed,

@@ -3,7 +3,9 @@
 Runs the command as the project runs it (a subprocess, from the repository root) for 0.5 s of
 simulated time and checks report.md (each section), the PNG figures (valid, non-empty), the CSVs
 (time and every recorded variable, one row per communication point) and summary.json (keys),
-for S1, S1-stable and S2; then the failure paths: a stability analysis that fails or proposes no
+for S1, S1-stable and S2, and the diagnostic runs, among them S1-stable at h = 0.2 ms with the
+design of the stability analysis rerun at that step (its JSON kept as stability-h0.2ms.json, the
+design used only if strictly stable); then the failure paths: a stability analysis that fails or proposes no
 design skips S1-stable with a clear message and a non-zero exit status.
 
 S1-stable needs a design alpha. The stability bin (`cargo run -p stability`) is run once; if its
@@ -26,6 +28,7 @@ from pathlib import Path
 import pytest
 
 from fjrobot.cosim import fmu_paths
+from fjrobot.report import STRICT_JSON, STRICT_NAME, STRICT_STEP, _f
 
 REPO = Path(__file__).resolve().parents[2]
 PATHS = fmu_paths()
@@ -173,11 +176,67 @@ def test_full_report_summary_json(full_report, design_json):
     diag = {d["name"]: d for d in s["diagnostics"]}
     for name in ("S1 from equilibrium", "S1-stable from equilibrium", "S2 from equilibrium", "S1-stable, delayed exchange"):
         assert diag[name]["status"] == "ok" and len(diag[name]["joints"]) == N_J, name
+        assert diag[name]["step"] == STEP, name
+    assert STRICT_NAME in diag  # checked in test_full_report_strict_design_diagnostic
     assert s["holding_point"]["i_a"][2] < 0  # motor 3 holds links 3-4 against gravity (SPEC §1 sign)
     topics = [d["topic"] for d in s["differences"]]
     assert any(t.startswith("S1 as written") for t in topics)
     assert any(t.startswith("S2") for t in topics)
     assert any("ŷ" in t for t in topics)
+
+
+def test_full_report_strict_design_diagnostic(full_report, real_analysis):
+    """S1-stable at h = 0.2 ms: the second analysis's JSON is kept, its design is used iff strictly
+    stable, the run covers the whole stop time at that step, and its row and sentence are in report.md."""
+    out, _ = full_report
+    s = json.loads((out / "summary.json").read_text())
+    md = (out / "report.md").read_text()
+    d = {x["name"]: x for x in s["diagnostics"]}[STRICT_NAME]
+    assert d["base"] == "S1-stable" and d["step"] == STRICT_STEP
+    row = next(line for line in md.splitlines() if line.startswith(f"| {STRICT_NAME} |"))
+    stable_text = next(x["text"] for x in s["differences"] if x["topic"] == "S1 with a stable design")
+    if real_analysis is None:  # no cargo: the report must say why the diagnostic did not run
+        assert d["status"] == "skipped" and d["reason"] and d["joints"] == []
+        assert f"skipped: {d['reason']}" in row.replace("\\|", "|")
+        assert d["reason"] in stable_text
+        return
+    path = out / STRICT_JSON
+    assert path.is_file(), path
+    doc = json.loads(path.read_text())
+    assert doc["schema"] == "stability-report/1" and doc["step"] == pytest.approx(STRICT_STEP, rel=1e-12)
+    design = doc["design"]
+    sx = d["extra"]["stability"]
+    assert sx["json"] == STRICT_JSON and sx["command"][-2:] == ["--step", repr(STRICT_STEP)]
+    assert sx["strictly_stable"] is design["strictly_stable"]
+    if not design["strictly_stable"]:
+        assert d["status"] == "skipped" and "no strictly stable design" in d["reason"] and d["joints"] == []
+        assert d["reason"] in stable_text
+        return
+    assert d["status"] == "ok", d["reason"]
+    assert d["params"] == {"alpha": design["alpha"]} and sx["alpha"] == design["alpha"]
+    rho = design["closed_loop"]["spectral_radius"]
+    assert sx["spectral_radius"] == rho and rho < 1
+    assert d["extra"]["n_steps"] == int(round(STOP / STRICT_STEP))
+    assert d["extra"]["simulated"] == [0.0, pytest.approx(STOP)]
+    assert d["wall_time"] > 0 and len(d["joints"]) == N_J
+    for j in d["joints"]:
+        assert JOINT_KEYS <= set(j), JOINT_KEYS - set(j)
+        assert j["max_abs_e"] == pytest.approx(abs(j["max_e_signed"]))
+        assert 0.0 <= j["t_sat"] <= STOP
+    units = s["units"]
+    cells = [c.strip() for c in row.strip("|").split(" | ")]
+    assert cells[2] == ", ".join(f"{_f(j['max_abs_e'])} {units[j['joint'] - 1]}" for j in d["joints"])
+    assert cells[3] == ", ".join(_f(j["max_abs_e"]) for j in s["scenarios"]["S1-stable"]["joints"])
+    assert cells[4] == ", ".join(_f(j["max_i_signed"]) for j in d["joints"])
+    assert cells[5] == ", ".join(_f(j["t_sat"]) for j in d["joints"])
+    assert cells[6] == _f(d["wall_time"], 4)
+    assert f"spectral radius {_f(rho, 10)}" in cells[1]
+    # the generated sentence, with the numbers of both runs
+    assert f"At h = {STRICT_STEP * 1e3:g} ms the analysis rerun" in stable_text
+    assert f"spectral radius {_f(rho, 10)} < 1" in stable_text
+    base = s["scenarios"]["S1-stable"]["joints"]
+    ratios = ", ".join(f"×{a['max_abs_e'] / b['max_abs_e']:.3g}" for a, b in zip(d["joints"], base))
+    assert f"({ratios} those of S1-stable at {STEP * 1e3:g} ms)" in stable_text
 
 
 def test_report_stability_failure_skips_s1_stable(tmp_path):
@@ -194,6 +253,9 @@ def test_report_stability_failure_skips_s1_stable(tmp_path):
     assert "The stability analysis failed" in md
     assert "S1-stable" in md and "Not run (skipped)" in md
     assert (out / "S1.csv").is_file() and (out / "S2.csv").is_file() and not (out / "S1-stable.csv").exists()
+    strict = {d["name"]: d for d in s["diagnostics"]}[STRICT_NAME]
+    assert strict["status"] == "skipped" and "S1-stable did not run" in strict["reason"]
+    assert not (out / STRICT_JSON).exists()  # no second analysis without a 1 ms run to compare with
 
 
 def test_report_with_the_real_analysis(real_analysis, tmp_path):
