@@ -5,7 +5,17 @@
 //! documentation written by the crate's describe tool (the same code the binary runs), and a
 //! deflated zip with `modelDescription.xml`, `binaries/linux64/<modelIdentifier>.so`,
 //! `resources/` and `documentation/`.
+//!
+//! Then, for each controller, the closed loop Trajectory -> controller -> Plant as an SSP 1.0
+//! package (`ClosedLoop-Dafc.ssp`, `ClosedLoop-Mfpic.ssp`): the system structure derived from the
+//! three staged model descriptions (see `ssp`), the three `.fmu` files under `resources/`. An SSP
+//! is written only when its three FMUs were built in this run (`--only` may leave it out; then an
+//! older one whose FMUs were rebuilt is removed, as it would hold stale copies); `--no-ssp` skips
+//! them.
 #![forbid(unsafe_code)]
+
+mod interface;
+mod ssp;
 
 use std::fs;
 use std::io::Write;
@@ -14,6 +24,26 @@ use std::process::{Command, ExitCode};
 
 use clap::Parser;
 use flexible_robot::{RESOURCE_FILE, RobotDescription};
+
+/// One closed loop packaged as SSP: its file and its controller (model identifier).
+struct ClosedLoop {
+    file_name: &'static str,
+    controller: &'static str,
+}
+
+const TRAJECTORY: &str = "Trajectory";
+const PLANT: &str = "Plant";
+
+const LOOPS: [ClosedLoop; 2] = [
+    ClosedLoop {
+        file_name: "ClosedLoop-Dafc.ssp",
+        controller: "Dafc",
+    },
+    ClosedLoop {
+        file_name: "ClosedLoop-Mfpic.ssp",
+        controller: "Mfpic",
+    },
+];
 
 /// One FMU of the project: its crate and model identifier.
 struct Fmu {
@@ -52,6 +82,9 @@ struct Args {
     /// Build only these FMUs (model identifiers: Trajectory, Plant, Dafc, Mfpic).
     #[arg(long, value_name = "NAME")]
     only: Vec<String>,
+    /// Do not write the closed-loop SSP packages (ClosedLoop-Dafc.ssp, ClosedLoop-Mfpic.ssp).
+    #[arg(long)]
+    no_ssp: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -78,6 +111,16 @@ enum Failure {
     Zip {
         path: PathBuf,
         source: zip::result::ZipError,
+    },
+    #[error("the model description of {fmu}: {source}")]
+    Interface {
+        fmu: String,
+        source: interface::Error,
+    },
+    #[error("{ssp}: {source}")]
+    Ssp {
+        ssp: String,
+        source: Box<ssp::Error>,
     },
 }
 
@@ -172,7 +215,13 @@ fn add_file(
     Ok(())
 }
 
-fn package(fmu: &Fmu, robot_toml: &str, target: &Path, out: &Path) -> Result<PathBuf, Failure> {
+/// A packaged FMU: where it is and the model description it holds.
+struct Packaged {
+    path: PathBuf,
+    model_description: String,
+}
+
+fn package(fmu: &Fmu, robot_toml: &str, target: &Path, out: &Path) -> Result<Packaged, Failure> {
     let release = target.join("release");
     // A staging folder of this run only, so that concurrent runs cannot mix robots.
     let stage =
@@ -245,9 +294,46 @@ fn package(fmu: &Fmu, robot_toml: &str, target: &Path, out: &Path) -> Result<Pat
         path: fmu_path.clone(),
         source,
     })?;
+    let model_description_path = stage.join("modelDescription.xml");
+    let model_description =
+        fs::read_to_string(&model_description_path).map_err(io(&model_description_path))?;
     fs::rename(&partial, &fmu_path).map_err(io(&fmu_path))?;
     fs::remove_dir_all(&stage).map_err(io(&stage))?;
-    Ok(fmu_path)
+    Ok(Packaged {
+        path: fmu_path,
+        model_description,
+    })
+}
+
+/// Writes `out/<loop file>` from the three packaged FMUs.
+fn package_ssp(
+    closed_loop: &ClosedLoop,
+    fmus: [&Packaged; 3],
+    out: &Path,
+) -> Result<PathBuf, Failure> {
+    let [trajectory, controller, plant] = fmus.map(|p| {
+        interface::Interface::parse(&p.model_description).map_err(|source| Failure::Interface {
+            fmu: p.path.display().to_string(),
+            source,
+        })
+    });
+    let (trajectory, controller, plant) = (trajectory?, controller?, plant?);
+    let name = closed_loop.file_name.trim_end_matches(".ssp");
+    let ssp_failure = |source| Failure::Ssp {
+        ssp: closed_loop.file_name.into(),
+        source: Box::new(source),
+    };
+    let ssd = ssp::closed_loop(name, &trajectory, &controller, &plant)
+        .and_then(|ssd| ssd.to_xml())
+        .map_err(ssp_failure)?;
+    let resources: Vec<(String, PathBuf)> = [&trajectory, &controller, &plant]
+        .iter()
+        .zip(fmus)
+        .map(|(i, p)| (format!("{}.fmu", i.model_identifier), p.path.clone()))
+        .collect();
+    let path = out.join(closed_loop.file_name);
+    ssp::write_ssp(&path, &ssd, &resources).map_err(ssp_failure)?;
+    Ok(path)
 }
 
 fn run(args: Args) -> Result<(), Failure> {
@@ -288,9 +374,38 @@ fn run(args: Args) -> Result<(), Failure> {
     };
     fs::create_dir_all(&out).map_err(io(&out))?;
     let target = target_dir(&root);
+    let mut built: Vec<(&str, Packaged)> = Vec::new();
     for fmu in selected {
-        let path = package(fmu, &robot_toml, &target, &out)?;
-        println!("{}", path.display());
+        let packaged = package(fmu, &robot_toml, &target, &out)?;
+        println!("{}", packaged.path.display());
+        built.push((fmu.model_identifier, packaged));
+    }
+    let find = |id: &str| built.iter().find(|(b, _)| *b == id).map(|(_, p)| p);
+    for closed_loop in &LOOPS {
+        let needed = [TRAJECTORY, closed_loop.controller, PLANT];
+        let path = out.join(closed_loop.file_name);
+        if let (false, [Some(t), Some(c), Some(p)]) = (args.no_ssp, needed.map(find)) {
+            let path = package_ssp(closed_loop, [t, c, p], &out)?;
+            println!("{}", path.display());
+            continue;
+        }
+        let reason = if args.no_ssp {
+            "--no-ssp".to_owned()
+        } else {
+            let missing: Vec<&str> = needed.into_iter().filter(|id| find(id).is_none()).collect();
+            format!("{} not built in this run", missing.join(", "))
+        };
+        let rebuilt: Vec<&str> = needed.into_iter().filter(|id| find(id).is_some()).collect();
+        if !rebuilt.is_empty() && path.exists() {
+            fs::remove_file(&path).map_err(io(&path))?;
+            eprintln!(
+                "build-fmu: removed {}: its copies of {} are older than the ones just built ({reason})",
+                path.display(),
+                rebuilt.join(", ")
+            );
+        } else if !args.no_ssp {
+            eprintln!("build-fmu: skipped {}: {reason}", closed_loop.file_name);
+        }
     }
     Ok(())
 }
