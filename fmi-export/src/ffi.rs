@@ -513,10 +513,9 @@ pub unsafe fn get_string<M: Model>(
     unsafe {
         with::<M>(c, "fmi2GetString", |instance| {
             match (slice(vr, n), slice_mut(value, n)) {
-                (Some(vr), Some(_)) => {
-                    instance.string_buffer.clear();
-                    instance.get_string(vr)
-                }
+                // No model has String variables, so no string is ever handed out (a model that
+                // had some would keep the CStrings in the instance until the next call).
+                (Some(vr), Some(_)) => instance.get_string(vr),
                 _ => null_arguments!(instance, "fmi2GetString"),
             }
         })

@@ -96,8 +96,6 @@ pub struct Instance<M: Model> {
     /// Inputs or parameters changed since the outputs were last computed.
     dirty: bool,
     model: M,
-    /// Strings handed out by `fmi2GetString`, valid until the next call.
-    pub(crate) string_buffer: Vec<std::ffi::CString>,
 }
 
 impl<M: Model> Instance<M> {
@@ -178,7 +176,6 @@ impl<M: Model> Instance<M> {
             start_time: 0.0,
             stop_time: None,
             dirty: true,
-            string_buffer: Vec::new(),
         };
         instance.log_event(&format!(
             "fmi2Instantiate: instance `{name}` of {}",
