@@ -1,6 +1,8 @@
 //! The `stability` command: bad input is a clear error with a non-zero exit; `--json` writes
 //! the numbers.
 
+mod common;
+
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
@@ -49,34 +51,7 @@ fn json_report_has_the_schema() {
     let dir = std::env::temp_dir().join(format!("stability-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let robot: PathBuf = dir.join("one.toml");
-    std::fs::write(
-        &robot,
-        r#"
-name = "one joint"
-gravity = [0.0, 0.0, -9.81]
-[[joints]]
-kind = "revolute"
-theta = 0.0
-d = 0.0
-a = 0.0
-alpha = 0.0
-[joints.link]
-mass = 1.0
-com = [0.0, 0.0, 0.0]
-inertia = { xx = 0.02, yy = 0.02, zz = 0.05, xy = 0.0, xz = 0.0, yz = 0.0 }
-[joints.motor]
-J = 0.0002
-B = 0.001
-r = 0.01
-K = 750.0
-R = 1.6
-L = 0.001
-Kb = 0.26
-Km = 0.26
-u_max = 42.0
-"#,
-    )
-    .unwrap();
+    std::fs::write(&robot, common::ONE_JOINT).unwrap();
     let json = dir.join("out.json");
     let out = run(&[
         "--robot",
