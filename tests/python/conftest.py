@@ -20,7 +20,7 @@ def scara(scara_path):
 
 @pytest.fixture(scope="session")
 def scara_ref(scara):
-    from fjrobot.refdyn import RigidBodyReference
+    from oracles.refdyn import RigidBodyReference
 
     return RigidBodyReference(scara)
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fjrobot import transcriptions as tr
+from oracles import transcriptions as tr
 from fjrobot.cosim import fmu_paths, simulate_loop
 
 PATHS = fmu_paths()

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from fjrobot import transcriptions as tr
+from oracles import transcriptions as tr
 
 FMU_DIR = Path(os.environ.get("FJR_FMU_DIR", Path(__file__).resolve().parents[2] / "target" / "fmu"))
 DAFC_FMU = FMU_DIR / "Dafc.fmu"

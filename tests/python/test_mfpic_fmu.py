@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fjrobot import transcriptions as tr
+from oracles import transcriptions as tr
 
 FMU_DIR = Path(os.environ.get("FJR_FMU_DIR", Path(__file__).resolve().parents[2] / "target" / "fmu"))
 MFPIC_FMU = FMU_DIR / "Mfpic.fmu"

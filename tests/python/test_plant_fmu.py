@@ -1,4 +1,4 @@
-"""The Plant FMU (SPEC §1, §7) against the independent Pinocchio reference (fjrobot.refdyn) and
+"""The Plant FMU (SPEC §1, §7) against the independent Pinocchio reference (oracles.refdyn) and
 against scipy's solve_ivp on the reference's state derivative.
 
 FMUs: the SCARA plant is $FJR_FMU_DIR/Plant.fmu (rebuilt into a tmp dir if that is missing or
@@ -34,7 +34,7 @@ from fmpy.fmi1 import FMICallException
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from fjrobot.refdyn import RigidBodyReference
+from oracles.refdyn import RigidBodyReference
 from fjrobot.robot import RobotDescriptionError, load_robot, parse_robot
 from plant_fixtures import (  # noqa: F401  (fixtures)
     CHAIN12_TOML,

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from fjrobot.refdyn import RigidBodyReference, build_model
+from oracles.refdyn import RigidBodyReference, build_model
 from fjrobot.robot import forward_kinematics, parse_robot
 
 MOTOR = "[joints.motor]\nJ = 0.0002\nB = 0.001\nr = 0.01\nK = 750.0\nR = 1.6\nL = 0.001\nKb = 0.26\nKm = 0.26\nu_max = 42.0\n"

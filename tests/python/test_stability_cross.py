@@ -1,9 +1,9 @@
 """Independent cross-check of the Rust stability analysis (crate `stability`, SPEC §6).
 
 The closed-loop sampled-data matrix is rebuilt here from scratch: the plant's Jacobian by central
-differences of the Python/Pinocchio reference dynamics (fjrobot.refdyn, not the Rust plant), its
+differences of the Python/Pinocchio reference dynamics (oracles.refdyn, not the Rust plant), its
 zero-order-hold discretisation with scipy.linalg.expm, and each joint's DAFC from SPEC §2 linearised
-about zero error with P from fjrobot.transcriptions.lyapunov_P. The spectral radius must agree with
+about zero error with P from oracles.transcriptions.lyapunov_P. The spectral radius must agree with
 the Rust JSON to 1e-6 relative, for the paper's gains and for the project's stable design.
 
 Skips when cargo is not installed.
@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from fjrobot.refdyn import RigidBodyReference
-from fjrobot.transcriptions import lyapunov_P
+from oracles.refdyn import RigidBodyReference
+from oracles.transcriptions import lyapunov_P
 
 ROOT = Path(__file__).resolve().parents[2]
 H = 1e-3

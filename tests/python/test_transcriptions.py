@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import skfuzzy
 
-from fjrobot import transcriptions as tr
+from oracles import transcriptions as tr
 
 XS = np.concatenate([np.linspace(-3, 3, 6001), [-1, -0.5, 0, 0.5, 1, -1e-9, 1e-9, 0.4999999, 0.5000001]])
 

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .robot import Robot
+from fjrobot.robot import Robot
 
 __all__ = ["RigidBodyReference", "build_model"]
 

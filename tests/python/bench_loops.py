@@ -1,6 +1,6 @@
 """Wall time of the closed loop (Trajectory -> controller -> Plant) in fmpy and in libcosim.
 
-    python -m fjrobot.bench_loops [--fmu-dir DIR] [--stop-time 15] [--step 0.001]
+    python tests/python/bench_loops.py [--fmu-dir DIR] [--stop-time 15] [--step 0.001]
                                   [--controllers dafc,mfpic] [--repeat 3] [--json FILE]
 
 Each run is a fresh process (so that no master shares a process with another's FMU loader and the
@@ -32,13 +32,13 @@ MODES = ("fmpy-sample-hold", "fmpy-delayed", "libcosim")
 def _worker(mode: str, controller: str, fmu_dir: str, stop: float, step: float) -> dict[str, Any]:
     t0 = time.perf_counter()
     if mode == "libcosim":
-        from .libcosim import run_scenario_libcosim
+        from fjrobot.libcosim import run_scenario_libcosim
 
         res = run_scenario_libcosim(controller, fmu_dir, stop_time=stop, step=step)
         loop = res.info["simulation_wall_time"]
         phases = res.info.get("timing")
     else:
-        from .cosim import run_scenario
+        from fjrobot.cosim import run_scenario
 
         order = "sample-hold" if mode == "fmpy-sample-hold" else "delayed"
         res = run_scenario(controller, fmu_dir, stop_time=stop, step=step, order=order,
@@ -53,14 +53,14 @@ def _worker(mode: str, controller: str, fmu_dir: str, stop: float, step: float) 
 
 def run(fmu_dir: str, controllers: Sequence[str], stop: float, step: float, repeat: int) -> list[dict[str, Any]]:
     env = dict(os.environ)
-    pkg_root = str(Path(__file__).resolve().parents[1])
+    pkg_root = str(Path(__file__).resolve().parents[2] / "python")  # when not pip-installed
     env["PYTHONPATH"] = os.pathsep.join([pkg_root, env.get("PYTHONPATH", "")])
     rows = []
     for controller in controllers:
         for mode in MODES:
             best = None
             for _ in range(max(1, repeat)):
-                cmd = [sys.executable, "-m", "fjrobot.bench_loops", "--worker", mode, "--controllers", controller,
+                cmd = [sys.executable, __file__, "--worker", mode, "--controllers", controller,
                        "--fmu-dir", fmu_dir, "--stop-time", repr(stop), "--step", repr(step)]
                 proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
                 if proc.returncode != 0:
@@ -73,7 +73,7 @@ def run(fmu_dir: str, controllers: Sequence[str], stop: float, step: float, repe
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m fjrobot.bench_loops", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python tests/python/bench_loops.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("--fmu-dir", default=None)
     ap.add_argument("--stop-time", type=float, default=15.0)
     ap.add_argument("--step", type=float, default=1e-3)
@@ -83,7 +83,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--worker", default=None, choices=MODES, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.fmu_dir is None:
-        from .cosim import default_fmu_dir
+        from fjrobot.cosim import default_fmu_dir
 
         a.fmu_dir = str(default_fmu_dir())
     controllers = [c.strip() for c in a.controllers.split(",") if c.strip()]
