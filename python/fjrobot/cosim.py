@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import difflib
 import itertools
-import os
 import shutil
 import time as _time
 from dataclasses import dataclass, field
@@ -46,6 +45,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from .paths import default_fmu_dir
 from .wiring import (
     INDEX_RE,
     ROLES,
@@ -74,14 +74,6 @@ __all__ = [
 
 ORDERS = ("sample-hold", "delayed")
 FMU_FILES = {"trajectory": "Trajectory.fmu", "plant": "Plant.fmu", "dafc": "Dafc.fmu", "mfpic": "Mfpic.fmu"}
-
-
-def default_fmu_dir() -> Path:
-    """$FJR_FMU_DIR, else <repo>/target/fmu."""
-    env = os.environ.get("FJR_FMU_DIR")
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[2] / "target" / "fmu"
 
 
 def fmu_paths(fmu_dir: str | Path | None = None) -> dict[str, Path]:

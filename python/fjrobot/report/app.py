@@ -1,0 +1,224 @@
+"""`fjrobot report`: run the scenarios, the stability analysis and the diagnostic runs, and write
+report.md, summary.json, the CSVs and the figures."""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import platform
+import sys
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from ..cosim import fmu_paths
+from ..progress import Progress
+from .differences import differences
+from .evidence import mfpic_evidence, start_evidence, yhat_evidence
+from .figures import comparison_figure, figures_for
+from .fmt import jsonable, num, table
+from .metrics import joint_metrics
+from .modelvars import joint_units, model_vars, start_value, voltage_limits
+from .paper import PAPER, SCENARIOS, STRICT_JSON
+from .runs import Diagnostic, Run, diagnostic_runs, holding_point, run_one, strict_design_diagnostic
+from .sections import comparison_section, diagnostics_section, scenario_section, stability_section
+from .stability import StabilityInfo, run_stability
+
+
+@dataclass
+class Job:
+    """One report: its options, the FMUs, and what it found."""
+
+    args: argparse.Namespace
+    out: Path
+    fmu_dir: Path
+    paths: dict[str, Path]
+    progress: Progress
+    plant_vars: dict[str, Any]
+    units: list[str]
+    st: StabilityInfo | None = None
+    runs: dict[str, Run] = field(default_factory=dict)
+    diags: list[Diagnostic] = field(default_factory=list)
+    hold: dict | None = None
+    common_files: list[str] = field(default_factory=list)
+    diffs: list[dict[str, Any]] = field(default_factory=list)
+    wall0: float = field(default_factory=_time.perf_counter)
+
+    @property
+    def n(self) -> int:
+        return len(self.units)
+
+    @property
+    def note(self) -> Callable[[str], None]:
+        return self.progress.note
+
+
+def _stability(job: Job, requested: list[str]) -> None:
+    a = job.args
+    if a.no_stability or not ("S1-stable" in requested or "S1" in requested or a.stability_json):
+        return
+    st = run_stability(job.out, Path(a.stability_json) if a.stability_json else None, n=job.n, note=job.note)
+    job.note(f"== stability analysis: {'ok' if st.ok else ('no stable design' if st.ran else 'FAILED')}"
+             + (f" (paper rho {st.paper_spectral_radius})" if st.ran else "")
+             + (f", design alpha {st.design_alpha}" if st.ok else f": {st.message}"))
+    job.st = st
+
+
+def _skip_reason(st: StabilityInfo | None) -> str | None:
+    """Why S1-stable cannot run, or None if the analysis gave a design."""
+    if st is None:
+        return "the stability analysis was not run (--no-stability); there is no design alpha to use"
+    if not st.ran:
+        return f"the stability analysis failed ({st.message}); there is no design alpha to use"
+    if not st.ok:
+        return f"{st.message}; S1-stable needs a stable design alpha"
+    return None
+
+
+def _evidence(job: Job, run: Run) -> None:
+    cvars = model_vars(job.paths[run.scenario.controller])
+    run.metrics = joint_metrics(run.result, voltage_limits(cvars, job.plant_vars, job.n, run.params))
+    run.extra["start"] = start_evidence(run.result, job.n)
+    if run.scenario.controller == "dafc":
+        run.extra["yhat"] = yhat_evidence(run.result, float(start_value(cvars, "k1", 0.4) or 0.4))
+        P = {nm: float(run.result[f"controller.{nm}"][0]) for nm in ("P[1,1]", "P[1,2]", "P[2,2]")
+             if f"controller.{nm}" in run.result}
+        if P:
+            run.extra["P"] = P
+    else:
+        run.extra["mfpic"] = mfpic_evidence(run.result, cvars, job.n)
+
+
+def _scenario(job: Job, name: str) -> None:
+    run = job.runs[name] = Run(SCENARIOS[name])
+    if name == "S1-stable":
+        reason = _skip_reason(job.st)
+        if reason is not None:
+            run.status, run.reason = "skipped", reason
+            job.note(f"[{name}] SKIPPED: {reason}")
+            return
+        run.params = {"alpha": list(job.st.design_alpha)}
+    job.note(f"== {run.scenario.title}")
+    run_one(run, job.paths, job.args.stop_time, job.args.step, job.progress)
+    if run.status != "ok":
+        return
+    _evidence(job, run)
+    t0 = _time.perf_counter()
+    csv = job.out / f"{name}.csv"
+    run.result.to_csv(csv)
+    run.files.append(csv.name)
+    job.note(f"[{name}] wrote {csv} ({_time.perf_counter() - t0:.1f} s)")
+    t0 = _time.perf_counter()
+    figures_for(run, job.out, job.units)
+    job.note(f"[{name}] wrote {len(run.files) - 1} figures ({_time.perf_counter() - t0:.1f} s)")
+
+
+def _diagnostics(job: Job) -> None:
+    a = job.args
+    job.hold = holding_point(job.paths)
+    (job.out / STRICT_JSON).unlink(missing_ok=True)  # only this report's second analysis may be in the folder
+    if a.no_diagnostics:
+        return
+    job.note("== diagnostic runs (variations that test the explanations)")
+    job.diags = diagnostic_runs(job.runs, job.paths, job.hold, job.plant_vars, job.n, a.stop_time, a.step, job.progress)
+    strict = strict_design_diagnostic(job.runs, job.paths, job.plant_vars, job.n, a.stop_time, job.out, job.progress)
+    if strict is not None:
+        job.diags.append(strict)
+
+
+def _failed(job: Job) -> list[str]:
+    return [nm for nm, r in job.runs.items() if r.status != "ok"]
+
+
+def _markdown(job: Job, now: str, exit_code: int) -> str:
+    a, st, failed = job.args, job.st, _failed(job)
+    md = [
+        "# Paper report: Decentralized Direct Adaptive Fuzzy Control for Flexible-Joint Robots", "",
+        f"Generated {now} by `fjrobot report` from the FMUs in `{job.fmu_dir}` "
+        f"(stop time {a.stop_time:g} s, h = {a.step * 1e3:g} ms). Every number below was computed by this run; "
+        "the paper's values are quoted beside them from its section 4.", "",
+        "## Runs", "",
+        table(["scenario", "controller", "status", "wall time (s)", "note"],
+              [[nm, r.scenario.controller.upper(), r.status, num(r.wall_time, 4), r.reason or ""]
+               for nm, r in job.runs.items()]), "",
+    ]
+    if st is not None:
+        md += [f"Stability analysis: {'ok, design alpha found' if st.ok else ('ran, no stable design' if st.ran else 'failed')}"
+               + ("" if st.ok else f" ({st.message})") + f", wall time {st.wall_time:.1f} s.", ""]
+    if failed:
+        md += [f"**Scenario(s) not run: {', '.join(failed)}. The report command exits with status {exit_code}.**", ""]
+    md += ["## Per-scenario results", ""]
+    for r in job.runs.values():
+        md += [scenario_section(r, job.units), ""]
+    md += [stability_section(st, job.n), "", comparison_section(job.runs, job.units), ""]
+    if job.common_files:
+        md += [f"![errors of all scenarios]({job.common_files[0]})", ""]
+    md += [diagnostics_section(job.diags, job.runs, job.units), ""]
+    md += ["## Differences from the paper", "",
+           "Each item is generated from the numbers of the runs above and of the stability analysis.", ""]
+    for d in job.diffs:
+        tag = "" if d["reproduced"] is None else (" — reproduced" if d["reproduced"] else " — **not reproduced**")
+        md += [f"### {d['topic']}{tag}", "", d["text"], ""]
+    md += ["## Environment", "",
+           f"Python {platform.python_version()} on {platform.platform()}; total wall time of the report "
+           f"{_time.perf_counter() - job.wall0:.1f} s.", ""]
+    return "\n".join(md)
+
+
+def _scenario_summary(r: Run) -> dict[str, Any]:
+    return {
+        "status": r.status, "reason": r.reason, "controller": r.scenario.controller, "title": r.scenario.title,
+        "params": r.params, "wall_time": r.wall_time, "joints": r.metrics, "files": r.files,
+        "csv": next((f for f in r.files if f.endswith(".csv")), None),
+        "figures": [f for f in r.files if f.endswith(".png")],
+        "evidence": {k: v for k, v in r.extra.items() if k != "traceback"},
+    }
+
+
+def _summary(job: Job, now: str, exit_code: int) -> dict[str, Any]:
+    a = job.args
+    return {
+        "generated": now, "fmu_dir": str(job.fmu_dir), "stop_time": a.stop_time, "step": a.step,
+        "order": "sample-hold", "units": job.units, "paper": PAPER,
+        "stability": job.st.to_json() if job.st is not None else None,
+        "scenarios": {nm: _scenario_summary(r) for nm, r in job.runs.items()},
+        "holding_point": job.hold,
+        "diagnostics": [{"name": d.name, "base": d.base, "change": d.change, "status": d.status, "reason": d.reason,
+                         "wall_time": d.wall_time, "params": d.params, "step": d.step if d.step is not None else a.step,
+                         "extra": d.extra, "joints": d.metrics} for d in job.diags],
+        "comparison_figure": job.common_files, "differences": job.diffs,
+        "failed": _failed(job), "exit_code": exit_code, "wall_time": _time.perf_counter() - job.wall0,
+    }
+
+
+def run_report(args: argparse.Namespace) -> int:
+    """The whole report for parsed options (see fjrobot.cli); returns the exit status: 0 only if
+    every requested scenario ran, 2 for an unknown scenario name."""
+    requested = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+    unknown = [s for s in requested if s not in SCENARIOS]
+    if unknown:
+        print(f"fjrobot report: unknown scenario(s) {unknown}; known: {list(SCENARIOS)}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = fmu_paths(args.fmu_dir)
+    plant_vars = model_vars(paths["plant"]) if paths["plant"].is_file() else {}
+    n = len([nm for nm in plant_vars if nm.startswith("q[")]) or 4
+    job = Job(args, out, Path(args.fmu_dir), paths, Progress(), plant_vars, joint_units(plant_vars, n))
+    _stability(job, requested)
+    for name in requested:
+        _scenario(job, name)
+    _diagnostics(job)
+    comparison_figure(list(job.runs.values()), out, job.units, job.common_files)
+    job.diffs = differences(job.runs, job.st, job.units, job.hold, plant_vars, args.stop_time, job.diags)
+    failed = _failed(job)
+    exit_code = 1 if failed else 0
+    now = _dt.datetime.now().astimezone().isoformat(timespec="seconds")
+    (out / "report.md").write_text(_markdown(job, now, exit_code))
+    (out / "summary.json").write_text(json.dumps(jsonable(_summary(job, now, exit_code)), indent=1))
+    job.note(f"== wrote {out / 'report.md'} and {out / 'summary.json'}; total wall time {_time.perf_counter() - job.wall0:.1f} s")
+    if failed:
+        job.note(f"== scenario(s) not run: {', '.join(failed)} -> exit status {exit_code}")
+    return exit_code
