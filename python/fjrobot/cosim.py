@@ -57,8 +57,9 @@ from .wiring import (
     positive_step,
     settable_values,
     whole_steps,
-    wire,
+
 )
+from .ssp import loop_connections, loop_ssp
 
 __all__ = [
     "ORDERS",
@@ -289,6 +290,7 @@ def simulate_loop(
     progress: Callable[[float, float], None] | None = None,
     progress_every: int = 100,
     time_grid: str = "float",
+    ssp: str | Path | None = None,
 ) -> CosimResult:
     """Run the closed loop from start_time to stop_time with communication step `step`.
 
@@ -300,7 +302,9 @@ def simulate_loop(
     not touch the FMUs). time_grid: "float" (default) t_k = start + k*step, every doStep with
     `step`; "ns" libcosim's clock: times are integer nanoseconds, t_k = (start_ns + k*step_ns)/1e9
     and doStep(t_k, t_k+1 - t_k) (so the step varies by an ulp); with order="delayed" this
-    reproduces libcosim's fixed-step loop bit for bit (see libcosim.py). Returns a CosimResult.
+    reproduces libcosim's fixed-step loop bit for bit (see libcosim.py). ssp: the SSP whose
+    connections wire the loop (default: ssp.loop_ssp(controller_fmu), the ClosedLoop-*.ssp that
+    build-fmu writes beside the FMUs). Returns a CosimResult.
     """
     if order not in ORDERS:
         raise CosimError(f"order must be one of {ORDERS}, got {order!r}")
@@ -325,8 +329,8 @@ def simulate_loop(
             fmus[role] = _Fmu(path, role, instance_name=role)
         traj, ctrl, plant = fmus["trajectory"], fmus["controller"], fmus["plant"]
 
-        # ---- wiring by name (wiring.wire), as index arrays ------------------------------------
-        connections = wire(traj, ctrl, plant)
+        # ---- the SSP's connections (ssp.loop_connections), as index arrays ---------------------
+        connections = loop_connections(ssp if ssp is not None else loop_ssp(controller_fmu), fmus)
         traj_out = traj.names("output")
         plant_out = plant.names("output")
         ctrl_out = ctrl.names("output")

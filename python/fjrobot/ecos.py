@@ -1,7 +1,7 @@
 """The same closed loop as `cosim.simulate_loop`, coupled by ecos (ecospy) instead of fmpy.
 
 Three model instances, "trajectory", "controller", "plant", connected by the FMI variable names
-of SPEC §7 exactly as cosim.py wires them (`wiring.wire`):
+of SPEC §7 exactly as cosim.py wires them (`ssp.loop_connections`: read from the SSP build-fmu writes):
 
     controller input X  <- trajectory output X if the trajectory has one, else plant output X
                            (DAFC: q_ref, dq_ref, q, dq; MFPIC also tau_s, dtheta_m)
@@ -88,6 +88,7 @@ from typing import Any, Callable, Iterator, Mapping, Sequence
 import numpy as np
 
 from .cosim import CosimResult, scenario_fmus
+from .ssp import loop_connections, loop_ssp
 from .wiring import (
     ROLES,
     CosimError,
@@ -97,7 +98,6 @@ from .wiring import (
     positive_step,
     settable_values,
     whole_steps,
-    wire,
 )
 
 __all__ = ["simulate_loop_ecos", "run_scenario_ecos", "semantics_note", "load_npz", "ecos_available"]
@@ -172,6 +172,7 @@ def simulate_loop_ecos(
     progress: Callable[[float, float], None] | None = None,
     log_level: str = "warn",
     check_fmi_status: bool = True,
+    ssp: str | Path | None = None,
 ) -> CosimResult:
     """Run the closed loop in ecos from 0 to stop_time with communication step `step`.
 
@@ -200,7 +201,7 @@ def simulate_loop_ecos(
     wall0 = _time.perf_counter()
     paths = {"trajectory": Path(trajectory_fmu), "controller": Path(controller_fmu), "plant": Path(plant_fmu)}
     desc = {role: ModelDesc(p, role) for role, p in paths.items()}
-    connections = wire(desc["trajectory"], desc["controller"], desc["plant"])
+    connections = loop_connections(ssp if ssp is not None else loop_ssp(controller_fmu), desc)
 
     # ---- parameters (+ constant phi) ------------------------------------------------------------
     entries: dict[str, Any] = {}

@@ -1,7 +1,7 @@
 """The same closed loop as `cosim.simulate_loop`, coupled by libcosim (libcosimpy) instead of fmpy.
 
 Three slaves, "trajectory", "controller", "plant", connected by the FMI variable names of SPEC §7
-exactly as cosim.py wires them (`wiring.wire`):
+exactly as cosim.py wires them (`ssp.loop_connections`: read from the SSP build-fmu writes):
 
     controller input X  <- trajectory output X if the trajectory has one, else plant output X
     plant input v[i]    <- controller output v[i]
@@ -56,7 +56,8 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from .cosim import CosimResult, scenario_fmus
-from .wiring import ROLES, CosimError, ModelDesc, settable_values, wire
+from .ssp import loop_connections, loop_ssp
+from .wiring import ROLES, CosimError, ModelDesc, settable_values
 
 __all__ = ["simulate_loop_libcosim", "run_scenario_libcosim", "semantics_note", "load_npz", "NS"]
 
@@ -105,6 +106,7 @@ def simulate_loop_libcosim(
     progress: Callable[[float, float], None] | None = None,
     chunk_steps: int = 500,
     log_level: str = "WARNING",
+    ssp: str | Path | None = None,
 ) -> CosimResult:
     """Run the closed loop in libcosim from 0 to stop_time with communication step `step`.
 
@@ -133,7 +135,7 @@ def simulate_loop_libcosim(
     wall0 = _time.perf_counter()
     paths = {"trajectory": Path(trajectory_fmu), "controller": Path(controller_fmu), "plant": Path(plant_fmu)}
     desc = {role: ModelDesc(p, role) for role, p in paths.items()}
-    connections = wire(desc["trajectory"], desc["controller"], desc["plant"])
+    connections = loop_connections(ssp if ssp is not None else loop_ssp(controller_fmu), desc)
 
     execution = CosimExecution.from_step_size(step_size=h_ns)
     slaves = {}

@@ -1,9 +1,7 @@
 """What the three couplings of Trajectory -> controller -> plant share (cosim.py on fmpy,
-libcosim.py, ecos.py): the model descriptions, the wiring by name (SPEC §7), parameter expansion
-and type checks, and the step checks. Nothing here loads or runs an FMU.
-
-    controller input X  <- trajectory output X if the trajectory has one, else plant output X
-    plant input v[i]    <- controller output v[i]
+libcosim.py, ecos.py): the model descriptions, parameter expansion and type checks, the plant's
+phi input, and the step checks. The connections come from the SSP (ssp.py). Nothing here loads or
+runs an FMU.
 """
 
 from __future__ import annotations
@@ -93,42 +91,8 @@ def indexed_names(names: Iterable[str], base: str) -> list[str]:
 
 
 # ---------------------------------------------------------------------------------------------
-# wiring
+# phi
 # ---------------------------------------------------------------------------------------------
-
-
-def wire(traj: ModelDesc, ctrl: ModelDesc, plant: ModelDesc) -> list[Connection]:
-    """The connections by name: every controller input (in model-description order) from the
-    trajectory output of that name, else from the plant output of that name; then the plant's
-    v[i] (sorted by i) from the controller's v[i]. CosimError if a controller input is not Real,
-    has two sources or none, or the plant has no v[i] or the controller lacks one."""
-    ctrl_in = ctrl.names("input")
-    non_real_in = [nm for nm in ctrl.names("input", real_only=False) if nm not in ctrl_in]
-    if non_real_in:
-        raise CosimError(f"controller has non-Real inputs the master cannot wire: {non_real_in}")
-    traj_out, plant_out = set(traj.names("output")), set(plant.names("output"))
-    connections: list[Connection] = []
-    unwired = []
-    for nm in ctrl_in:
-        if nm in traj_out and nm in plant_out:
-            raise CosimError(f"{nm!r} is an output of both the trajectory and the plant")
-        if nm in traj_out:
-            connections.append(("trajectory", nm, "controller", nm))
-        elif nm in plant_out:
-            connections.append(("plant", nm, "controller", nm))
-        else:
-            unwired.append(nm)
-    if unwired:
-        raise CosimError(f"controller inputs with no trajectory or plant output of that name: {unwired}")
-    plant_v = indexed_names(plant.names("input"), "v")
-    if not plant_v:
-        raise CosimError("plant has no inputs v[i]")
-    ctrl_out = set(ctrl.names("output"))
-    missing_v = [nm for nm in plant_v if nm not in ctrl_out]
-    if missing_v:
-        raise CosimError(f"controller lacks outputs {missing_v} for the plant's inputs")
-    connections += [("controller", nm, "plant", nm) for nm in plant_v]
-    return connections
 
 
 def phi_function(phi: Any, plant_phi: Sequence[str]) -> Callable[[float], np.ndarray] | None:

@@ -371,3 +371,39 @@ def reference_loop(order: str, n_steps: int, h: float, *, q_end, t_f, kp, kd, ki
             u = (qr, dqr, q.copy(), dq.copy(), 0.5 * q, 2.0 * dq)
         rows_q.append(q.copy()), rows_pv.append(v_plant.copy()), rows_cv.append(v_rec.copy())
     return {"q": np.array(rows_q), "plant_v": np.array(rows_pv), "ctrl_v": np.array(rows_cv)}
+
+
+def loop_connections(role: str) -> list[tuple[str, str, str, str]]:
+    """The mock loop's connections, listed by hand (the test's own statement of the wiring):
+    q_ref, dq_ref from the trajectory; q, dq (and the MFPIC's tau_s, dtheta_m) from the plant;
+    the plant's v from the controller."""
+    idx = range(1, N + 1)
+    out = [("trajectory", f"{b}[{i}]", "controller", f"{b}[{i}]") for b in ("q_ref", "dq_ref") for i in idx]
+    plant_out = ["q", "dq"] + (["tau_s", "dtheta_m"] if role == "mfpic" else [])
+    out += [("plant", f"{b}[{i}]", "controller", f"{b}[{i}]") for b in plant_out for i in idx]
+    out += [("controller", f"v[{i}]", "plant", f"v[{i}]") for i in idx]
+    return out
+
+
+def write_ssp(path: Path, connections) -> Path:
+    """A minimal SSP (SystemStructure.ssd with the three elements and the connections) at path."""
+    conns = "\n".join(
+        f'      <ssd:Connection startElement="{a}" startConnector="{b}" endElement="{c}" endConnector="{d}"/>'
+        for a, b, c, d in connections)
+    ssd = f"""<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" name="mock" version="1.0">
+  <ssd:System name="loop">
+    <ssd:Elements>
+      <ssd:Component name="trajectory" source="resources/t.fmu"/>
+      <ssd:Component name="controller" source="resources/c.fmu"/>
+      <ssd:Component name="plant" source="resources/p.fmu"/>
+    </ssd:Elements>
+    <ssd:Connections>
+{conns}
+    </ssd:Connections>
+  </ssd:System>
+</ssd:SystemStructureDescription>
+"""
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("SystemStructure.ssd", ssd)
+    return path

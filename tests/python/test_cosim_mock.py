@@ -15,6 +15,7 @@ import pytest
 import mockfmu
 from fjrobot import cosim
 from fjrobot.cosim import CosimError, expand_params, simulate_loop
+from fjrobot.ssp import loop_ssp
 
 pytestmark = pytest.mark.skipif(not mockfmu.gcc_available(), reason="gcc not available to build mock FMUs")
 
@@ -24,7 +25,10 @@ P = dict(q_end=[1.0, -0.5], t_f=0.5, kp=20.0, kd=5.0, ki=3.0, use_integral=True,
 @pytest.fixture(scope="module")
 def mocks(tmp_path_factory):
     d = tmp_path_factory.mktemp("mockfmu")
-    return {r: mockfmu.build(r, d) for r in ("trajectory", "dafc", "mfpic", "plant")}
+    fmus = {r: mockfmu.build(r, d) for r in ("trajectory", "dafc", "mfpic", "plant")}
+    for ctrl in ("dafc", "mfpic"):  # beside the controller, where simulate_loop looks for it
+        mockfmu.write_ssp(loop_ssp(fmus[ctrl]), mockfmu.loop_connections(ctrl))
+    return fmus
 
 
 def run(mocks, order, ctrl="dafc", n_steps=100, h=0.01, p=P, **kw):
@@ -147,6 +151,8 @@ def test_csv_roundtrip(mocks, tmp_path):
 def test_run_scenario_and_default_dir(tmp_path, monkeypatch):
     for role, fname in (("trajectory", "Trajectory.fmu"), ("dafc", "Dafc.fmu"), ("mfpic", "Mfpic.fmu"), ("plant", "Plant.fmu")):
         mockfmu.build(role, tmp_path, fname)
+    for ctrl, name in (("mfpic", "Mfpic"), ("dafc", "Dafc")):
+        mockfmu.write_ssp(tmp_path / f"ClosedLoop-{name}.ssp", mockfmu.loop_connections(ctrl))
     monkeypatch.setenv("FJR_FMU_DIR", str(tmp_path))
     assert cosim.default_fmu_dir() == tmp_path
     assert cosim.fmu_paths()["mfpic"] == tmp_path / "Mfpic.fmu"
@@ -157,6 +163,7 @@ def test_run_scenario_and_default_dir(tmp_path, monkeypatch):
     with pytest.raises(CosimError):
         cosim.run_scenario("pid")
     monkeypatch.delenv("FJR_FMU_DIR")
+    monkeypatch.chdir(tmp_path)  # not in a checkout: target/fmu of the checkout the package is in
     assert cosim.default_fmu_dir() == Path(cosim.__file__).resolve().parents[2] / "target" / "fmu"
 
 
@@ -181,12 +188,36 @@ def test_setup_errors(mocks, tmp_path):
         simulate_loop(tmp_path / "nope.fmu", mocks["dafc"], mocks["plant"], stop_time=0.1, step=0.01)
     with pytest.raises(CosimError, match="causality"):
         simulate_loop(mocks["trajectory"], mocks["dafc"], mocks["plant"], stop_time=0.1, step=0.01, plant_params={"q[1]": 1.0})
-    # a controller that lacks the plant's v inputs: use the trajectory as "controller"
-    with pytest.raises(CosimError, match="lacks outputs"):
+    # the connections come from the SSP beside the controller: none there, a clear error
+    with pytest.raises(CosimError, match="SSP not found"):
         simulate_loop(mocks["trajectory"], mocks["trajectory"], mocks["plant"], stop_time=0.1, step=0.01)
-    # controller inputs with no source: the plant as controller (inputs v, phi)
-    with pytest.raises(CosimError, match="no trajectory or plant output"):
-        simulate_loop(mocks["trajectory"], mocks["plant"], mocks["plant"], stop_time=0.1, step=0.01)
+    # an SSP that does not fit the FMUs it is given: the trajectory as "controller" has q_ref[1] as an output
+    ssp = loop_ssp(mocks["dafc"])
+    with pytest.raises(CosimError, match="controller.q_ref\\[1\\] does not connect a Real output to a Real input"):
+        simulate_loop(mocks["trajectory"], mocks["trajectory"], mocks["plant"], stop_time=0.1, step=0.01, ssp=ssp)
+
+
+def _loop_with(mocks, tmp_path, conns):
+    ssp = mockfmu.write_ssp(tmp_path / "loop.ssp", conns)
+    return simulate_loop(mocks["trajectory"], mocks["dafc"], mocks["plant"], stop_time=0.1, step=0.01, ssp=ssp)
+
+
+def test_ssp_checked_against_the_fmus(mocks, tmp_path):
+    conns = mockfmu.loop_connections("dafc")
+    with pytest.raises(CosimError, match="controller inputs with no connection: \\['dq\\[2\\]'\\]"):
+        _loop_with(mocks, tmp_path, [c for c in conns if c[3] != "dq[2]"])
+    with pytest.raises(CosimError, match="two sources"):
+        _loop_with(mocks, tmp_path, conns + [("trajectory", "q_ref[1]", "controller", "q[1]")])
+    with pytest.raises(CosimError, match="Real output to a Real input"):
+        _loop_with(mocks, tmp_path, conns + [("plant", "v[1]", "controller", "kp")])
+    with pytest.raises(CosimError, match="v\\[i\\] must all come from the controller"):
+        _loop_with(mocks, tmp_path, [c for c in conns if c[2] != "plant"])
+    with pytest.raises(CosimError, match="no connections"):
+        _loop_with(mocks, tmp_path, [])
+    bad = tmp_path / "bad.ssp"
+    bad.write_text("not a zip")
+    with pytest.raises(CosimError, match="not an SSP"):
+        simulate_loop(mocks["trajectory"], mocks["dafc"], mocks["plant"], stop_time=0.1, step=0.01, ssp=bad)
 
 
 def test_fmu_error_propagates_and_cleans_up(mocks, monkeypatch):
