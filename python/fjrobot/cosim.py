@@ -316,87 +316,101 @@ def simulate_loop(
     n_steps = whole_steps(span, h)
     if n_steps is None or n_steps < 0:
         raise CosimError(f"(stop_time - start_time) = {span} is not a whole number of steps {h}")
-    t_stop = t0 + n_steps * h
     record = dict(record or {})
     unknown_roles = set(record) - set(ROLES)
     if unknown_roles:
         raise CosimError(f"record: unknown roles {sorted(unknown_roles)}; roles are {ROLES}")
-
-    fmus: dict[str, _Fmu] = {}
-    wall0 = _time.perf_counter()
+    loop = _Loop(order, t0, h, n_steps, time_grid)
     try:
-        for role, path in (("trajectory", trajectory_fmu), ("controller", controller_fmu), ("plant", plant_fmu)):
-            fmus[role] = _Fmu(path, role, instance_name=role)
-        traj, ctrl, plant = fmus["trajectory"], fmus["controller"], fmus["plant"]
+        loop.load({"trajectory": trajectory_fmu, "controller": controller_fmu, "plant": plant_fmu})
+        loop.wire(ssp if ssp is not None else loop_ssp(controller_fmu), phi, record)
+        loop.initialise({"trajectory": trajectory_params, "controller": controller_params, "plant": plant_params},
+                        logging_on)
+        loop.run(progress, progress_every)
+        result = loop.result()
+    finally:
+        loop.close()
+    if csv_path is not None:
+        result.to_csv(csv_path)
+    return result
 
-        # ---- the SSP's connections (ssp.loop_connections), as index arrays ---------------------
-        connections = loop_connections(ssp if ssp is not None else loop_ssp(controller_fmu), fmus)
-        traj_out = traj.names("output")
-        plant_out = plant.names("output")
-        ctrl_out = ctrl.names("output")
-        ctrl_in = ctrl.names("input")
+
+class _Loop:
+    """The state of one simulate_loop call: the three FMUs, the wiring as index arrays, the
+    value buffers and the recording arrays."""
+
+    def __init__(self, order: str, t0: float, h: float, n_steps: int, time_grid: str) -> None:
+        self.order, self.t0, self.h, self.n_steps, self.time_grid = order, t0, h, n_steps, time_grid
+        self.t_stop = t0 + n_steps * h
+        self.fmus: dict[str, _Fmu] = {}
+        self.wall0 = _time.perf_counter()
+
+    def load(self, paths: Mapping[str, str | Path]) -> None:
+        for role in ROLES:
+            self.fmus[role] = _Fmu(paths[role], role, instance_name=role)
+
+    def wire(self, ssp: str | Path, phi: Any, record: Mapping[str, Sequence[str]]) -> None:
+        """The SSP's connections (ssp.loop_connections) as index arrays, and the get lists."""
+        traj, ctrl, plant = self.fmus["trajectory"], self.fmus["controller"], self.fmus["plant"]
+        connections = loop_connections(ssp, self.fmus)
+        traj_out, plant_out, ctrl_out = traj.names("output"), plant.names("output"), ctrl.names("output")
+        self.ctrl_in = ctrl_in = ctrl.names("input")
         # (controller input position, trajectory / plant output position)
-        from_traj = [(ctrl_in.index(dn), traj_out.index(sn)) for src, sn, _, dn in connections if src == "trajectory"]
-        from_plant = [(ctrl_in.index(dn), plant_out.index(sn)) for src, sn, _, dn in connections if src == "plant"]
+        self.from_traj = [(ctrl_in.index(dn), traj_out.index(sn)) for src, sn, _, dn in connections if src == "trajectory"]
+        self.from_plant = [(ctrl_in.index(dn), plant_out.index(sn)) for src, sn, _, dn in connections if src == "plant"]
         plant_v = [dn for _, _, dst, dn in connections if dst == "plant"]
-        v_src = np.array([ctrl_out.index(nm) for nm in plant_v], dtype=np.intp)
+        self.v_src = np.array([ctrl_out.index(nm) for nm in plant_v], dtype=np.intp)
         plant_phi = indexed_names(plant.names("input"), "phi")
-        phi_fn = phi_function(phi, plant_phi)
-        plant_in = plant_v + (plant_phi if phi_fn is not None else [])
-        n_v = len(plant_v)
-
-        ct_pos = np.array([p for p, _ in from_traj], dtype=np.intp)
-        ct_src = np.array([s for _, s in from_traj], dtype=np.intp)
-        cp_pos = np.array([p for p, _ in from_plant], dtype=np.intp)
-        cp_src = np.array([s for _, s in from_plant], dtype=np.intp)
-
-        # ---- get lists: outputs first, then extra recorded variables ----------------------
-        get_names = {
-            "trajectory": traj_out + [x for x in record.get("trajectory", []) if x not in traj_out],
-            "controller": ctrl_out + [x for x in record.get("controller", []) if x not in ctrl_out],
-            "plant": plant_out + [x for x in record.get("plant", []) if x not in plant_out],
+        self.phi_fn = phi_function(phi, plant_phi)
+        self.plant_in = plant_v + (plant_phi if self.phi_fn is not None else [])
+        self.n_v = len(plant_v)
+        # get lists: outputs first, then extra recorded variables
+        self.get_names = {
+            role: outs + [x for x in record.get(role, []) if x not in outs]
+            for role, outs in (("trajectory", traj_out), ("controller", ctrl_out), ("plant", plant_out))
         }
 
-        # ---- instantiate and initialise ---------------------------------------------------
-        params = {"trajectory": trajectory_params, "controller": controller_params, "plant": plant_params}
+    def initialise(self, params: Mapping[str, Mapping[str, Any] | None], logging_on: bool) -> None:
         for role in ROLES:
-            f = fmus[role]
+            f = self.fmus[role]
             f.instantiate(logging_on)
-            f.slave.setupExperiment(startTime=t0, stopTime=t_stop)
+            f.slave.setupExperiment(startTime=self.t0, stopTime=self.t_stop)
             f.slave.enterInitializationMode()
             f.initialized = True  # terminate() is legal from here on
             f.set_params(params[role])
             f.slave.exitInitializationMode()
+        traj, ctrl, plant = self.fmus["trajectory"], self.fmus["controller"], self.fmus["plant"]
+        self.g = {role: _RealIO(self.fmus[role].slave, self.fmus[role].real_vrs(self.get_names[role])) for role in ROLES}
+        self.s_ctrl = _RealIO(ctrl.slave, ctrl.real_vrs(self.ctrl_in))
+        self.s_plant = _RealIO(plant.slave, plant.real_vrs(self.plant_in))
+        n_pts = self.n_steps + 1
+        self.rec = {role: np.empty((n_pts, self.g[role].n)) for role in ROLES}
+        self.rec["controller_in"] = np.empty((n_pts, self.s_ctrl.n))
+        self.rec["plant_in"] = np.empty((n_pts, self.s_plant.n))
+        self.times, self.steps = self._grid(n_pts)
 
-        g_traj = _RealIO(traj.slave, traj.real_vrs(get_names["trajectory"]))
-        g_ctrl = _RealIO(ctrl.slave, ctrl.real_vrs(get_names["controller"]))
-        g_plant = _RealIO(plant.slave, plant.real_vrs(get_names["plant"]))
-        s_ctrl = _RealIO(ctrl.slave, ctrl.real_vrs(ctrl_in))
-        s_plant = _RealIO(plant.slave, plant.real_vrs(plant_in))
-
-        # ---- recording buffers --------------------------------------------------------------
-        n_pts = n_steps + 1
-        rec = {
-            "trajectory": np.empty((n_pts, g_traj.n)),
-            "controller": np.empty((n_pts, g_ctrl.n)),
-            "plant": np.empty((n_pts, g_plant.n)),
-            "controller_in": np.empty((n_pts, s_ctrl.n)),
-            "plant_in": np.empty((n_pts, s_plant.n)),
-        }
-        if time_grid == "ns":
+    def _grid(self, n_pts: int) -> tuple[np.ndarray, np.ndarray]:
+        t0, h = self.t0, self.h
+        if self.time_grid == "ns":
             h_ns, t0_ns = round(h * 1e9), round(t0 * 1e9)
             if h_ns <= 0 or abs(h_ns - h * 1e9) > 1e-3 or abs(t0_ns - t0 * 1e9) > 1e-3:
                 raise CosimError(f"time_grid='ns' needs whole nanoseconds; step {h!r}, start {t0!r}")
             times = (t0_ns + np.arange(n_pts, dtype=np.int64) * h_ns) / 1e9
-            steps = np.diff(times)
-        else:
-            times = t0 + h * np.arange(n_pts)
-            steps = np.full(max(n_steps, 0), h)
-        r_traj, r_ctrl, r_plant = rec["trajectory"], rec["controller"], rec["plant"]
-        r_cin, r_pin = rec["controller_in"], rec["plant_in"]
+            return times, np.diff(times)
+        return t0 + h * np.arange(n_pts), np.full(max(self.n_steps, 0), h)
+
+    def _exchanges(self) -> tuple[Callable[[int, float], None], Callable[[int, float], None]]:
+        """(exchange in dependency order, Jacobi exchange), as closures over local buffers."""
+        g_traj, g_ctrl, g_plant = self.g["trajectory"], self.g["controller"], self.g["plant"]
+        s_ctrl, s_plant, phi_fn, n_v, v_src = self.s_ctrl, self.s_plant, self.phi_fn, self.n_v, self.v_src
+        r_traj, r_ctrl, r_plant = self.rec["trajectory"], self.rec["controller"], self.rec["plant"]
+        r_cin, r_pin = self.rec["controller_in"], self.rec["plant_in"]
         yt, yc, yp = g_traj.values, g_ctrl.values, g_plant.values
         uc, up = s_ctrl.values, s_plant.values
-        ts, cs, ps = traj.slave, ctrl.slave, plant.slave
+        ct_pos = np.array([p for p, _ in self.from_traj], dtype=np.intp)
+        ct_src = np.array([s for _, s in self.from_traj], dtype=np.intp)
+        cp_pos = np.array([p for p, _ in self.from_plant], dtype=np.intp)
+        cp_src = np.array([s for _, s in self.from_plant], dtype=np.intp)
 
         def exchange_in_dependency_order(k: int, t: float) -> None:
             g_traj.get()
@@ -432,63 +446,55 @@ def simulate_loop(
             r_cin[k] = uc
             r_pin[k] = up
 
-        exchange_in_dependency_order(0, float(times[0]))
+        return exchange_in_dependency_order, exchange_jacobi
+
+    def run(self, progress: Callable[[float, float], None] | None, progress_every: int) -> None:
+        first, jacobi = self._exchanges()
+        exchange = first if self.order == "sample-hold" else jacobi
+        times, steps, n_steps, t_stop = self.times, self.steps, self.n_steps, self.t_stop
+        ts, cs, ps = self.fmus["trajectory"].slave, self.fmus["controller"].slave, self.fmus["plant"].slave
+        first(0, float(times[0]))
         every = max(1, int(progress_every))
         if progress is not None:
             progress(float(times[0]), t_stop)
-        if order == "sample-hold":
-            for k in range(n_steps):
-                t = float(times[k])
-                hk = float(steps[k])
-                ts.doStep(t, hk)
-                cs.doStep(t, hk)
-                ps.doStep(t, hk)
-                exchange_in_dependency_order(k + 1, float(times[k + 1]))
-                if progress is not None and ((k + 1) % every == 0 or k + 1 == n_steps):
-                    progress(float(times[k + 1]), t_stop)
-        else:
-            for k in range(n_steps):
-                t = float(times[k])
-                hk = float(steps[k])
-                ts.doStep(t, hk)
-                cs.doStep(t, hk)
-                ps.doStep(t, hk)
-                exchange_jacobi(k + 1, float(times[k + 1]))
-                if progress is not None and ((k + 1) % every == 0 or k + 1 == n_steps):
-                    progress(float(times[k + 1]), t_stop)
+        for k in range(n_steps):
+            t = float(times[k])
+            hk = float(steps[k])
+            ts.doStep(t, hk)
+            cs.doStep(t, hk)
+            ps.doStep(t, hk)
+            exchange(k + 1, float(times[k + 1]))
+            if progress is not None and ((k + 1) % every == 0 or k + 1 == n_steps):
+                progress(float(times[k + 1]), t_stop)
 
-        # ---- results ------------------------------------------------------------------------
+    def result(self) -> CosimResult:
         values: dict[str, np.ndarray] = {}
         for role, names, arr in (
-            ("trajectory", get_names["trajectory"], r_traj),
-            ("controller", get_names["controller"], r_ctrl),
-            ("plant", get_names["plant"], r_plant),
-            ("controller", ctrl_in, r_cin),
-            ("plant", plant_in, r_pin),
+            ("trajectory", self.get_names["trajectory"], self.rec["trajectory"]),
+            ("controller", self.get_names["controller"], self.rec["controller"]),
+            ("plant", self.get_names["plant"], self.rec["plant"]),
+            ("controller", self.ctrl_in, self.rec["controller_in"]),
+            ("plant", self.plant_in, self.rec["plant_in"]),
         ):
             for j, nm in enumerate(names):
                 values[f"{role}.{nm}"] = arr[:, j].copy()
-        result = CosimResult(
-            time=times,
-            values=values,
-            order=order,
-            step=h,
-            wall_time=_time.perf_counter() - wall0,
+        fmus = self.fmus
+        return CosimResult(
+            time=self.times, values=values, order=self.order, step=self.h,
+            wall_time=_time.perf_counter() - self.wall0,
             info={
-                "time_grid": time_grid,
+                "time_grid": self.time_grid,
                 "fmus": {role: str(f.path) for role, f in fmus.items()},
                 "model_names": {role: f.md.modelName for role, f in fmus.items()},
-                "controller_inputs_from_trajectory": [ctrl_in[p] for p, _ in from_traj],
-                "controller_inputs_from_plant": [ctrl_in[p] for p, _ in from_plant],
-                "n_steps": n_steps,
+                "controller_inputs_from_trajectory": [self.ctrl_in[p] for p, _ in self.from_traj],
+                "controller_inputs_from_plant": [self.ctrl_in[p] for p, _ in self.from_plant],
+                "n_steps": self.n_steps,
             },
         )
-    finally:
-        for f in fmus.values():
+
+    def close(self) -> None:
+        for f in self.fmus.values():
             f.close()
-    if csv_path is not None:
-        result.to_csv(csv_path)
-    return result
 
 
 def run_scenario(

@@ -189,7 +189,7 @@ def simulate_loop_ecos(
     CosimError; the captured output, less ecos's debug lines, is written back to stdout. With
     False, nothing is redirected and `log_level` applies.
     """
-    from ecospy import EcosLib, EcosSimulation, EcosSimulationStructure
+    from ecospy import EcosLib
 
     EcosLib.set_log_level("debug" if check_fmi_status else log_level)
     h = positive_step(step)
@@ -202,11 +202,45 @@ def simulate_loop_ecos(
     paths = {"trajectory": Path(trajectory_fmu), "controller": Path(controller_fmu), "plant": Path(plant_fmu)}
     desc = {role: ModelDesc(p, role) for role, p in paths.items()}
     connections = loop_connections(ssp if ssp is not None else loop_ssp(controller_fmu), desc)
+    params = {"trajectory": trajectory_params, "controller": controller_params, "plant": plant_params}
+    entries, phi_set = _entries(desc, params, phi)
+    plan = _ReadPlan(desc, connections, phi_set)
 
-    # ---- parameters (+ constant phi) ------------------------------------------------------------
+    n_rows = n_steps // every + (1 if n_steps % every else 0) + 1
+    data = np.empty((n_rows, len(plan.read)))
+    times = np.empty(n_rows)
+    log_lines: list[str] = []
+    capture = _captured_stdout_fd(log_lines) if check_fmi_status else contextlib.nullcontext()
+    try:
+        with capture:
+            t_setup_end, t_sim_end = _run(paths, connections, entries, h, n_steps, every, plan, data, times, progress)
+    finally:
+        if check_fmi_status:
+            _replay(log_lines)  # also when ecos.py raised: keep what ecos said
+    t_teardown_end = _time.perf_counter()
+    if check_fmi_status:
+        _check_fmi_status(log_lines)
+    _check_run(times, data, plan.read, n_steps, h)
+    values, input_check = plan.assemble(data)
+    sim_wall = t_sim_end - t_setup_end
+    info = {
+        "time_grid": "accumulated",
+        "fmus": {role: str(p) for role, p in paths.items()},
+        "connections": [f"{s}.{sn} -> {d}.{dn}" for s, sn, d, dn in connections],
+        "n_steps": n_steps, "record_every": every, "simulation_wall_time": sim_wall,
+        "timing": {"setup": t_setup_end - wall0, "simulate": sim_wall, "teardown": t_teardown_end - t_sim_end},
+        "input_check": input_check, "read_after_inputs": plan.read_after_inputs(),
+        "ecos_version": repr(EcosLib.version()),
+    }
+    return CosimResult(time=times, values=values, order="ecos", step=h, wall_time=_time.perf_counter() - wall0, info=info)
+
+
+def _entries(desc: Mapping[str, ModelDesc], params: Mapping[str, Mapping[str, Any] | None],
+             phi: Any) -> tuple[dict[str, Any], list[str]]:
+    """The parameter set ("role::name" -> value), with a constant phi; and the phi inputs set."""
     entries: dict[str, Any] = {}
-    for role, params in (("trajectory", trajectory_params), ("controller", controller_params), ("plant", plant_params)):
-        entries.update({f"{role}::{v.name}": value for v, value in settable_values(desc[role], params)})
+    for role in ROLES:
+        entries.update({f"{role}::{v.name}": value for v, value in settable_values(desc[role], params[role])})
     phi_set: list[str] = []
     if phi is not None:
         if callable(phi):
@@ -214,87 +248,107 @@ def simulate_loop_ecos(
         phi_set = indexed_names(desc["plant"].names("input"), "phi")
         for nm, val in zip(phi_set, phi_function(phi, phi_set)(0.0)):
             entries[f"plant::{nm}"] = float(val)
+    return entries, phi_set
 
-    # ---- what is recorded ---------------------------------------------------------------------
-    sink_of = {(s, sn): (d, dn) for s, sn, d, dn in connections}
-    rec_inputs = [(d, dn) for _, _, d, dn in connections] + [("plant", nm) for nm in phi_set]
-    rec_outputs = [(role, nm) for role in ROLES for nm in desc[role].names("output")]
-    # read list: every recorded output that is not passed on through a feedthrough, every input
-    read: list[tuple[str, str]] = []
-    for role, nm in rec_outputs:
-        if (role, nm) in sink_of and nm in desc[role].feedthrough:
-            continue  # recorded as the sink's input (the value passed on)
-        read.append((role, nm))
-    read += rec_inputs
-    ids = [f"{role}::{nm}".encode() for role, nm in read]
-    col = {key: j for j, key in enumerate(read)}
+
+class _ReadPlan:
+    """What is read from ecos and how it is recorded: every output that is not passed on through a
+    feedthrough, and every input (a passed-on feedthrough output is recorded as its sink's input)."""
+
+    def __init__(self, desc: Mapping[str, ModelDesc], connections: Sequence[tuple[str, str, str, str]],
+                 phi_set: Sequence[str]) -> None:
+        self.desc, self.connections = desc, connections
+        self.sink_of = {(s, sn): (d, dn) for s, sn, d, dn in connections}
+        self.rec_inputs = [(d, dn) for _, _, d, dn in connections] + [("plant", nm) for nm in phi_set]
+        self.rec_outputs = [(role, nm) for role in ROLES for nm in desc[role].names("output")]
+        self.read = [(role, nm) for role, nm in self.rec_outputs
+                     if not ((role, nm) in self.sink_of and nm in desc[role].feedthrough)] + self.rec_inputs
+        self.ids = [f"{role}::{nm}".encode() for role, nm in self.read]
+        self.col = {key: j for j, key in enumerate(self.read)}
+
+    def assemble(self, data: np.ndarray) -> tuple[dict[str, np.ndarray], float]:
+        values: dict[str, np.ndarray] = {}
+        for role, nm in self.rec_outputs:
+            key = (role, nm) if (role, nm) in self.col else self.sink_of[(role, nm)]
+            values[f"{role}.{nm}"] = data[:, self.col[key]].copy()
+        for role, nm in self.rec_inputs:
+            values[f"{role}.{nm}"] = data[:, self.col[(role, nm)]].copy()
+        input_check = 0.0
+        for s, sn, d, dn in self.connections:
+            if sn not in self.desc[s].feedthrough:
+                input_check = max(input_check, float(np.max(np.abs(values[f"{d}.{dn}"] - values[f"{s}.{sn}"]))))
+        return values, input_check
+
+    def read_after_inputs(self) -> list[str]:
+        return sorted(f"{role}.{nm}" for role, nm in self.rec_outputs
+                      if nm in self.desc[role].feedthrough and (role, nm) not in self.sink_of)
+
+
+def _run(paths: Mapping[str, Path], connections: Sequence[tuple[str, str, str, str]], entries: Mapping[str, Any],
+         h: float, n_steps: int, every: int, plan: _ReadPlan, data: np.ndarray, times: np.ndarray,
+         progress: Callable[[float, float], None] | None) -> tuple[float, float]:
+    """Build, initialise and step the ecos simulation, sampling into data/times; returns the wall
+    clock at the end of the set-up and of the stepping."""
+    from ecospy import EcosLib, EcosSimulation, EcosSimulationStructure
 
     ss = sim = None
-    n_rows = n_steps // every + (1 if n_steps % every else 0) + 1
-    data = np.empty((n_rows, len(read)))
-    times = np.empty(n_rows)
-    log_lines: list[str] = []
-    capture = _captured_stdout_fd(log_lines) if check_fmi_status else contextlib.nullcontext()
     try:
-        with capture:
-            try:
-                ss = EcosSimulationStructure()
-                for role in ROLES:
-                    ss.add_model(role, str(paths[role].resolve()))
-                for s, sn, d, dn in connections:
-                    ss.make_real_connection(f"{s}::{sn}", f"{d}::{dn}")
-                if entries and not ss.add_parameter_set(PARAMETER_SET, entries):
-                    raise CosimError(f"ecos: cannot add the parameter set: {EcosLib.get_last_error()}")
-                sim = EcosSimulation(structure=ss, step_size=h)  # raises with ecos's message (e.g. bad connection)
-                if not sim.init(0.0, PARAMETER_SET if entries else None):
-                    raise CosimError(f"ecos: init failed: {EcosLib.get_last_error()}")
+        ss = EcosSimulationStructure()
+        for role in ROLES:
+            ss.add_model(role, str(paths[role].resolve()))
+        for s, sn, d, dn in connections:
+            ss.make_real_connection(f"{s}::{sn}", f"{d}::{dn}")
+        if entries and not ss.add_parameter_set(PARAMETER_SET, entries):
+            raise CosimError(f"ecos: cannot add the parameter set: {EcosLib.get_last_error()}")
+        sim = EcosSimulation(structure=ss, step_size=h)  # raises with ecos's message (e.g. bad connection)
+        if not sim.init(0.0, PARAMETER_SET if entries else None):
+            raise CosimError(f"ecos: init failed: {EcosLib.get_last_error()}")
+        get_real = sim._get_real  # the bound C function, called with pre-encoded identifiers
+        handle = sim.sim
+        buf = ctypes.c_double()
+        ref = ctypes.byref(buf)
 
-                get_real = sim._get_real  # the bound C function, called with pre-encoded identifiers
-                handle = sim.sim
-                buf = ctypes.c_double()
-                ref = ctypes.byref(buf)
+        def sample(row: int) -> None:
+            out = data[row]
+            for j, ident in enumerate(plan.ids):
+                if not get_real(handle, ident, ref):
+                    raise CosimError(f"ecos: cannot read {ident.decode()}: {EcosLib.get_last_error()}")
+                out[j] = buf.value
+            times[row] = sim.get_time()
 
-                def sample(row: int) -> None:
-                    out = data[row]
-                    for j, ident in enumerate(ids):
-                        if not get_real(handle, ident, ref):
-                            raise CosimError(f"ecos: cannot read {ident.decode()}: {EcosLib.get_last_error()}")
-                        out[j] = buf.value
-                    times[row] = sim.get_time()
-
-                t_setup_end = _time.perf_counter()
-                sample(0)
-                t_stop_nominal = n_steps * h
-                if progress is not None:
-                    progress(0.0, t_stop_nominal)
-                done, row = 0, 0
-                while done < n_steps:
-                    k = min(every, n_steps - done)
-                    sim.step(k)
-                    done += k
-                    row += 1
-                    sample(row)
-                    if progress is not None:
-                        progress(times[row], t_stop_nominal)
-                t_sim_end = _time.perf_counter()
-                sim.terminate()
-            finally:
-                if sim is not None:
-                    sim.free()
-                if ss is not None:
-                    ss.free()
+        t_setup_end = _time.perf_counter()
+        sample(0)
+        t_stop_nominal = n_steps * h
+        if progress is not None:
+            progress(0.0, t_stop_nominal)
+        done, row = 0, 0
+        while done < n_steps:
+            k = min(every, n_steps - done)
+            sim.step(k)
+            done += k
+            row += 1
+            sample(row)
+            if progress is not None:
+                progress(times[row], t_stop_nominal)
+        t_sim_end = _time.perf_counter()
+        sim.terminate()
+        return t_setup_end, t_sim_end
     finally:
-        if check_fmi_status:
-            _replay(log_lines)  # also when ecos.py raised: keep what ecos said
-    t_teardown_end = _time.perf_counter()
-    if check_fmi_status:
-        bad_status = [ln for ln in log_lines if _FMI_BAD_STATUS.search(ln)]
-        if bad_status:
-            more = f" (+{len(bad_status) - 5} more)" if len(bad_status) > 5 else ""
-            raise CosimError("an FMU returned a non-OK status under ecos (which ignores it):\n  "
-                             + "\n  ".join(bad_status[:5]) + more)
+        if sim is not None:
+            sim.free()
+        if ss is not None:
+            ss.free()
 
-    # ---- checks -----------------------------------------------------------------------------------
+
+def _check_fmi_status(log_lines: Sequence[str]) -> None:
+    bad_status = [ln for ln in log_lines if _FMI_BAD_STATUS.search(ln)]
+    if bad_status:
+        more = f" (+{len(bad_status) - 5} more)" if len(bad_status) > 5 else ""
+        raise CosimError("an FMU returned a non-OK status under ecos (which ignores it):\n  "
+                         + "\n  ".join(bad_status[:5]) + more)
+
+
+def _check_run(times: np.ndarray, data: np.ndarray, read: Sequence[tuple[str, str]], n_steps: int, h: float) -> None:
     expected_t = 0.0
     for _ in range(n_steps):
         expected_t += h  # ecos's clock
@@ -303,43 +357,6 @@ def simulate_loop_ecos(
     bad = [read[j] for j in range(len(read)) if not np.all(np.isfinite(data[:, j]))]
     if bad:
         raise CosimError(f"ecos: non-finite values in {bad[:5]} (a failing doStep is not reported by ecospy)")
-
-    # ---- assemble ---------------------------------------------------------------------------------
-    values: dict[str, np.ndarray] = {}
-    for role, nm in rec_outputs:
-        if (role, nm) in col:
-            values[f"{role}.{nm}"] = data[:, col[(role, nm)]].copy()
-        else:
-            values[f"{role}.{nm}"] = data[:, col[sink_of[(role, nm)]]].copy()
-    for role, nm in rec_inputs:
-        values[f"{role}.{nm}"] = data[:, col[(role, nm)]].copy()
-    input_check = 0.0
-    for s, sn, d, dn in connections:
-        if sn not in desc[s].feedthrough:
-            input_check = max(input_check, float(np.max(np.abs(values[f"{d}.{dn}"] - values[f"{s}.{sn}"]))))
-    read_after_inputs = sorted(
-        f"{role}.{nm}" for role, nm in rec_outputs if nm in desc[role].feedthrough and (role, nm) not in sink_of
-    )
-    sim_wall = t_sim_end - t_setup_end
-    return CosimResult(
-        time=times,
-        values=values,
-        order="ecos",
-        step=h,
-        wall_time=_time.perf_counter() - wall0,
-        info={
-            "time_grid": "accumulated",
-            "fmus": {role: str(p) for role, p in paths.items()},
-            "connections": [f"{s}.{sn} -> {d}.{dn}" for s, sn, d, dn in connections],
-            "n_steps": n_steps,
-            "record_every": every,
-            "simulation_wall_time": sim_wall,
-            "timing": {"setup": t_setup_end - wall0, "simulate": sim_wall, "teardown": t_teardown_end - t_sim_end},
-            "input_check": input_check,
-            "read_after_inputs": read_after_inputs,
-            "ecos_version": repr(EcosLib.version()),
-        },
-    )
 
 
 def run_scenario_ecos(controller: str = "dafc", fmu_dir: str | Path | None = None, **kwargs: Any) -> CosimResult:

@@ -114,141 +114,36 @@ def simulate_loop_libcosim(
     in cosim.py. progress(t, t_stop) is called between chunks of `chunk_steps` steps (the loop
     itself runs inside libcosim: cosim_execution_simulate_until).
     """
-    from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-    from libcosimpy._internal import get_last_error_message
 
     log_output_level(getattr(CosimLogLevel, log_level))
-    h_ns = _to_ns(step, "step")
-    if h_ns <= 0:
-        raise CosimError(f"step must be positive, got {step!r}")
-    stop_ns = _to_ns(stop_time, "stop_time")
-    if stop_ns % h_ns:
-        raise CosimError(f"stop_time {stop_time} is not a whole number of steps {step}")
-    n_steps = stop_ns // h_ns
-    if n_steps < 1:
-        raise CosimError("need at least one step")
-
+    h_ns, n_steps = _steps_ns(step, stop_time)
     wall0 = _time.perf_counter()
     paths = {"trajectory": Path(trajectory_fmu), "controller": Path(controller_fmu), "plant": Path(plant_fmu)}
     desc = {role: ModelDesc(p, role) for role, p in paths.items()}
     connections = loop_connections(ssp if ssp is not None else loop_ssp(controller_fmu), desc)
 
     execution = CosimExecution.from_step_size(step_size=h_ns)
-    slaves = {}
-    index: dict[str, int] = {}
+    slaves: dict[str, Any] = {}
     observer = None
     try:
-        for role in ROLES:
-            slaves[role] = CosimLocalSlave(fmu_path=str(paths[role].resolve()), instance_name=role)
-            idx = execution.add_local_slave(local_slave=slaves[role])
-            if idx < 0:
-                raise CosimError(f"libcosim could not add {paths[role]}: {get_last_error_message()}")
-            index[role] = idx
-        for src, sn, dst, dn in connections:
-            rc = execution.connect_real_variables(index[src], desc[src].vr(sn), index[dst], desc[dst].vr(dn))
-            if rc != 0:
-                raise CosimError(f"libcosim: cannot connect {src}.{sn} -> {dst}.{dn}: {get_last_error_message()}")
-
-        # ---- parameters -----------------------------------------------------------------------
-        for role, params in (("trajectory", trajectory_params), ("controller", controller_params), ("plant", plant_params)):
-            for v, value in settable_values(desc[role], params):
-                if v.type == "Real":
-                    ok = execution.real_initial_value(index[role], v.valueReference, value)
-                elif v.type in ("Integer", "Enumeration"):
-                    ok = execution.integer_initial_value(index[role], v.valueReference, value)
-                elif v.type == "Boolean":
-                    ok = execution.boolean_initial_value(index[role], v.valueReference, value)
-                else:
-                    ok = execution.string_initial_value(index[role], v.valueReference, value)
-                if not ok:
-                    raise CosimError(f"libcosim: cannot set {role}.{v.name} = {value!r}: {get_last_error_message()}")
-
-        # ---- observer: every Real variable, every step ------------------------------------------
-        observer = CosimObserver.create_time_series(buffer_size=n_steps + 2)
-        if not execution.add_observer(observer=observer):
-            raise CosimError(f"libcosim: cannot add observer: {get_last_error_message()}")
-        observed = {role: desc[role].real_names() for role in desc}
-        for role, names in observed.items():
-            for nm in names:
-                if not observer.start_time_series(index[role], desc[role].vr(nm), CosimVariableType.REAL):
-                    raise CosimError(f"libcosim: cannot observe {role}.{nm}: {get_last_error_message()}")
-
-        # ---- run --------------------------------------------------------------------------------
+        index = _add_slaves(execution, slaves, paths, desc, connections)
+        params = {"trajectory": trajectory_params, "controller": controller_params, "plant": plant_params}
+        _set_initial_values(execution, index, desc, params)
+        observer, observed = _observe_all(execution, index, desc, n_steps)
         t_setup_end = _time.perf_counter()
-        t_stop = n_steps * h_ns / NS
-        if progress is not None:
-            progress(0.0, t_stop)
-        done = 0
-        chunk = max(1, int(chunk_steps))
-        while done < n_steps:
-            k = min(n_steps, done + chunk)
-            if not execution.simulate_until(target_time=k * h_ns):
-                raise CosimError(f"libcosim simulation failed before t = {k * h_ns / NS} s: {get_last_error_message()}")
-            done = k
-            if progress is not None:
-                progress(done * h_ns / NS, t_stop)
-        status = execution.status()
-        if status.current_time != n_steps * h_ns:
-            raise CosimError(f"libcosim stopped at {status.current_time} ns, expected {n_steps * h_ns}")
+        _simulate(execution, n_steps, h_ns, chunk_steps, progress)
         t_sim_end = _time.perf_counter()
-        sim_wall = t_sim_end - t_setup_end
-
-        # ---- read the samples -------------------------------------------------------------------
-        get_samples = _get_real_samples_fn()
-        n_pts = n_steps + 1
-        buf = np.empty(n_pts, dtype=np.float64)
-        steps_buf = np.empty(n_pts, dtype=np.int64)
-        times_buf = np.empty(n_pts, dtype=np.int64)
-        obs_ptr = ctypes.cast(observer.ptr(), ctypes.c_void_p)
-        raw: dict[str, np.ndarray] = {}
-        times = None
-        for role, names in observed.items():
-            for nm in names:
-                got = get_samples(
-                    obs_ptr, index[role], desc[role].vr(nm), 0, n_pts,
-                    buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),
-                    steps_buf.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
-                    times_buf.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
-                )
-                if got != n_pts or not np.array_equal(steps_buf, np.arange(n_pts)):
-                    raise CosimError(f"libcosim observer returned {got} samples of {role}.{nm}, expected {n_pts}")
-                if times is None:
-                    times = times_buf.copy()
-                raw[f"{role}.{nm}"] = buf.copy()
-        assert times is not None
-        if not np.array_equal(times, np.arange(n_pts, dtype=np.int64) * h_ns):
-            raise CosimError("libcosim observer time points are not k*h")
+        times, raw = _read_samples(observer, observed, index, desc, n_steps, h_ns)
         t_read_end = _time.perf_counter()
     finally:
         del observer
         del execution
         slaves.clear()
     t_teardown_end = _time.perf_counter()
-
-    # ---- assemble, with cosim.py's recording rules ------------------------------------------------
-    inputs = {(dst, dn): (src, sn) for src, sn, dst, dn in connections}
-    values: dict[str, np.ndarray] = {}
-    input_check = 0.0
-    for key, arr in raw.items():
-        role, nm = key.split(".", 1)
-        causality = desc[role].vars[nm].causality
-        if causality == "input":
-            if (role, nm) not in inputs:
-                continue  # unconnected inputs (phi) are not recorded, as in cosim.py without phi
-            src = raw["{}.{}".format(*inputs[(role, nm)])]
-            as_set = np.empty_like(arr)
-            as_set[:-1] = arr[1:]  # set at t_k, read back after the step to t_k+1
-            as_set[-1] = src[-1]  # transferred after the last step
-            input_check = max(input_check, float(np.max(np.abs(as_set - src))))
-            values[key] = as_set
-        elif causality == "output":
-            values[key] = arr
-        else:
-            values[key] = arr  # parameters, calculated parameters, locals: as observed
+    values, input_check = _as_recorded(raw, desc, connections)
+    sim_wall = t_sim_end - t_setup_end
     return CosimResult(
         time=times / NS,
         values=values,
@@ -265,6 +160,151 @@ def simulate_loop_libcosim(
             "input_check": input_check,
         },
     )
+
+
+def _steps_ns(step: float, stop_time: float) -> tuple[int, int]:
+    """(h in ns, number of steps); CosimError unless both are whole ns and stop is k h, k >= 1."""
+    h_ns = _to_ns(step, "step")
+    if h_ns <= 0:
+        raise CosimError(f"step must be positive, got {step!r}")
+    stop_ns = _to_ns(stop_time, "stop_time")
+    if stop_ns % h_ns:
+        raise CosimError(f"stop_time {stop_time} is not a whole number of steps {step}")
+    n_steps = stop_ns // h_ns
+    if n_steps < 1:
+        raise CosimError("need at least one step")
+    return h_ns, n_steps
+
+
+def _add_slaves(execution: Any, slaves: dict[str, Any], paths: Mapping[str, Path], desc: Mapping[str, ModelDesc],
+                connections: Sequence[tuple[str, str, str, str]]) -> dict[str, int]:
+    """Add the three FMUs (kept alive in `slaves`) and connect them; role -> slave index."""
+    from libcosimpy.CosimSlave import CosimLocalSlave
+    from libcosimpy._internal import get_last_error_message
+
+    index: dict[str, int] = {}
+    for role in ROLES:
+        slaves[role] = CosimLocalSlave(fmu_path=str(paths[role].resolve()), instance_name=role)
+        idx = execution.add_local_slave(local_slave=slaves[role])
+        if idx < 0:
+            raise CosimError(f"libcosim could not add {paths[role]}: {get_last_error_message()}")
+        index[role] = idx
+    for src, sn, dst, dn in connections:
+        rc = execution.connect_real_variables(index[src], desc[src].vr(sn), index[dst], desc[dst].vr(dn))
+        if rc != 0:
+            raise CosimError(f"libcosim: cannot connect {src}.{sn} -> {dst}.{dn}: {get_last_error_message()}")
+    return index
+
+
+def _set_initial_values(execution: Any, index: Mapping[str, int], desc: Mapping[str, ModelDesc],
+                        params: Mapping[str, Mapping[str, Any] | None]) -> None:
+    from libcosimpy._internal import get_last_error_message
+
+    for role in ROLES:
+        for v, value in settable_values(desc[role], params[role]):
+            if v.type == "Real":
+                ok = execution.real_initial_value(index[role], v.valueReference, value)
+            elif v.type in ("Integer", "Enumeration"):
+                ok = execution.integer_initial_value(index[role], v.valueReference, value)
+            elif v.type == "Boolean":
+                ok = execution.boolean_initial_value(index[role], v.valueReference, value)
+            else:
+                ok = execution.string_initial_value(index[role], v.valueReference, value)
+            if not ok:
+                raise CosimError(f"libcosim: cannot set {role}.{v.name} = {value!r}: {get_last_error_message()}")
+
+
+def _observe_all(execution: Any, index: Mapping[str, int], desc: Mapping[str, ModelDesc],
+                 n_steps: int) -> tuple[Any, dict[str, list[str]]]:
+    """A time-series observer of every Real variable, every step."""
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy._internal import get_last_error_message
+
+    observer = CosimObserver.create_time_series(buffer_size=n_steps + 2)
+    if not execution.add_observer(observer=observer):
+        raise CosimError(f"libcosim: cannot add observer: {get_last_error_message()}")
+    observed = {role: desc[role].real_names() for role in desc}
+    for role, names in observed.items():
+        for nm in names:
+            if not observer.start_time_series(index[role], desc[role].vr(nm), CosimVariableType.REAL):
+                raise CosimError(f"libcosim: cannot observe {role}.{nm}: {get_last_error_message()}")
+    return observer, observed
+
+
+def _simulate(execution: Any, n_steps: int, h_ns: int, chunk_steps: int,
+              progress: Callable[[float, float], None] | None) -> None:
+    from libcosimpy._internal import get_last_error_message
+
+    t_stop = n_steps * h_ns / NS
+    if progress is not None:
+        progress(0.0, t_stop)
+    done = 0
+    chunk = max(1, int(chunk_steps))
+    while done < n_steps:
+        k = min(n_steps, done + chunk)
+        if not execution.simulate_until(target_time=k * h_ns):
+            raise CosimError(f"libcosim simulation failed before t = {k * h_ns / NS} s: {get_last_error_message()}")
+        done = k
+        if progress is not None:
+            progress(done * h_ns / NS, t_stop)
+    status = execution.status()
+    if status.current_time != n_steps * h_ns:
+        raise CosimError(f"libcosim stopped at {status.current_time} ns, expected {n_steps * h_ns}")
+
+
+def _read_samples(observer: Any, observed: Mapping[str, list[str]], index: Mapping[str, int],
+                  desc: Mapping[str, ModelDesc], n_steps: int, h_ns: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """(time points in ns, "<role>.<name>" -> the observed samples t_0..t_N)."""
+    get_samples = _get_real_samples_fn()
+    n_pts = n_steps + 1
+    buf = np.empty(n_pts, dtype=np.float64)
+    steps_buf = np.empty(n_pts, dtype=np.int64)
+    times_buf = np.empty(n_pts, dtype=np.int64)
+    obs_ptr = ctypes.cast(observer.ptr(), ctypes.c_void_p)
+    raw: dict[str, np.ndarray] = {}
+    times = None
+    for role, names in observed.items():
+        for nm in names:
+            got = get_samples(
+                obs_ptr, index[role], desc[role].vr(nm), 0, n_pts,
+                buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),
+                steps_buf.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
+                times_buf.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
+            )
+            if got != n_pts or not np.array_equal(steps_buf, np.arange(n_pts)):
+                raise CosimError(f"libcosim observer returned {got} samples of {role}.{nm}, expected {n_pts}")
+            if times is None:
+                times = times_buf.copy()
+            raw[f"{role}.{nm}"] = buf.copy()
+    assert times is not None
+    if not np.array_equal(times, np.arange(n_pts, dtype=np.int64) * h_ns):
+        raise CosimError("libcosim observer time points are not k*h")
+    return times, raw
+
+
+def _as_recorded(raw: Mapping[str, np.ndarray], desc: Mapping[str, ModelDesc],
+                 connections: Sequence[tuple[str, str, str, str]]) -> tuple[dict[str, np.ndarray], float]:
+    """The samples with cosim.py's recording rules (inputs as set at t_k), and the largest
+    difference between an input as set and its source (0 for a consistent exchange)."""
+    inputs = {(dst, dn): (src, sn) for src, sn, dst, dn in connections}
+    values: dict[str, np.ndarray] = {}
+    input_check = 0.0
+    for key, arr in raw.items():
+        role, nm = key.split(".", 1)
+        causality = desc[role].vars[nm].causality
+        if causality == "input":
+            if (role, nm) not in inputs:
+                continue  # unconnected inputs (phi) are not recorded, as in cosim.py without phi
+            src = raw["{}.{}".format(*inputs[(role, nm)])]
+            as_set = np.empty_like(arr)
+            as_set[:-1] = arr[1:]  # set at t_k, read back after the step to t_k+1
+            as_set[-1] = src[-1]  # transferred after the last step
+            input_check = max(input_check, float(np.max(np.abs(as_set - src))))
+            values[key] = as_set
+        else:
+            values[key] = arr  # outputs; parameters, calculated parameters, locals: as observed
+    return values, input_check
 
 
 def run_scenario_libcosim(controller: str = "dafc", fmu_dir: str | Path | None = None, **kwargs: Any) -> CosimResult:
