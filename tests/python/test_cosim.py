@@ -14,6 +14,7 @@ Plant.fmu; the MFPIC tests also need Mfpic.fmu. Checks:
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -279,6 +280,44 @@ def test_mfpic_matches_transcription(order):
     assert np.abs(ref["tau_d"]).max() > 0
 
 
+def _has(role_fmu, name):
+    from fmpy import read_model_description
+
+    return PATHS[role_fmu].is_file() and any(v.name == name for v in read_model_description(str(PATHS[role_fmu])).modelVariables)
+
+
+@needs_loop
+def test_dafc_int_e_and_de_outputs_are_the_report_s_fuzzy_inputs(dafc_sh):
+    """The report's x1 = e + k1 int_e, x2 = de + k1 e (eq. 19) come from the DAFC outputs int_e
+    (the forward-Euler integral of e at t_k) and de = dq_ref - dq."""
+    if not _has("dafc", "int_e[1]"):
+        pytest.skip("the DAFC FMU has no outputs int_e[i], de[i] yet (added by the redesign-layer branch)")
+    q_ref, dq_ref, q, dq = inputs_of(dafc_sh, ("q_ref", "dq_ref", "q", "dq"))
+    e = q_ref - q
+    int_e = np.vstack([np.zeros((1, N_J)), np.cumsum(H * e[:-1], axis=0)])
+    assert_close_scaled(dafc_sh.vector("controller", "int_e"), int_e, rtol=1e-12, name="int_e")
+    assert_close_scaled(dafc_sh.vector("controller", "de"), dq_ref - dq, rtol=1e-12, name="de")
+
+
+@needs_mfpic
+def test_mfpic_rate_bound_is_a_calculated_parameter_the_run_respects():
+    """tau_d_rate_max[i] = G0 (k_p s_r + k_i s_e), and |dtau_d/dt| never exceeds it."""
+    if not _has("mfpic", "tau_d_rate_max[1]"):
+        pytest.skip("the MFPIC FMU has no tau_d_rate_max[i] yet (added by the redesign-layer branch)")
+    from fmpy import read_model_description
+
+    md = {v.name: v for v in read_model_description(str(PATHS["mfpic"])).modelVariables}
+    start = lambda nm: float(md[nm].start)  # noqa: E731
+    kp = [1.5 * start(f"k_p[{i}]") for i in range(1, N_J + 1)]
+    res = run("mfpic", 1.0, "sample-hold", controller_params={"k_p": kp, "G0": 0.8},
+              record={"controller": [f"tau_d_rate_max[{i}]" for i in range(1, N_J + 1)]})
+    bound = res.vector("controller", "tau_d_rate_max")[0]
+    want = [0.8 * (kp[j] * start(f"s_r[{j + 1}]") + start(f"k_i[{j + 1}]") * start(f"s_e[{j + 1}]")) for j in range(N_J)]
+    np.testing.assert_allclose(bound, want, rtol=1e-14)
+    rate = np.abs(np.diff(res.vector("controller", "tau_d"), axis=0)) / H
+    assert np.all(rate <= bound * (1 + 1e-12))
+
+
 # ---------------------------------------------------------------------------------------------
 # the paper scenario S1, 15 s
 # ---------------------------------------------------------------------------------------------
@@ -301,6 +340,31 @@ def test_paper_scenario_s1_runs(tmp_path):
     print("max errors   ", [f"{e[k[i], i]:+.4g}" for i in range(N_J)], " paper: 0.049, -0.069, 0.007, 0.005")
     print("max currents ", [f"{ia[kc[i], i]:+.4g}" for i in range(N_J)], " paper: 0.61, 0.53, -3.7, 0.003")
     assert (tmp_path / "s1.csv").stat().st_size > 0
+
+
+@needs_loop
+@pytest.mark.slow
+def test_stable_design_matches_a_fine_step_reference_of_the_same_loop():
+    """S1 with the stability analysis's design alpha (fixtures/stability-report-h1ms.json, the
+    bin's own output), 15 s, against an independent integration of the same sampled loop: the
+    plant with the other integrator (classic RK4 instead of ETDRK4) at 1/16 of the default internal
+    step. The controller is exact sample-and-hold in both, so they differ only by the plant's
+    integration error: RK4's global error scales as h^4, so the reference is 16^4 times more
+    accurate than RK4 at the default step, and on a loop that does not amplify errors (the stable
+    design) the coarse run's own error stays at its per-step level (measured ~5e-12 rad over 15 s).
+    A tolerance of 1e-9 (rad, m) / 1e-7 V leaves room for that and for rounding, and fails for
+    any error in the loop's coupling or timing."""
+    design = json.loads((Path(__file__).parent / "fixtures" / "stability-report-h1ms.json").read_text())["design"]
+    alpha = {"alpha": design["alpha"]}
+    coarse = run("dafc", 15.0, "sample-hold", controller_params=alpha)
+    fine = run("dafc", 15.0, "sample-hold", controller_params=alpha,
+               plant_params={"max_internal_step": 0.5e-3 / 16, "integration_method": 2})
+    e = coarse.vector("trajectory", "q_ref") - coarse.vector("plant", "q")
+    assert np.abs(e).max() < 0.1  # the stable design tracks (S1 as written: 0.37 rad, 1.2 rad, 0.13 m)
+    assert np.abs(coarse.vector("plant", "v")).max() < 42.0  # and never saturates
+    np.testing.assert_allclose(coarse.vector("plant", "q"), fine.vector("plant", "q"), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(coarse.vector("plant", "dq"), fine.vector("plant", "dq"), rtol=0, atol=1e-7)
+    np.testing.assert_allclose(coarse.vector("plant", "v"), fine.vector("plant", "v"), rtol=0, atol=1e-7)
 
 
 @needs_trajectory

@@ -137,6 +137,7 @@ def mock_dir(tmp_path_factory):
     d = tmp_path_factory.mktemp("mock-fmu-dir")
     for role, name in (("trajectory", "Trajectory.fmu"), ("dafc", "Dafc.fmu"), ("plant", "Plant.fmu")):
         mockfmu.build(role, d, name)
+    mockfmu.write_ssp(d / "ClosedLoop-Dafc.ssp", mockfmu.loop_connections("dafc"))
     return d
 
 

@@ -1,4 +1,4 @@
-"""`python -m fjrobot.report` on the real FMUs, short stop time: every promised file is there.
+"""`fjrobot report` on the real FMUs, short stop time: every promised file is there.
 
 Runs the command as the project runs it (a subprocess, from the repository root) for 0.5 s of
 simulated time and checks report.md (each section), the PNG figures (valid, non-empty), the CSVs
@@ -9,10 +9,13 @@ design used only if strictly stable); then the failure paths: a stability analys
 design skips S1-stable with a clear message and a non-zero exit status.
 
 S1-stable needs a design alpha. The stability bin (`cargo run -p stability`) is run once; if its
-design exists, the full-report test uses that JSON; if the analysis proposes no stable design, the
-full-report test is given a minimal hand-written stability JSON (other schema, design alpha =
-paper alpha / 10, marked as a test fixture) so the S1-stable plumbing is still exercised, and
-test_report_with_the_real_analysis checks the skip path on the real one.
+design exists, the full-report test uses that JSON; otherwise (no cargo, or no design) it uses
+fixtures/stability-report-h1ms.json, a JSON the bin wrote (schema stability-report/1, the only one
+the report reads), and test_report_with_the_real_analysis checks the skip path on the real one.
+
+End to end, every per-joint number of summary.json is recomputed here from the CSV the same run
+wrote, and the numbers of a 2 s report are compared with those of the code before the package split
+(fixtures/summary-2s-before.json).
 """
 
 from __future__ import annotations
@@ -28,9 +31,11 @@ from pathlib import Path
 import pytest
 
 from fjrobot.cosim import fmu_paths
-from fjrobot.report import STRICT_JSON, STRICT_NAME, STRICT_STEP, _f
+from fjrobot.report.fmt import num as _f
+from fjrobot.report.paper import STRICT_JSON, STRICT_NAME, STRICT_STEP
 
 REPO = Path(__file__).resolve().parents[2]
+FIXTURES = Path(__file__).resolve().parent / "fixtures"
 PATHS = fmu_paths()
 MISSING = [PATHS[k].name for k in ("trajectory", "dafc", "mfpic", "plant") if not PATHS[k].is_file()]
 pytestmark = pytest.mark.skipif(bool(MISSING), reason=f"FMUs missing in {PATHS['plant'].parent}: {MISSING}")
@@ -52,7 +57,7 @@ JOINT_KEYS = {"joint", "max_abs_e", "max_e_signed", "t_max_e", "rms_e", "max_i_s
 
 def run_report(out: Path, *extra: str, scenarios: str = "S1,S1-stable,S2", timeout: float = 1800) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO / "python"), os.environ.get("PYTHONPATH", "")]))
-    cmd = [sys.executable, "-m", "fjrobot.report", "--fmu-dir", str(PATHS["plant"].parent), "--out", str(out),
+    cmd = [sys.executable, "-m", "fjrobot.cli", "report", "--fmu-dir", str(PATHS["plant"].parent), "--out", str(out),
            "--stop-time", str(STOP), "--step", str(STEP), "--scenarios", scenarios, *extra]
     return subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=timeout)
 
@@ -77,13 +82,7 @@ def design_json(real_analysis, tmp_path_factory):
         doc = json.loads(real_analysis.read_text())
         if isinstance(doc.get("design"), dict) and doc["design"].get("alpha"):
             return real_analysis, "real"
-    path = tmp_path_factory.mktemp("stability-fixture") / "fixture.json"
-    path.write_text(json.dumps({
-        "comment": "test fixture, not an analysis result",
-        "paper": {"alpha": [200, 600, 500, 400], "spectral_radius": 1.01},
-        "design": {"alpha": [20, 60, 50, 40], "spectral_radius": 0.999},
-    }))
-    return path, "fixture"
+    return FIXTURES / "stability-report-h1ms.json", "fixture"
 
 
 @pytest.fixture(scope="module")
@@ -276,3 +275,107 @@ def test_report_with_the_real_analysis(real_analysis, tmp_path):
         assert proc.returncode != 0
         assert s["scenarios"]["S1-stable"]["status"] == "skipped"
         assert "No stable design" in (out / "report.md").read_text()
+
+
+# ---------------------------------------------------------------------------------------------
+# end to end: summary.json against the CSV of the same run, and against the numbers before the split
+# ---------------------------------------------------------------------------------------------
+
+
+def read_csv_columns(path: Path) -> dict[str, "np.ndarray"]:
+    import numpy as np
+
+    with path.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    data = np.array(rows[1:], dtype=float)
+    return {name: data[:, j] for j, name in enumerate(rows[0])}
+
+
+def metrics_from_csv(cols: dict, j: int, v_max: float) -> dict[str, float]:
+    """The report's per-joint numbers, recomputed here from the CSV columns (this test's own code)."""
+    import numpy as np
+
+    t = cols["time"]
+    e = cols[f"trajectory.q_ref[{j}]"] - cols[f"plant.q[{j}]"]
+    v = cols[f"plant.v[{j}]"]
+    i = cols[f"plant.i_a[{j}]"]
+    held = np.abs(v[:-1]) >= v_max - 1e-9
+    k = int(np.argmax(np.abs(e)))
+    ki = int(np.argmax(np.abs(i)))
+    return {
+        "max_abs_e": abs(e[k]), "max_e_signed": e[k], "t_max_e": t[k], "rms_e": float(np.sqrt(np.sum(e * e) / e.size)),
+        "peak_abs_v": float(np.max(np.abs(v))), "rms_v": float(np.sqrt(np.sum(v * v) / v.size)),
+        "max_i_signed": i[ki], "max_abs_i": abs(i[ki]), "t_max_i": t[ki], "rms_i": float(np.sqrt(np.sum(i * i) / i.size)),
+        "t_sat": float(held.sum()) * (t[1] - t[0]),
+        "first_sat": float(t[:-1][held][0]) if held.any() else None,
+    }
+
+
+@pytest.mark.parametrize("sc", ["S1", "S1-stable", "S2"])
+def test_summary_numbers_match_the_csv_of_the_same_run(full_report, sc):
+    out, _ = full_report
+    s = json.loads((out / "summary.json").read_text())
+    cols = read_csv_columns(out / f"{sc}.csv")
+    for jm in s["scenarios"][sc]["joints"]:
+        want = metrics_from_csv(cols, jm["joint"], jm["v_max"])
+        for key, value in want.items():
+            if value is None:
+                assert jm[key] is None, (sc, jm["joint"], key)
+            else:
+                assert jm[key] == pytest.approx(value, rel=1e-12, abs=1e-15), (sc, jm["joint"], key)
+
+
+@pytest.fixture(scope="module")
+def report_2s(tmp_path_factory):
+    """A 2 s report with the stability JSON the fixture numbers were made with."""
+    out = tmp_path_factory.mktemp("report-2s")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO / "python"), os.environ.get("PYTHONPATH", "")]))
+    cmd = [sys.executable, "-m", "fjrobot.cli", "report", "--fmu-dir", str(PATHS["plant"].parent), "--out", str(out),
+           "--stop-time", "2", "--stability-json", str(FIXTURES / "stability-report-h1ms.json")]
+    proc = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=1800)
+    return json.loads((out / "summary.json").read_text()), proc
+
+
+# psi_5 is now recovered from the DAFC's own adaptation increments over the steps where it moved
+# (fjrobot.report.evidence.firing_strengths) instead of the test oracle's membership functions
+# at every row: the same quantity, sampled one row differently, within 1e-3.
+PSI_KEYS = {"psi5_min", "psi5_mean", "psi5_frac_above_0_9"}
+
+
+def assert_same_numbers(before, after, path=""):
+    if isinstance(before, dict):
+        for k, v in before.items():
+            assert k in after, f"{path}/{k} missing"
+            if k in PSI_KEYS:
+                assert after[k] == pytest.approx(v, abs=1e-3), f"{path}/{k}"
+            elif k != "wall_time":
+                assert_same_numbers(v, after[k], f"{path}/{k}")
+    elif isinstance(before, list):
+        assert len(before) == len(after), path
+        for i, (a, b) in enumerate(zip(before, after)):
+            assert_same_numbers(a, b, f"{path}[{i}]")
+    elif isinstance(before, float):
+        assert after == pytest.approx(before, rel=1e-12, abs=1e-300), path
+    else:
+        assert after == before, path
+
+
+def test_report_numbers_unchanged_by_the_package_split(report_2s):
+    """summary.json of a 2 s run against fixtures/summary-2s-before.json, made with the code
+    before the split (commit 7f994c1, `python -m fjrobot.report --stop-time 2`): every metric of
+    every scenario and diagnostic run, the holding point and the evidence. The diagnostic at
+    h = 0.2 ms reruns the stability analysis live; its numbers are compared only if its design is
+    the fixture's."""
+    after, proc = report_2s
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    before = json.loads((FIXTURES / "summary-2s-before.json").read_text())
+    assert_same_numbers(before["holding_point"], after["holding_point"], "holding_point")
+    assert_same_numbers(before["stability"], {k: after["stability"][k] for k in before["stability"]}, "stability")
+    for name, sc in before["scenarios"].items():
+        assert_same_numbers(sc, {k: after["scenarios"][name][k] for k in sc}, name)
+    diags = {d["name"]: d for d in after["diagnostics"]}
+    for d in before["diagnostics"]:
+        got = diags[d["name"]]
+        if d["name"] == STRICT_NAME and got["params"] != d["params"]:
+            continue  # the live analysis at 0.2 ms designs another alpha: a change of the analysis
+        assert_same_numbers(d, {k: got[k] for k in d}, d["name"])

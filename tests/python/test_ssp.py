@@ -182,7 +182,7 @@ def _indexed(names, base: str) -> list[str]:
 
 def expected_connections(md: dict) -> list[tuple[str, str, str, str]]:
     """The loop's connections, derived here from the model descriptions (not from build-fmu's
-    code nor from fjrobot.wiring): controller inputs in model-description order, then v[i]."""
+    code): controller inputs in model-description order, then v[i]."""
     def real(role, causality):
         return [v.name for v in md[role].modelVariables if v.causality == causality and v.type == "Real"]
 
