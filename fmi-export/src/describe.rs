@@ -13,7 +13,7 @@ use crate::model_description;
 /// Writes `modelDescription.xml` (and `documentation/index.html` when the model has documentation)
 /// into `out`, for the configuration read from `resources`.
 pub fn write_description<M: Model>(resources: &Path, out: &Path) -> Result<(), String> {
-    let config = M::configure(Some(resources))?;
+    let config = M::configure(Some(resources)).map_err(|e| e.to_string())?;
     let description = model_description::<M>(&config);
     let xml = description.to_xml().map_err(|e| {
         format!(

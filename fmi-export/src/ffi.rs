@@ -1210,7 +1210,7 @@ mod tests {
     impl Model for Panicky {
         const MODEL_IDENTIFIER: &'static str = "Panicky";
         type Config = ();
-        fn configure(_: Option<&std::path::Path>) -> Result<(), String> {
+        fn configure(_: Option<&std::path::Path>) -> Result<(), crate::ModelError> {
             Ok(())
         }
         fn interface(config: &()) -> crate::Interface {
@@ -1219,13 +1219,22 @@ mod tests {
         fn new(config: &()) -> Self {
             Panicky(Integrator::new(config))
         }
-        fn initialize(&mut self, values: &mut crate::Values, t: f64) -> Result<(), String> {
+        fn initialize(
+            &mut self,
+            values: &mut crate::Values,
+            t: f64,
+        ) -> Result<(), crate::ModelError> {
             self.0.initialize(values, t)
         }
-        fn calculate(&mut self, values: &mut crate::Values) -> Result<(), String> {
+        fn calculate(&mut self, values: &mut crate::Values) -> Result<(), crate::ModelError> {
             self.0.calculate(values)
         }
-        fn do_step(&mut self, t: f64, h: f64, values: &mut crate::Values) -> Result<(), String> {
+        fn do_step(
+            &mut self,
+            t: f64,
+            h: f64,
+            values: &mut crate::Values,
+        ) -> Result<(), crate::ModelError> {
             assert!(values.real(U) >= 0.0, "u must not be negative");
             self.0.do_step(t, h, values)
         }

@@ -10,7 +10,9 @@
 //!
 //! Model crates contain no `unsafe` and no C types: they call `fmi_export::export_fmu!(MyModel);`.
 
+mod built;
 pub mod describe;
+mod error;
 pub mod ffi;
 pub mod fsm;
 mod instance;
@@ -21,8 +23,10 @@ mod test_model;
 pub mod testing;
 mod values;
 
+pub use built::{Built, Rebuild};
+pub use error::ModelError;
 pub use instance::{FmuType, Instance, LOG_CATEGORIES, Log, StatusKind};
-pub use model::{BooleanRef, IntegerRef, Interface, Model, RealRef, Role, Variables};
+pub use model::{BooleanRef, IntegerRef, Interface, Model, RealRef, RealVector, Role, Variables};
 pub use model_description::{self as description, DefaultExperiment, ModelDescription};
 pub use values::Values;
 

@@ -6,6 +6,7 @@ use model_description::{Causality, Initial, Kind, ScalarVariable, Variability};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
+use crate::error::ModelError;
 use crate::values::Values;
 
 /// A co-simulation model: a plain Rust type. The FMI layer owns the variable values ([`Values`]);
@@ -22,7 +23,7 @@ pub trait Model: Clone + Serialize + DeserializeOwned + 'static {
     type Config: Clone + 'static;
 
     /// Reads the configuration from the `resources` folder (`None`: the importer gave none).
-    fn configure(resources: Option<&Path>) -> Result<Self::Config, String>;
+    fn configure(resources: Option<&Path>) -> Result<Self::Config, ModelError>;
 
     /// The interface: name, description, default experiment and the variable table.
     fn interface(config: &Self::Config) -> Interface;
@@ -34,15 +35,15 @@ pub trait Model: Clone + Serialize + DeserializeOwned + 'static {
     /// `fmi2ExitInitializationMode`, and when outputs are read during initialization mode, each
     /// time on a fresh [`Model::new`]) and computes the outputs at `start_time`. Rejects
     /// parameters the model cannot work with, with a message naming them.
-    fn initialize(&mut self, values: &mut Values, start_time: f64) -> Result<(), String>;
+    fn initialize(&mut self, values: &mut Values, start_time: f64) -> Result<(), ModelError>;
 
     /// Recomputes the outputs at the current communication point from the state and the inputs as
     /// they are set now (direct feedthrough). Must not change the state.
-    fn calculate(&mut self, values: &mut Values) -> Result<(), String>;
+    fn calculate(&mut self, values: &mut Values) -> Result<(), ModelError>;
 
     /// Advances the state from `time` over `step` with the inputs as set at `time`, then computes
     /// the outputs at `time + step`.
-    fn do_step(&mut self, time: f64, step: f64, values: &mut Values) -> Result<(), String>;
+    fn do_step(&mut self, time: f64, step: f64, values: &mut Values) -> Result<(), ModelError>;
 
     /// Plain-text documentation for the FMU's `documentation/` folder.
     fn documentation(_config: &Self::Config) -> Option<String> {
@@ -62,6 +63,51 @@ pub struct Interface {
 /// A value reference into the Real values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct RealRef(pub u32);
+/// `len` consecutive Real variables `name[1]` .. `name[len]` (a per-joint vector such as `q`, or
+/// a matrix stored row-major), declared by [`Variables::real_vector`] or
+/// [`Variables::per_joint`]. Element `k` (0-based) is [`RealVector::at`]`(k)`; the values are
+/// [`Values::vector`](crate::Values::vector).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct RealVector {
+    pub first: RealRef,
+    pub len: usize,
+}
+
+impl RealVector {
+    /// Element `k` (0-based). Panics when `k` is out of range (a bug of the model).
+    pub fn at(self, k: usize) -> RealRef {
+        assert!(k < self.len, "element {k} of a vector of {}", self.len);
+        RealRef(self.first.0 + k as u32)
+    }
+
+    /// The `len` elements from `start` (0-based), e.g. row i of a row-major matrix.
+    pub fn slice(self, start: usize, len: usize) -> RealVector {
+        assert!(
+            start + len <= self.len,
+            "elements {start}..{} of a vector of {}",
+            start + len,
+            self.len
+        );
+        RealVector {
+            first: RealRef(self.first.0 + start as u32),
+            len,
+        }
+    }
+
+    pub fn len(self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(self) -> bool {
+        self.len == 0
+    }
+
+    /// The references of the elements, in order.
+    pub fn refs(self) -> impl Iterator<Item = RealRef> {
+        (0..self.len as u32).map(move |k| RealRef(self.first.0 + k))
+    }
+}
+
 /// A value reference into the Integer values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct IntegerRef(pub u32);
@@ -90,6 +136,11 @@ pub enum Role {
     Input(f64),
     /// A calculated output.
     Output,
+    /// A calculated parameter (`causality="calculatedParameter"`, `variability="fixed"`,
+    /// `initial="calculated"`): computed by the model from the parameters in
+    /// [`Model::initialize`], readable from initialization mode on, never settable, and listed
+    /// in `InitialUnknowns`.
+    CalculatedParameter,
 }
 
 impl Variables {
@@ -130,7 +181,9 @@ impl Variables {
             Role::TunableParameter(s) => (Causality::Parameter, Variability::Tunable, Some(s)),
             Role::Input(s) => (Causality::Input, Variability::Continuous, Some(s)),
             Role::Output => (Causality::Output, Variability::Continuous, None),
+            Role::CalculatedParameter => (Causality::CalculatedParameter, Variability::Fixed, None),
         };
+        let initial = matches!(role, Role::CalculatedParameter).then_some(Initial::Calculated);
         let index = self.list.len();
         let vr = self.push(
             0,
@@ -140,7 +193,7 @@ impl Variables {
                 description: description.into(),
                 causality,
                 variability,
-                initial: None,
+                initial,
                 kind: Kind::Real {
                     unit: unit.map(Into::into),
                     start,
@@ -164,27 +217,54 @@ impl Variables {
         unit: Option<&str>,
         description: &str,
     ) -> RealRef {
-        let index = self.list.len();
-        let vr = self.push(
-            0,
-            ScalarVariable {
-                name: name.into(),
-                value_reference: 0,
-                description: description.into(),
-                causality: Causality::CalculatedParameter,
-                variability: Variability::Fixed,
-                initial: Some(Initial::Calculated),
-                kind: Kind::Real {
-                    unit: unit.map(Into::into),
-                    start: None,
-                    min: None,
-                    max: None,
-                },
-                depends_on: vec![],
-            },
-        );
-        self.real_index.push(index);
-        RealRef(vr)
+        self.real_bounded(name, unit, Role::CalculatedParameter, None, description)
+    }
+
+    /// Declares the vector `name[1]` .. `name[len]`: element k (0-based) with unit `unit(k)`, role
+    /// `role(k)`, the same `bounds`, and `description` with every `{i}` replaced by k + 1.
+    pub fn real_vector<'u>(
+        &mut self,
+        name: &str,
+        len: usize,
+        unit: impl Fn(usize) -> Option<&'u str>,
+        role: impl Fn(usize) -> Role,
+        bounds: Option<(f64, f64)>,
+        description: &str,
+    ) -> RealVector {
+        assert!(len > 0, "the vector `{name}` has no elements");
+        let first = RealRef(self.counts[0]);
+        for k in 0..len {
+            let i = (k + 1).to_string();
+            self.real_bounded(
+                &format!("{name}[{i}]"),
+                unit(k),
+                role(k),
+                bounds,
+                &description.replace("{i}", &i),
+            );
+        }
+        RealVector { first, len }
+    }
+
+    /// Declares one Real per joint, `name[1]` .. `name[n]` for the `n` joints of `joints`: joint
+    /// k (0-based) with unit `unit(joints[k])` (a unit that depends on the joint's kind) and role
+    /// `role(k)`; `{i}` in `description` is the joint number k + 1.
+    pub fn per_joint<'u, K: Copy>(
+        &mut self,
+        name: &str,
+        joints: &[K],
+        unit: impl Fn(K) -> Option<&'u str>,
+        role: impl Fn(usize) -> Role,
+        description: &str,
+    ) -> RealVector {
+        self.real_vector(
+            name,
+            joints.len(),
+            |k| unit(joints[k]),
+            role,
+            None,
+            description,
+        )
     }
 
     /// A fixed Integer parameter.
@@ -235,6 +315,15 @@ impl Variables {
         );
         self.boolean_index.push(index);
         BooleanRef(vr)
+    }
+
+    /// Declares that element k of `output` depends directly on element k of each of `inputs`, for
+    /// every k (a decentralized per-joint dependency).
+    pub fn depends_elementwise(&mut self, output: RealVector, inputs: &[RealVector]) {
+        for k in 0..output.len {
+            let own: Vec<RealRef> = inputs.iter().map(|input| input.at(k)).collect();
+            self.depends_on(output.at(k), &own);
+        }
     }
 
     /// Declares that `output` depends directly on `inputs` at a communication point.

@@ -20,7 +20,7 @@ impl Model for Integrator {
     const MODEL_IDENTIFIER: &'static str = "Integrator";
     type Config = ();
 
-    fn configure(_: Option<&Path>) -> Result<(), String> {
+    fn configure(_: Option<&Path>) -> Result<(), crate::ModelError> {
         Ok(())
     }
 
@@ -56,19 +56,19 @@ impl Model for Integrator {
         Integrator { x: 0.0 }
     }
 
-    fn initialize(&mut self, values: &mut Values, _: f64) -> Result<(), String> {
+    fn initialize(&mut self, values: &mut Values, _: f64) -> Result<(), crate::ModelError> {
         if values.real(GAIN) < 0.0 {
             return Err("gain must not be negative".into());
         }
         self.calculate(values)
     }
 
-    fn calculate(&mut self, values: &mut Values) -> Result<(), String> {
+    fn calculate(&mut self, values: &mut Values) -> Result<(), crate::ModelError> {
         values.set_real(Y, values.real(GAIN) * self.x + values.real(U));
         Ok(())
     }
 
-    fn do_step(&mut self, _: f64, step: f64, values: &mut Values) -> Result<(), String> {
+    fn do_step(&mut self, _: f64, step: f64, values: &mut Values) -> Result<(), crate::ModelError> {
         self.x += step * values.real(U);
         self.calculate(values)
     }

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::model::{BooleanRef, IntegerRef, RealRef};
+use crate::model::{BooleanRef, IntegerRef, RealRef, RealVector};
 
 /// Every variable's current value; the FMI layer's getters and setters read and write these.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -29,6 +29,16 @@ impl Values {
     /// Mutable access to `len` consecutive Real values starting at `first`.
     pub fn reals_mut(&mut self, first: RealRef, len: usize) -> &mut [f64] {
         &mut self.real[first.0 as usize..first.0 as usize + len]
+    }
+
+    /// The values of a vector variable.
+    pub fn vector(&self, v: RealVector) -> &[f64] {
+        self.reals(v.first, v.len)
+    }
+
+    /// The values of a vector variable, mutably.
+    pub fn vector_mut(&mut self, v: RealVector) -> &mut [f64] {
+        self.reals_mut(v.first, v.len)
     }
 
     pub fn integer(&self, r: IntegerRef) -> i32 {

@@ -8,7 +8,10 @@
 use std::path::Path;
 
 use flexible_robot::{JointKind, RobotDescription};
-use fmi_export::{DefaultExperiment, Interface, Model, RealRef, Role, Values, Variables};
+use fmi_export::{
+    Built, DefaultExperiment, Interface, Model, ModelError, RealRef, RealVector, Rebuild, Role,
+    Values, Variables,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::controller::{
@@ -30,9 +33,8 @@ pub fn default_alpha(n: usize) -> Vec<f64> {
     }
 }
 
-/// Value references of the variables, in the order they are declared. Vector variables
-/// (`alpha[i]`, `q[i]`, ...) occupy n consecutive references from the one stored here; the
-/// matrices `yhat0[i,l]` and `yhat[i,l]` occupy 9n, row-major (joint i, then rule l).
+/// The variables, in the order they are declared. The matrices `yhat0[i,l]` and `yhat[i,l]` are
+/// vectors of 9n, row-major (joint i, then rule l).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct Layout {
     joints: usize,
@@ -44,23 +46,18 @@ struct Layout {
     q11: RealRef,
     q12: RealRef,
     q22: RealRef,
-    alpha: RealRef,
-    yhat0: RealRef,
+    alpha: RealVector,
+    yhat0: RealVector,
     p11: RealRef,
     p12: RealRef,
     p22: RealRef,
-    q_ref: RealRef,
-    dq_ref: RealRef,
-    q: RealRef,
-    dq: RealRef,
-    v: RealRef,
-    e: RealRef,
-    yhat: RealRef,
-}
-
-/// `first` shifted by `k` (element k, 0-based, of a vector variable).
-fn at(first: RealRef, k: usize) -> RealRef {
-    RealRef(first.0 + k as u32)
+    q_ref: RealVector,
+    dq_ref: RealVector,
+    q: RealVector,
+    dq: RealVector,
+    v: RealVector,
+    e: RealVector,
+    yhat: RealVector,
 }
 
 /// Units of position and velocity for a joint kind.
@@ -71,34 +68,8 @@ fn units(kind: JointKind) -> [&'static str; 2] {
     }
 }
 
-/// Declares one Real per joint, `name[1]` .. `name[n]`, with joint i's unit from `unit(kind)`;
-/// returns the first reference (the others follow consecutively).
-fn per_joint(
-    v: &mut Variables,
-    kinds: &[JointKind],
-    name: &str,
-    unit: impl Fn(JointKind) -> Option<&'static str>,
-    role: impl Fn(usize) -> Role,
-    what: &str,
-) -> RealRef {
-    let refs: Vec<RealRef> = kinds
-        .iter()
-        .enumerate()
-        .map(|(i, &kind)| {
-            v.real(
-                &format!("{name}[{}]", i + 1),
-                unit(kind),
-                role(i),
-                &format!("{what} (joint {})", i + 1),
-            )
-        })
-        .collect();
-    refs[0]
-}
-
-/// Declares `name[i,l]` for joints i = 1..n and rules l = 1..9, in V, row-major; returns the
-/// first reference.
-fn per_rule(v: &mut Variables, n: usize, name: &str, role: Role, what: &str) -> RealRef {
+/// Declares `name[i,l]` for joints i = 1..n and rules l = 1..9, in V, row-major.
+fn per_rule(v: &mut Variables, n: usize, name: &str, role: Role, what: &str) -> RealVector {
     let mut first = None;
     for i in 1..=n {
         for l in 1..=RULES {
@@ -114,7 +85,10 @@ fn per_rule(v: &mut Variables, n: usize, name: &str, role: Role, what: &str) -> 
             first.get_or_insert(r);
         }
     }
-    first.expect("a robot has at least one joint")
+    RealVector {
+        first: first.expect("a robot has at least one joint"),
+        len: n * RULES,
+    }
 }
 
 fn position(kind: JointKind) -> Option<&'static str> {
@@ -177,10 +151,9 @@ fn declare(kinds: &[JointKind]) -> (Layout, Variables) {
         "Q[2,2] of the Lyapunov equation (28)",
     );
     let alphas = default_alpha(n);
-    let alpha = per_joint(
-        &mut v,
-        kinds,
+    let alpha = v.per_joint(
         "alpha",
+        kinds,
         |_| None,
         |i| Role::Parameter(alphas[i]),
         "Adaptation gain alpha of yhat' = alpha (X^T P2) psi, (31); positive. Numerical value for \
@@ -206,44 +179,27 @@ fn declare(kinds: &[JointKind]) -> (Layout, Variables) {
     );
     let p22 = v.calculated_parameter("P[2,2]", None, "P[2,2] of the solution of (28)");
     let input = |_| Role::Input(0.0);
-    let q_ref = per_joint(
-        &mut v,
-        kinds,
-        "q_ref",
-        position,
-        input,
-        "Desired position q_d",
-    );
-    let dq_ref = per_joint(
-        &mut v,
-        kinds,
-        "dq_ref",
-        velocity,
-        input,
-        "Desired velocity q_d'",
-    );
-    let q = per_joint(&mut v, kinds, "q", position, input, "Measured position q");
-    let dq = per_joint(
-        &mut v,
-        kinds,
+    let q_ref = v.per_joint("q_ref", kinds, position, input, "Desired position q_d");
+    let dq_ref = v.per_joint("dq_ref", kinds, velocity, input, "Desired velocity q_d'");
+    let q = v.per_joint("q", kinds, position, input, "Measured position q");
+    let dq = v.per_joint(
         "dq",
+        kinds,
         velocity,
         input,
         "Measured velocity q'; e' = dq_ref - dq (SPEC 2)",
     );
     let output = |_| Role::Output;
-    let volts = per_joint(
-        &mut v,
-        kinds,
+    let volts = v.per_joint(
         "v",
+        kinds,
         |_| Some("V"),
         output,
         "Motor voltage v = sat(yhat^T psi(x1, x2)), (20), (21), (36)",
     );
-    let e = per_joint(
-        &mut v,
-        kinds,
+    let e = v.per_joint(
         "e",
+        kinds,
         position,
         output,
         "Tracking error e = q_ref - q, (16)",
@@ -255,14 +211,9 @@ fn declare(kinds: &[JointKind]) -> (Layout, Variables) {
         Role::Output,
         "Output centre yhat of (20) at the current communication point, adapted by (31), (35)",
     );
-    for i in 0..n {
-        // Decentralized (SPEC §2): joint i's voltage sees joint i's four inputs only.
-        v.depends_on(
-            at(volts, i),
-            &[at(q_ref, i), at(dq_ref, i), at(q, i), at(dq, i)],
-        );
-        v.depends_on(at(e, i), &[at(q_ref, i), at(q, i)]);
-    }
+    // Decentralized (SPEC §2): joint i's voltage sees joint i's four inputs only.
+    v.depends_elementwise(volts, &[q_ref, dq_ref, q, dq]);
+    v.depends_elementwise(e, &[q_ref, q]);
     let layout = Layout {
         joints: n,
         kp,
@@ -306,9 +257,9 @@ impl Layout {
             joints: (0..self.joints)
                 .map(|i| {
                     let mut yhat0 = [0.0; RULES];
-                    yhat0.copy_from_slice(values.reals(at(self.yhat0, RULES * i), RULES));
+                    yhat0.copy_from_slice(values.vector(self.yhat0.slice(RULES * i, RULES)));
                     DafcJointParams {
-                        alpha: values.real(at(self.alpha, i)),
+                        alpha: values.real(self.alpha.at(i)),
                         yhat0,
                     }
                 })
@@ -319,95 +270,60 @@ impl Layout {
     /// Joint `i`'s inputs as the FMI values stand.
     fn inputs(&self, values: &Values, i: usize) -> DafcInputs {
         DafcInputs {
-            q_ref: values.real(at(self.q_ref, i)),
-            dq_ref: values.real(at(self.dq_ref, i)),
-            q: values.real(at(self.q, i)),
-            dq: values.real(at(self.dq, i)),
+            q_ref: values.real(self.q_ref.at(i)),
+            dq_ref: values.real(self.dq_ref.at(i)),
+            q: values.real(self.q.at(i)),
+            dq: values.real(self.dq.at(i)),
         }
     }
 }
 
 /// The `Dafc` FMU: the variable layout and, once initialized, the controller.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(into = "SavedDafcFmu", try_from = "SavedDafcFmu")]
 pub struct DafcFmu {
     layout: Layout,
-    controller: Option<Dafc>,
+    controller: Built<DafcFmu>,
 }
 
-/// The serialized form of [`DafcFmu`] (`fmi2SerializeFMUstate`): the parameters the controller
-/// was built with and its state; restoring rebuilds the controller (re-validating the
-/// parameters) and restores the state bit for bit.
-#[derive(Serialize, Deserialize)]
-struct SavedDafcFmu {
-    layout: Layout,
-    controller: Option<(DafcParams, DafcState)>,
-}
+/// An FMU state stores the controller as the parameters it was built with and its state;
+/// restoring rebuilds it (re-validating the parameters) and restores the state bit for bit.
+impl Rebuild for DafcFmu {
+    type Part = Dafc;
+    type Saved = (DafcParams, DafcState);
 
-impl From<DafcFmu> for SavedDafcFmu {
-    fn from(fmu: DafcFmu) -> Self {
-        SavedDafcFmu {
-            layout: fmu.layout,
-            controller: fmu
-                .controller
-                .map(|c| (c.params().clone(), c.state().clone())),
-        }
+    fn save(controller: &Dafc) -> Self::Saved {
+        (controller.params().clone(), controller.state().clone())
     }
-}
 
-impl TryFrom<SavedDafcFmu> for DafcFmu {
-    type Error = String;
-
-    fn try_from(saved: SavedDafcFmu) -> Result<Self, String> {
-        let controller = match saved.controller {
-            Some((params, state)) => {
-                let mut c = Dafc::new(params).map_err(|e| e.to_string())?;
-                c.restore(&state).map_err(|e| e.to_string())?;
-                Some(c)
-            }
-            None => None,
-        };
-        Ok(DafcFmu {
-            layout: saved.layout,
-            controller,
-        })
+    fn rebuild((params, state): Self::Saved) -> Result<Dafc, ModelError> {
+        let mut controller = Dafc::new(params).map_err(ModelError::model)?;
+        controller.restore(&state).map_err(ModelError::model)?;
+        Ok(controller)
     }
 }
 
 impl DafcFmu {
-    /// The controller, once built (the FMI state machine calls `calculate` and `do_step` only
-    /// after `initialize`).
-    fn controller(&mut self) -> Result<&mut Dafc, String> {
-        self.controller
-            .as_mut()
-            .ok_or_else(|| "the controller has not been initialized".to_owned())
-    }
-
     /// Hands every joint's inputs, as the FMI values stand, to the controller.
-    fn load_inputs(&mut self, values: &Values) -> Result<(), String> {
-        let layout = self.layout.clone();
-        let controller = self.controller()?;
-        for i in 0..layout.joints {
+    fn load_inputs(&mut self, values: &Values) -> Result<(), ModelError> {
+        let controller = self.controller.get_mut()?;
+        for i in 0..self.layout.joints {
             controller
-                .set_inputs(i, layout.inputs(values, i))
-                .map_err(|e| e.to_string())?;
+                .set_inputs(i, self.layout.inputs(values, i))
+                .map_err(ModelError::model)?;
         }
         Ok(())
     }
 
     /// Writes `v`, `e` and `yhat` from the controller's state and inputs.
-    fn write_outputs(&self, values: &mut Values) -> Result<(), String> {
+    fn write_outputs(&self, values: &mut Values) -> Result<(), ModelError> {
         let l = &self.layout;
-        let controller = self
-            .controller
-            .as_ref()
-            .ok_or_else(|| "the controller has not been initialized".to_owned())?;
+        let controller = self.controller.get()?;
         for i in 0..l.joints {
-            let out = controller.output(i).map_err(|e| e.to_string())?;
-            values.set_real(at(l.v, i), out.v);
-            values.set_real(at(l.e, i), out.e);
+            let out = controller.output(i).map_err(ModelError::model)?;
+            values.set_real(l.v.at(i), out.v);
+            values.set_real(l.e.at(i), out.e);
             values
-                .reals_mut(at(l.yhat, RULES * i), RULES)
+                .vector_mut(l.yhat.slice(RULES * i, RULES))
                 .copy_from_slice(&out.yhat);
         }
         Ok(())
@@ -418,7 +334,7 @@ impl Model for DafcFmu {
     const MODEL_IDENTIFIER: &'static str = "Dafc";
     type Config = Vec<JointKind>;
 
-    fn configure(resources: Option<&Path>) -> Result<Self::Config, String> {
+    fn configure(resources: Option<&Path>) -> Result<Self::Config, ModelError> {
         let robot = RobotDescription::from_resources(resources)?;
         Ok(robot.joints.iter().map(|j| j.kind).collect())
     }
@@ -444,31 +360,32 @@ impl Model for DafcFmu {
     fn new(kinds: &Self::Config) -> Self {
         DafcFmu {
             layout: declare(kinds).0,
-            controller: None,
+            controller: Built::none(),
         }
     }
 
-    fn initialize(&mut self, values: &mut Values, _start_time: f64) -> Result<(), String> {
+    fn initialize(&mut self, values: &mut Values, _start_time: f64) -> Result<(), ModelError> {
         let l = &self.layout;
-        let controller = Dafc::new(l.params(values)).map_err(|e| e.to_string())?;
+        let controller = Dafc::new(l.params(values)).map_err(ModelError::model)?;
         let p = controller.lyapunov_p();
         values.set_real(l.p11, p.m11);
         values.set_real(l.p12, p.m12);
         values.set_real(l.p22, p.m22);
-        self.controller = Some(controller);
+        self.controller.set(controller);
         self.calculate(values)
     }
 
-    fn calculate(&mut self, values: &mut Values) -> Result<(), String> {
+    fn calculate(&mut self, values: &mut Values) -> Result<(), ModelError> {
         self.load_inputs(values)?;
         self.write_outputs(values)
     }
 
-    fn do_step(&mut self, _time: f64, step: f64, values: &mut Values) -> Result<(), String> {
+    fn do_step(&mut self, _time: f64, step: f64, values: &mut Values) -> Result<(), ModelError> {
         self.load_inputs(values)?;
-        self.controller()?
+        self.controller
+            .get_mut()?
             .advance(step)
-            .map_err(|e| e.to_string())?;
+            .map_err(ModelError::model)?;
         self.write_outputs(values)
     }
 

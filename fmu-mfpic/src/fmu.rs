@@ -8,7 +8,10 @@
 use std::path::Path;
 
 use flexible_robot::{JointKind, Robot, RobotDescription, gravity_vector};
-use fmi_export::{DefaultExperiment, Interface, Model, RealRef, Role, Values, Variables};
+use fmi_export::{
+    Built, DefaultExperiment, Interface, Model, ModelError, RealRef, RealVector, Rebuild, Role,
+    Values, Variables,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::Error;
@@ -41,32 +44,27 @@ const SPEC_DEFAULTS: MfpicJointParams = MfpicJointParams::new(0.0, 0.0);
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct Layout {
     joints: usize,
-    k_i: RealRef,
-    k_p: RealRef,
-    s_e: RealRef,
-    s_r: RealRef,
+    k_i: RealVector,
+    k_p: RealVector,
+    s_e: RealVector,
+    s_r: RealVector,
     g0: RealRef,
     beta: RealRef,
     k_tau: RealRef,
-    r: RealRef,
-    resistance: RealRef,
-    km: RealRef,
-    kb: RealRef,
-    u_max: RealRef,
-    tau_d0: RealRef,
-    q_ref: RealRef,
-    dq_ref: RealRef,
-    q: RealRef,
-    dq: RealRef,
-    tau_s: RealRef,
-    dtheta_m: RealRef,
-    v: RealRef,
-    tau_d: RealRef,
-}
-
-/// `first` shifted by `k` (element k, 0-based, of a vector variable).
-fn at(first: RealRef, k: usize) -> RealRef {
-    RealRef(first.0 + k as u32)
+    r: RealVector,
+    resistance: RealVector,
+    km: RealVector,
+    kb: RealVector,
+    u_max: RealVector,
+    tau_d0: RealVector,
+    q_ref: RealVector,
+    dq_ref: RealVector,
+    q: RealVector,
+    dq: RealVector,
+    tau_s: RealVector,
+    dtheta_m: RealVector,
+    v: RealVector,
+    tau_d: RealVector,
 }
 
 /// Units that depend on the joint kind.
@@ -104,31 +102,6 @@ fn units(kind: JointKind) -> JointUnits {
     }
 }
 
-/// Declares one Real per joint, `name[1]` .. `name[n]`; returns the first reference (the others
-/// follow consecutively).
-fn per_joint(
-    v: &mut Variables,
-    kinds: &[JointKind],
-    name: &str,
-    unit: impl Fn(JointUnits) -> Option<&'static str>,
-    role: impl Fn(usize) -> Role,
-    what: &str,
-) -> RealRef {
-    let refs: Vec<RealRef> = kinds
-        .iter()
-        .enumerate()
-        .map(|(i, &kind)| {
-            v.real(
-                &format!("{name}[{}]", i + 1),
-                unit(units(kind)),
-                role(i),
-                &format!("{what} (joint {})", i + 1),
-            )
-        })
-        .collect();
-    refs[0]
-}
-
 fn declare(robot: &RobotDescription) -> (Layout, Variables) {
     let kinds: Vec<JointKind> = robot.joints.iter().map(|j| j.kind).collect();
     let kinds = &kinds[..];
@@ -136,35 +109,31 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
     let gains = default_gains(kinds.len());
     let d = SPEC_DEFAULTS;
     let mut v = Variables::new();
-    let k_i = per_joint(
-        &mut v,
-        kinds,
+    let k_i = v.per_joint(
         "k_i",
-        |u| Some(u.k_i),
+        kinds,
+        |k| Some(units(k).k_i),
         |i| Role::Parameter(gains[i].0),
         "Integral gain k_i (Table 4) of u' = G (k_p s_r F_R + k_i s_e F_E); non-negative",
     );
-    let k_p = per_joint(
-        &mut v,
-        kinds,
+    let k_p = v.per_joint(
         "k_p",
-        |u| Some(u.k_p),
+        kinds,
+        |k| Some(units(k).k_p),
         |i| Role::Parameter(gains[i].1),
         "Proportional gain k_p (Table 4) of u' = G (k_p s_r F_R + k_i s_e F_E); non-negative",
     );
-    let s_e = per_joint(
-        &mut v,
-        kinds,
+    let s_e = v.per_joint(
         "s_e",
-        |u| Some(u.position),
+        kinds,
+        |k| Some(units(k).position),
         |_| Role::Parameter(d.s_e),
         "Error scaling s_e, E = e / s_e (SPEC 4 interpretation); positive",
     );
-    let s_r = per_joint(
-        &mut v,
-        kinds,
+    let s_r = v.per_joint(
         "s_r",
-        |u| Some(u.velocity),
+        kinds,
+        |k| Some(units(k).velocity),
         |_| Role::Parameter(d.s_r),
         "Error-rate scaling s_r, R = e' / s_r (SPEC 4 interpretation); positive",
     );
@@ -186,125 +155,109 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
         Role::Parameter(d.k_tau),
         "Inner torque-loop gain: tau_m* = r (tau_d + k_tau (tau_d - tau_s)) (SPEC 4 interpretation); non-negative",
     );
-    let r = per_joint(
-        &mut v,
-        kinds,
+    let r = v.per_joint(
         "r",
-        |u| u.gear,
+        kinds,
+        |k| units(k).gear,
         |i| Role::Parameter(motor(i).gear_ratio),
         "Gear ratio r of the inner loop (default: the robot description's motor)",
     );
-    let resistance = per_joint(
-        &mut v,
-        kinds,
+    let resistance = v.per_joint(
         "R",
+        kinds,
         |_| Some("Ohm"),
         |i| Role::Parameter(motor(i).armature_resistance),
         "Armature resistance R of v = R tau_m* / Km + Kb dtheta_m (default: the robot's motor)",
     );
-    let km = per_joint(
-        &mut v,
-        kinds,
+    let km = v.per_joint(
         "Km",
+        kinds,
         |_| Some("N.m/A"),
         |i| Role::Parameter(motor(i).torque_constant),
         "Torque constant Km of v = R tau_m* / Km + Kb dtheta_m (default: the robot's motor)",
     );
-    let kb = per_joint(
-        &mut v,
-        kinds,
+    let kb = v.per_joint(
         "Kb",
+        kinds,
         |_| Some("V.s/rad"),
         |i| Role::Parameter(motor(i).back_emf_constant),
         "Back-emf constant Kb of v = R tau_m* / Km + Kb dtheta_m (default: the robot's motor)",
     );
-    let u_max = per_joint(
-        &mut v,
-        kinds,
+    let u_max = v.per_joint(
         "u_max",
+        kinds,
         |_| Some("V"),
         |i| Role::Parameter(motor(i).u_max),
         "Voltage limit: v is saturated to [-u_max, u_max] (default: the robot's motor, Table 3)",
     );
-    let tau_d0 = per_joint(
-        &mut v,
-        kinds,
+    let tau_d0 = v.per_joint(
         "tau_d0",
-        |u| Some(u.torque),
+        kinds,
+        |k| Some(units(k).torque),
         |_| Role::Parameter(d.tau_d0),
         "Initial torque command u_0 = tau_d(0) (SPEC 4: 0)",
     );
     let input = |_| Role::Input(0.0);
-    let q_ref = per_joint(
-        &mut v,
-        kinds,
+    let q_ref = v.per_joint(
         "q_ref",
-        |u| Some(u.position),
+        kinds,
+        |k| Some(units(k).position),
         input,
         "Desired position q_d",
     );
-    let dq_ref = per_joint(
-        &mut v,
-        kinds,
+    let dq_ref = v.per_joint(
         "dq_ref",
-        |u| Some(u.velocity),
+        kinds,
+        |k| Some(units(k).velocity),
         input,
         "Desired velocity q_d'",
     );
-    let q = per_joint(
-        &mut v,
-        kinds,
+    let q = v.per_joint(
         "q",
-        |u| Some(u.position),
+        kinds,
+        |k| Some(units(k).position),
         input,
         "Measured position q",
     );
-    let dq = per_joint(
-        &mut v,
-        kinds,
+    let dq = v.per_joint(
         "dq",
-        |u| Some(u.velocity),
+        kinds,
+        |k| Some(units(k).velocity),
         input,
         "Measured velocity q'",
     );
-    let tau_s = per_joint(
-        &mut v,
-        kinds,
+    let tau_s = v.per_joint(
         "tau_s",
-        |u| Some(u.torque),
+        kinds,
+        |k| Some(units(k).torque),
         input,
         "Measured spring torque (force) tau_s = K (r theta_m - q)",
     );
-    let dtheta_m = per_joint(
-        &mut v,
-        kinds,
+    let dtheta_m = v.per_joint(
         "dtheta_m",
+        kinds,
         |_| Some("rad/s"),
         input,
         "Measured rotor velocity theta_m'",
     );
     let output = |_| Role::Output;
-    let volts = per_joint(
-        &mut v,
-        kinds,
+    let volts = v.per_joint(
         "v",
+        kinds,
         |_| Some("V"),
         output,
         "Motor voltage v = sat_umax(R tau_m* / Km + Kb dtheta_m), tau_m* = r (tau_d + k_tau (tau_d - tau_s))",
     );
-    let tau_d = per_joint(
-        &mut v,
-        kinds,
+    let tau_d = v.per_joint(
         "tau_d",
-        |u| Some(u.torque),
+        kinds,
+        |k| Some(units(k).torque),
         output,
         "Desired joint torque (force) tau_d = u_k of the incremental fuzzy PI (state; no direct feedthrough)",
     );
-    for i in 0..kinds.len() {
-        // v_k = f(u_k, tau_s,k, dtheta_m,k): the only inputs v sees at t_k (SPEC §4). τ_d = u_k
-        // is state and depends on no input.
-        v.depends_on(at(volts, i), &[at(tau_s, i), at(dtheta_m, i)]);
-    }
+    // v_k = f(u_k, tau_s,k, dtheta_m,k): the only inputs v sees at t_k (SPEC §4). τ_d = u_k is
+    // state and depends on no input.
+    v.depends_elementwise(volts, &[tau_s, dtheta_m]);
     let layout = Layout {
         joints: kinds.len(),
         k_i,
@@ -336,7 +289,7 @@ impl Layout {
     /// The controller's parameters as the FMI values stand (`G0`, `beta`, `k_tau` are shared by
     /// every joint).
     fn params(&self, values: &Values) -> MfpicParams {
-        let get = |first: RealRef, i: usize| values.real(at(first, i));
+        let get = |vector: RealVector, i: usize| values.real(vector.at(i));
         MfpicParams {
             joints: (0..self.joints)
                 .map(|i| MfpicJointParams {
@@ -360,7 +313,7 @@ impl Layout {
 
     /// Joint `i`'s inputs as the FMI values stand.
     fn inputs(&self, values: &Values, i: usize) -> MfpicInputs {
-        let get = |first: RealRef| values.real(at(first, i));
+        let get = |vector: RealVector| values.real(vector.at(i));
         MfpicInputs {
             q_ref: get(self.q_ref),
             dq_ref: get(self.dq_ref),
@@ -372,92 +325,66 @@ impl Layout {
     }
 }
 
-/// The controller's message, with the FMI name of the shared parameters: the controller keeps
+/// The controller's error, with the FMI name of the shared parameters: the controller keeps
 /// `G0`, `beta` and `k_tau` per joint, the FMU exposes one of each.
-fn message(error: Error) -> String {
+fn fmu_error(error: Error) -> ModelError {
     match error {
         Error::InvalidParameter {
             parameter: parameter @ ("G0" | "beta" | "k_tau"),
             value,
             requirement,
             ..
-        } => format!("parameter `{parameter}` must be {requirement}, got {value}"),
-        other => other.to_string(),
+        } => ModelError::invalid(format!(
+            "parameter `{parameter}` must be {requirement}, got {value}"
+        )),
+        other => ModelError::model(other),
     }
 }
 
 /// The `Mfpic` FMU: the variable layout and, once initialized, the controller.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(into = "SavedMfpicFmu", try_from = "SavedMfpicFmu")]
 pub struct MfpicFmu {
     layout: Layout,
-    controller: Option<Mfpic>,
+    controller: Built<MfpicFmu>,
 }
 
-/// The serialized form of [`MfpicFmu`] (`fmi2SerializeFMUstate`): the parameters the controller
-/// was built with and its state; restoring rebuilds the controller (re-validating the
-/// parameters) and restores the state bit for bit.
-#[derive(Serialize, Deserialize)]
-struct SavedMfpicFmu {
-    layout: Layout,
-    controller: Option<(MfpicParams, MfpicState)>,
-}
+/// An FMU state stores the controller as the parameters it was built with and its state;
+/// restoring rebuilds it (re-validating the parameters) and restores the state bit for bit.
+impl Rebuild for MfpicFmu {
+    type Part = Mfpic;
+    type Saved = (MfpicParams, MfpicState);
 
-impl From<MfpicFmu> for SavedMfpicFmu {
-    fn from(fmu: MfpicFmu) -> Self {
-        SavedMfpicFmu {
-            layout: fmu.layout,
-            controller: fmu
-                .controller
-                .map(|c| (c.params().clone(), c.state().clone())),
-        }
+    fn save(controller: &Mfpic) -> Self::Saved {
+        (controller.params().clone(), controller.state().clone())
     }
-}
 
-impl TryFrom<SavedMfpicFmu> for MfpicFmu {
-    type Error = String;
-
-    fn try_from(saved: SavedMfpicFmu) -> Result<Self, String> {
-        let controller = match saved.controller {
-            Some((params, state)) => {
-                let mut c = Mfpic::new(params).map_err(message)?;
-                c.restore(&state).map_err(message)?;
-                Some(c)
-            }
-            None => None,
-        };
-        Ok(MfpicFmu {
-            layout: saved.layout,
-            controller,
-        })
+    fn rebuild((params, state): Self::Saved) -> Result<Mfpic, ModelError> {
+        let mut controller = Mfpic::new(params).map_err(fmu_error)?;
+        controller.restore(&state).map_err(fmu_error)?;
+        Ok(controller)
     }
 }
 
 impl MfpicFmu {
-    fn not_initialized() -> String {
-        "the controller has not been initialized".to_owned()
-    }
-
     /// Hands every joint's inputs, as the FMI values stand, to the controller.
-    fn load_inputs(&mut self, values: &Values) -> Result<(), String> {
-        let layout = &self.layout;
-        let controller = self.controller.as_mut().ok_or_else(Self::not_initialized)?;
-        for i in 0..layout.joints {
+    fn load_inputs(&mut self, values: &Values) -> Result<(), ModelError> {
+        let controller = self.controller.get_mut()?;
+        for i in 0..self.layout.joints {
             controller
-                .set_inputs(i, layout.inputs(values, i))
-                .map_err(message)?;
+                .set_inputs(i, self.layout.inputs(values, i))
+                .map_err(fmu_error)?;
         }
         Ok(())
     }
 
     /// Writes `v` and `tau_d` from the controller's state and inputs.
-    fn write_outputs(&self, values: &mut Values) -> Result<(), String> {
+    fn write_outputs(&self, values: &mut Values) -> Result<(), ModelError> {
         let l = &self.layout;
-        let controller = self.controller.as_ref().ok_or_else(Self::not_initialized)?;
+        let controller = self.controller.get()?;
         for i in 0..l.joints {
-            let out = controller.output(i).map_err(message)?;
-            values.set_real(at(l.v, i), out.v);
-            values.set_real(at(l.tau_d, i), out.tau_d);
+            let out = controller.output(i).map_err(fmu_error)?;
+            values.set_real(l.v.at(i), out.v);
+            values.set_real(l.tau_d.at(i), out.tau_d);
         }
         Ok(())
     }
@@ -467,8 +394,8 @@ impl Model for MfpicFmu {
     const MODEL_IDENTIFIER: &'static str = "Mfpic";
     type Config = RobotDescription;
 
-    fn configure(resources: Option<&Path>) -> Result<Self::Config, String> {
-        RobotDescription::from_resources(resources)
+    fn configure(resources: Option<&Path>) -> Result<Self::Config, ModelError> {
+        Ok(RobotDescription::from_resources(resources)?)
     }
 
     fn interface(robot: &Self::Config) -> Interface {
@@ -492,28 +419,27 @@ impl Model for MfpicFmu {
     fn new(robot: &Self::Config) -> Self {
         MfpicFmu {
             layout: declare(robot).0,
-            controller: None,
+            controller: Built::none(),
         }
     }
 
-    fn initialize(&mut self, values: &mut Values, _start_time: f64) -> Result<(), String> {
-        let controller = Mfpic::new(self.layout.params(values)).map_err(message)?;
-        self.controller = Some(controller);
+    fn initialize(&mut self, values: &mut Values, _start_time: f64) -> Result<(), ModelError> {
+        let controller = Mfpic::new(self.layout.params(values)).map_err(fmu_error)?;
+        self.controller.set(controller);
         self.calculate(values)
     }
 
-    fn calculate(&mut self, values: &mut Values) -> Result<(), String> {
+    fn calculate(&mut self, values: &mut Values) -> Result<(), ModelError> {
         self.load_inputs(values)?;
         self.write_outputs(values)
     }
 
-    fn do_step(&mut self, _time: f64, step: f64, values: &mut Values) -> Result<(), String> {
+    fn do_step(&mut self, _time: f64, step: f64, values: &mut Values) -> Result<(), ModelError> {
         self.load_inputs(values)?;
         self.controller
-            .as_mut()
-            .ok_or_else(Self::not_initialized)?
+            .get_mut()?
             .advance(step)
-            .map_err(message)?;
+            .map_err(fmu_error)?;
         self.write_outputs(values)
     }
 

@@ -16,7 +16,8 @@ use flexible_robot::{
     PlantState, Robot, RobotDescription, Workspace, gravity_vector,
 };
 use fmi_export::{
-    BooleanRef, DefaultExperiment, IntegerRef, Interface, Model, RealRef, Role, Values, Variables,
+    BooleanRef, Built, DefaultExperiment, IntegerRef, Interface, Model, ModelError, RealVector,
+    Rebuild, Role, Values, Variables,
 };
 use serde::{Deserialize, Serialize};
 
@@ -310,20 +311,20 @@ const INITIAL_STATE: [JointVector; 5] = [
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct Layout {
     joints: usize,
-    v: RealRef,
-    phi: RealRef,
+    v: RealVector,
+    phi: RealVector,
     /// q, dq, theta_m, dtheta_m, i_a, tau_s, ddq.
-    outputs: [RealRef; 7],
-    /// First reference of each entry of [`JOINT_PARAMETERS`].
-    joint_parameters: Vec<RealRef>,
-    gravity: RealRef,
+    outputs: [RealVector; 7],
+    /// One vector per entry of [`JOINT_PARAMETERS`].
+    joint_parameters: Vec<RealVector>,
+    gravity: RealVector,
     /// q0, dq0, theta_m0, dtheta_m0, i_a0.
-    initial_state: [RealRef; 5],
+    initial_state: [RealVector; 5],
     start_at_equilibrium: BooleanRef,
-    max_internal_step: RealRef,
+    max_internal_step: fmi_export::RealRef,
     integration_method: IntegerRef,
     /// The holding voltage at q0 (calculated parameter).
-    v_hold: RealRef,
+    v_hold: RealVector,
 }
 
 fn index(name: &str, i: usize) -> String {
@@ -336,17 +337,13 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
     let kinds: Vec<JointKind> = robot.joints.iter().map(|j| j.kind).collect();
     let n = kinds.len();
     let vector = |v: &mut Variables, spec: &JointVector, role: &dyn Fn(usize) -> Role| {
-        let refs: Vec<RealRef> = (0..n)
-            .map(|i| {
-                v.real(
-                    &format!("{}[{}]", spec.name, i + 1),
-                    Some(spec.unit.of(kinds[i])),
-                    role(i),
-                    &format!("{} of joint {}", spec.description, i + 1),
-                )
-            })
-            .collect();
-        refs[0]
+        v.per_joint(
+            spec.name,
+            &kinds,
+            |kind| Some(spec.unit.of(kind)),
+            role,
+            &format!("{} of joint {{i}}", spec.description),
+        )
     };
     let voltage = JointVector {
         name: "v",
@@ -376,21 +373,16 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
                 )
             })
             .collect::<Vec<_>>()[0];
-        joint_parameters.push(first);
+        joint_parameters.push(RealVector { first, len: n });
     }
-    let gravity = (0..3)
-        .map(|k| {
-            v.real(
-                &format!("g[{}]", k + 1),
-                Some("m/s2"),
-                Role::Parameter(robot.gravity[k]),
-                &format!(
-                    "Gravitational acceleration, component {} in the base frame 0",
-                    ["x", "y", "z"][k]
-                ),
-            )
-        })
-        .collect::<Vec<_>>()[0];
+    let gravity = v.real_vector(
+        "g",
+        3,
+        |_| Some("m/s2"),
+        |k| Role::Parameter(robot.gravity[k]),
+        None,
+        "Gravitational acceleration, component {i} (1 = x, 2 = y, 3 = z) in the base frame 0",
+    );
     let initial_state = INITIAL_STATE
         .each_ref()
         .map(|spec| vector(&mut v, spec, &|_| Role::Parameter(0.0)));
@@ -419,19 +411,14 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
         "Internal integrator: 1 = exponential RK4 (ETDRK4, exact for the stiff joint-local linear part), \
          2 = classic RK4",
     );
-    let v_hold = (0..n)
-        .map(|i| {
-            v.calculated_parameter(
-                &format!("v_hold[{}]", i + 1),
-                Some("V"),
-                &format!(
-                    "Voltage that holds the static equilibrium at q0 (SPEC 1): R Ia(0) = R r g(q0)/Km, \
-                     with phi = 0; 0 where Km = 0 (joint {})",
-                    i + 1
-                ),
-            )
-        })
-        .collect::<Vec<_>>()[0];
+    let v_hold = v.per_joint(
+        "v_hold",
+        &kinds,
+        |_| Some("V"),
+        |_| Role::CalculatedParameter,
+        "Voltage that holds the static equilibrium at q0 (SPEC 1): R Ia(0) = R r g(q0)/Km, \
+         with phi = 0; 0 where Km = 0 (joint {i})",
+    );
     let layout = Layout {
         joints: n,
         v: v_in,
@@ -484,96 +471,69 @@ fn fmi_message(message: &str) -> String {
 
 /// The plant FMU's model.
 #[derive(Clone, Serialize, Deserialize)]
-#[serde(into = "Saved", try_from = "Saved")]
 pub struct Plant {
     layout: Layout,
     /// The robot as the parameters describe it (the configuration before initialization).
     robot: RobotDescription,
     /// Built at initialization; `None` before.
-    plant: Option<FlexibleJointPlant>,
+    plant: Built<Plant>,
 }
 
-/// What an FMU state stores of the plant: the parameters it was built from and its state.
-#[derive(Serialize, Deserialize)]
-struct Saved {
-    layout: Layout,
-    robot: RobotDescription,
-    settings: Option<IntegratorSettings>,
-    state: Option<PlantState>,
-}
+/// An FMU state stores the plant as the robot and integrator settings it was built from and its
+/// state; restoring rebuilds it (validating again) and restores the state bit for bit.
+impl Rebuild for Plant {
+    type Part = FlexibleJointPlant;
+    type Saved = (RobotDescription, IntegratorSettings, PlantState);
 
-impl From<Plant> for Saved {
-    fn from(plant: Plant) -> Self {
-        Saved {
-            layout: plant.layout,
-            robot: plant.robot,
-            settings: plant.plant.as_ref().map(|p| *p.settings()),
-            state: plant.plant.as_ref().map(|p| p.state().clone()),
-        }
+    fn save(plant: &FlexibleJointPlant) -> Self::Saved {
+        (
+            plant.robot().description().clone(),
+            *plant.settings(),
+            plant.state().clone(),
+        )
     }
-}
 
-impl TryFrom<Saved> for Plant {
-    type Error = String;
-
-    fn try_from(saved: Saved) -> Result<Self, String> {
-        let plant = match (saved.settings, saved.state) {
-            (Some(settings), Some(state)) => {
-                let robot = Robot::new(saved.robot.clone()).map_err(|e| e.to_string())?;
-                let mut plant =
-                    FlexibleJointPlant::new(robot, settings).map_err(|e| e.to_string())?;
-                plant.restore(&state).map_err(|e| e.to_string())?;
-                Some(plant)
-            }
-            _ => None,
-        };
-        Ok(Plant {
-            layout: saved.layout,
-            robot: saved.robot,
-            plant,
-        })
+    fn rebuild((robot, settings, state): Self::Saved) -> Result<FlexibleJointPlant, ModelError> {
+        let robot = Robot::new(robot).map_err(ModelError::model)?;
+        let mut plant = FlexibleJointPlant::new(robot, settings).map_err(ModelError::model)?;
+        plant.restore(&state).map_err(ModelError::model)?;
+        Ok(plant)
     }
 }
 
 impl Plant {
-    fn at(first: RealRef, i: usize) -> RealRef {
-        RealRef(first.0 + i as u32)
-    }
-
     /// The robot description the parameters stand for.
     fn robot_from(&self, values: &Values) -> RobotDescription {
         let mut robot = self.robot.clone();
-        for (parameter, &first) in JOINT_PARAMETERS.iter().zip(&self.layout.joint_parameters) {
+        for (parameter, &vector) in JOINT_PARAMETERS.iter().zip(&self.layout.joint_parameters) {
             for (i, joint) in robot.joints.iter_mut().enumerate() {
-                *(parameter.field)(joint) = values.real(Self::at(first, i));
+                *(parameter.field)(joint) = values.real(vector.at(i));
             }
         }
         for k in 0..3 {
-            robot.gravity[k] = values.real(Self::at(self.layout.gravity, k));
+            robot.gravity[k] = values.real(self.layout.gravity.at(k));
         }
         robot
     }
 
-    fn write_outputs(&mut self, values: &mut Values) -> Result<(), String> {
+    fn write_outputs(&mut self, values: &mut Values) -> Result<(), ModelError> {
         let n = self.layout.joints;
-        let plant = self.plant.as_mut().ok_or("the plant is not initialized")?;
+        let plant = self.plant.get_mut()?;
         let [q, dq, theta_m, dtheta_m, i_a, tau_s, ddq] = self.layout.outputs;
-        values.reals_mut(q, n).copy_from_slice(plant.q());
-        values.reals_mut(dq, n).copy_from_slice(plant.dq());
+        values.vector_mut(q).copy_from_slice(plant.q());
+        values.vector_mut(dq).copy_from_slice(plant.dq());
+        values.vector_mut(theta_m).copy_from_slice(plant.theta_m());
         values
-            .reals_mut(theta_m, n)
-            .copy_from_slice(plant.theta_m());
-        values
-            .reals_mut(dtheta_m, n)
+            .vector_mut(dtheta_m)
             .copy_from_slice(plant.dtheta_m());
         values
-            .reals_mut(i_a, n)
+            .vector_mut(i_a)
             .copy_from_slice(plant.armature_current());
         for i in 0..n {
-            values.set_real(Self::at(tau_s, i), plant.spring_torque(i));
+            values.set_real(tau_s.at(i), plant.spring_torque(i));
         }
-        let acceleration = plant.ddq().map_err(|e| e.to_string())?;
-        values.reals_mut(ddq, n).copy_from_slice(acceleration);
+        let acceleration = plant.ddq().map_err(ModelError::model)?;
+        values.vector_mut(ddq).copy_from_slice(acceleration);
         Ok(())
     }
 }
@@ -582,8 +542,8 @@ impl Model for Plant {
     const MODEL_IDENTIFIER: &'static str = "Plant";
     type Config = RobotDescription;
 
-    fn configure(resources: Option<&Path>) -> Result<RobotDescription, String> {
-        RobotDescription::from_resources(resources)
+    fn configure(resources: Option<&Path>) -> Result<RobotDescription, ModelError> {
+        Ok(RobotDescription::from_resources(resources)?)
     }
 
     fn interface(robot: &RobotDescription) -> Interface {
@@ -610,12 +570,11 @@ impl Model for Plant {
         Plant {
             layout: declare(robot).0,
             robot: robot.clone(),
-            plant: None,
+            plant: Built::none(),
         }
     }
 
-    fn initialize(&mut self, values: &mut Values, start_time: f64) -> Result<(), String> {
-        let n = self.layout.joints;
+    fn initialize(&mut self, values: &mut Values, start_time: f64) -> Result<(), ModelError> {
         let description = self.robot_from(values);
         let robot = Robot::new(description.clone()).map_err(|e| {
             format!(
@@ -626,63 +585,66 @@ impl Model for Plant {
         let method = match values.integer(self.layout.integration_method) {
             1 => IntegrationMethod::ExponentialRk4,
             2 => IntegrationMethod::Rk4,
-            other => return Err(format!("integration_method must be 1 or 2 (got {other})")),
+            other => {
+                return Err(ModelError::invalid(format!(
+                    "integration_method must be 1 or 2 (got {other})"
+                )));
+            }
         };
         let settings = IntegratorSettings {
             method,
             max_internal_step: values.real(self.layout.max_internal_step),
         };
-        let mut plant = FlexibleJointPlant::new(robot, settings).map_err(|e| e.to_string())?;
+        let mut plant = FlexibleJointPlant::new(robot, settings).map_err(ModelError::model)?;
         let [q0, dq0, theta_m0, dtheta_m0, i_a0] = self.layout.initial_state;
         if values.boolean(self.layout.start_at_equilibrium) {
             plant
-                .set_initial_state_at_equilibrium(values.reals(q0, n))
+                .set_initial_state_at_equilibrium(values.vector(q0))
                 .map_err(|e| format!("equilibrium start: {e}"))?;
         } else {
             plant
                 .set_state(
-                    values.reals(q0, n),
-                    values.reals(dq0, n),
-                    values.reals(theta_m0, n),
-                    values.reals(dtheta_m0, n),
-                    values.reals(i_a0, n),
+                    values.vector(q0),
+                    values.vector(dq0),
+                    values.vector(theta_m0),
+                    values.vector(dtheta_m0),
+                    values.vector(i_a0),
                 )
-                .map_err(|e| e.to_string())?;
+                .map_err(ModelError::model)?;
         }
         plant.set_time(start_time);
         // v_hold = R Ia(0) = R r g(q0)/Km (eq. (3) at rest); 0 where Km = 0 (no voltage holds).
         let mut workspace = Workspace::new(plant.robot());
-        let gravity = gravity_vector(plant.robot(), &mut workspace, values.reals(q0, n));
+        let gravity = gravity_vector(plant.robot(), &mut workspace, values.vector(q0));
         let motors = plant.robot().motors();
-        for i in 0..n {
+        for i in 0..self.layout.joints {
             let km = motors.torque_constant[i];
             let hold = if km > 0.0 {
                 motors.armature_resistance[i] * motors.gear_ratio[i] * gravity[i] / km
             } else {
                 0.0
             };
-            values.set_real(Self::at(self.layout.v_hold, i), hold);
+            values.set_real(self.layout.v_hold.at(i), hold);
         }
         self.robot = description;
-        self.plant = Some(plant);
+        self.plant.set(plant);
         self.write_outputs(values)
     }
 
-    fn calculate(&mut self, _values: &mut Values) -> Result<(), String> {
+    fn calculate(&mut self, _values: &mut Values) -> Result<(), ModelError> {
         // No output depends directly on the inputs: they act through the state (eq. (3)).
         Ok(())
     }
 
-    fn do_step(&mut self, _time: f64, step: f64, values: &mut Values) -> Result<(), String> {
-        let n = self.layout.joints;
-        let plant = self.plant.as_mut().ok_or("the plant is not initialized")?;
-        plant
+    fn do_step(&mut self, _time: f64, step: f64, values: &mut Values) -> Result<(), ModelError> {
+        self.plant
+            .get_mut()?
             .advance(
                 step,
-                values.reals(self.layout.v, n),
-                values.reals(self.layout.phi, n),
+                values.vector(self.layout.v),
+                values.vector(self.layout.phi),
             )
-            .map_err(|e| e.to_string())?;
+            .map_err(ModelError::model)?;
         self.write_outputs(values)
     }
 
@@ -757,10 +719,10 @@ mod tests {
         let robot = RobotDescription::scara();
         let (layout, variables) = declare(&robot);
         let mut values = variables.start_values();
-        values.set_real(Plant::at(layout.initial_state[0], 1), 0.7);
+        values.set_real(layout.initial_state[0].at(1), 0.7);
         let mut plant = Plant::new(&robot);
         plant.initialize(&mut values, 0.0).unwrap();
-        let hold = values.reals(layout.v_hold, 4).to_vec();
+        let hold = values.vector(layout.v_hold).to_vec();
         let (m3, m4) = (robot.joints[2].link.mass, robot.joints[3].link.mass);
         let motor = &robot.joints[2].motor;
         // SPEC 1: g3 = -(m3 + m4) 9.81, Ia = r g3 / Km, v = R Ia.

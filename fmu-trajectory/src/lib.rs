@@ -10,7 +10,9 @@ use std::f64::consts::PI;
 use std::path::Path;
 
 use flexible_robot::{JointKind, RobotDescription};
-use fmi_export::{DefaultExperiment, Interface, Model, RealRef, Role, Values, Variables};
+use fmi_export::{
+    DefaultExperiment, Interface, Model, ModelError, RealRef, RealVector, Role, Values, Variables,
+};
 use serde::{Deserialize, Serialize};
 
 /// Position, velocity and acceleration of the cubic at time `t` (SPEC §3).
@@ -40,11 +42,11 @@ pub fn paper_end(kind: JointKind) -> f64 {
 struct Layout {
     joints: usize,
     t_f: RealRef,
-    q_start: RealRef,
-    q_end: RealRef,
-    q_ref: RealRef,
-    dq_ref: RealRef,
-    ddq_ref: RealRef,
+    q_start: RealVector,
+    q_end: RealVector,
+    q_ref: RealVector,
+    dq_ref: RealVector,
+    ddq_ref: RealVector,
 }
 
 fn units(kind: JointKind) -> [&'static str; 3] {
@@ -63,36 +65,42 @@ fn declare(kinds: &[JointKind]) -> (Layout, Variables) {
         Some((f64::MIN_POSITIVE, f64::MAX)),
         "Duration of the rest-to-rest motion",
     );
-    let mut vector = |name: &str, unit: usize, role: &dyn Fn(JointKind) -> Role, what: &str| {
-        let refs: Vec<RealRef> = kinds
-            .iter()
-            .enumerate()
-            .map(|(i, &kind)| {
-                let description = format!("{what} of joint {}", i + 1);
-                v.real(
-                    &format!("{name}[{}]", i + 1),
-                    Some(units(kind)[unit]),
-                    role(kind),
-                    &description,
-                )
-            })
-            .collect();
-        refs[0]
-    };
-    let q_start = vector("q_start", 0, &|_| Role::Parameter(0.0), "Start position");
-    let q_end = vector(
-        "q_end",
-        0,
-        &|k| Role::Parameter(paper_end(k)),
-        "End position",
+    let position = |kind| Some(units(kind)[0]);
+    let output = |_| Role::Output;
+    let q_start = v.per_joint(
+        "q_start",
+        kinds,
+        position,
+        |_| Role::Parameter(0.0),
+        "Start position of joint {i} [eqs. 41-42]",
     );
-    let q_ref = vector("q_ref", 0, &|_| Role::Output, "Reference position q_d");
-    let dq_ref = vector("dq_ref", 1, &|_| Role::Output, "Reference velocity dq_d");
-    let ddq_ref = vector(
+    let q_end = v.per_joint(
+        "q_end",
+        kinds,
+        position,
+        |i| Role::Parameter(paper_end(kinds[i])),
+        "End position of joint {i} [eqs. 41-42]",
+    );
+    let q_ref = v.per_joint(
+        "q_ref",
+        kinds,
+        position,
+        output,
+        "Reference position q_d of joint {i} [eqs. 41-42]",
+    );
+    let dq_ref = v.per_joint(
+        "dq_ref",
+        kinds,
+        |kind| Some(units(kind)[1]),
+        output,
+        "Reference velocity dq_d/dt of joint {i}",
+    );
+    let ddq_ref = v.per_joint(
         "ddq_ref",
-        2,
-        &|_| Role::Output,
-        "Reference acceleration ddq_d",
+        kinds,
+        |kind| Some(units(kind)[2]),
+        output,
+        "Reference acceleration d2q_d/dt2 of joint {i}",
     );
     let layout = Layout {
         joints: kinds.len(),
@@ -117,17 +125,17 @@ impl Trajectory {
     fn evaluate(&self, values: &mut Values) {
         let n = self.layout.joints;
         let t_f = values.real(self.layout.t_f);
+        let l = &self.layout;
         for i in 0..n {
-            let at = |r: RealRef| RealRef(r.0 + i as u32);
             let (q, dq, ddq) = cubic(
-                values.real(at(self.layout.q_start)),
-                values.real(at(self.layout.q_end)),
+                values.real(l.q_start.at(i)),
+                values.real(l.q_end.at(i)),
                 t_f,
                 self.time,
             );
-            values.set_real(at(self.layout.q_ref), q);
-            values.set_real(at(self.layout.dq_ref), dq);
-            values.set_real(at(self.layout.ddq_ref), ddq);
+            values.set_real(l.q_ref.at(i), q);
+            values.set_real(l.dq_ref.at(i), dq);
+            values.set_real(l.ddq_ref.at(i), ddq);
         }
     }
 }
@@ -136,7 +144,7 @@ impl Model for Trajectory {
     const MODEL_IDENTIFIER: &'static str = "Trajectory";
     type Config = Vec<JointKind>;
 
-    fn configure(resources: Option<&Path>) -> Result<Self::Config, String> {
+    fn configure(resources: Option<&Path>) -> Result<Self::Config, ModelError> {
         let robot = RobotDescription::from_resources(resources)?;
         Ok(robot.joints.iter().map(|j| j.kind).collect())
     }
@@ -165,18 +173,18 @@ impl Model for Trajectory {
         }
     }
 
-    fn initialize(&mut self, values: &mut Values, start_time: f64) -> Result<(), String> {
+    fn initialize(&mut self, values: &mut Values, start_time: f64) -> Result<(), ModelError> {
         self.time = start_time;
         self.evaluate(values);
         Ok(())
     }
 
-    fn calculate(&mut self, values: &mut Values) -> Result<(), String> {
+    fn calculate(&mut self, values: &mut Values) -> Result<(), ModelError> {
         self.evaluate(values);
         Ok(())
     }
 
-    fn do_step(&mut self, time: f64, step: f64, values: &mut Values) -> Result<(), String> {
+    fn do_step(&mut self, time: f64, step: f64, values: &mut Values) -> Result<(), ModelError> {
         self.time = time + step;
         self.evaluate(values);
         Ok(())

@@ -254,9 +254,9 @@ fn serialized_state_restores_bit_for_bit() {
     for k in 0..50 {
         for j in 0..4 {
             let u = inputs_at(k, j);
-            values.set_real(at(fmu.layout.q_ref, j), u.q_ref);
-            values.set_real(at(fmu.layout.q, j), u.q);
-            values.set_real(at(fmu.layout.dq, j), u.dq);
+            values.set_real(fmu.layout.q_ref.at(j), u.q_ref);
+            values.set_real(fmu.layout.q.at(j), u.q);
+            values.set_real(fmu.layout.dq.at(j), u.dq);
         }
         fmu.do_step(k as f64 * 1e-3, 1e-3, &mut values).unwrap();
     }
@@ -267,11 +267,11 @@ fn serialized_state_restores_bit_for_bit() {
     restored.do_step(0.05, 1e-3, &mut b).unwrap();
     assert_eq!(a, b);
     assert_eq!(
-        fmu.controller.as_ref().unwrap().state(),
-        restored.controller.as_ref().unwrap().state()
+        fmu.controller.get().unwrap().state(),
+        restored.controller.get().unwrap().state()
     );
     // An uninitialized model round-trips too.
     let fresh: DafcFmu =
         postcard::from_bytes(&postcard::to_stdvec(&DafcFmu::new(&kinds)).unwrap()).unwrap();
-    assert!(fresh.controller.is_none());
+    assert!(fresh.controller.as_ref().is_none());
 }

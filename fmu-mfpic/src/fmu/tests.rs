@@ -223,8 +223,8 @@ fn serialized_state_restores_bit_for_bit() {
     for k in 0..50 {
         for j in 0..4 {
             let u = inputs_at(k, j);
-            values.set_real(at(fmu.layout.q_ref, j), u.q_ref);
-            values.set_real(at(fmu.layout.tau_s, j), u.tau_s);
+            values.set_real(fmu.layout.q_ref.at(j), u.q_ref);
+            values.set_real(fmu.layout.tau_s.at(j), u.tau_s);
         }
         fmu.do_step(k as f64 * 1e-3, 1e-3, &mut values).unwrap();
     }
@@ -234,7 +234,7 @@ fn serialized_state_restores_bit_for_bit() {
     restored.do_step(0.05, 1e-3, &mut b).unwrap();
     assert_eq!(a, b);
     assert_eq!(
-        fmu.controller.as_ref().unwrap().state(),
-        restored.controller.as_ref().unwrap().state()
+        fmu.controller.get().unwrap().state(),
+        restored.controller.get().unwrap().state()
     );
 }

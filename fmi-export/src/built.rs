@@ -1,0 +1,137 @@
+//! The part of a model that exists only once it is initialized (a controller, a plant), and how
+//! an FMU state saves it: as what it was built from plus its state, so that restoring rebuilds it
+//! (validating again) and then restores the state bit for bit.
+
+use serde::de::{DeserializeOwned, Deserializer, Error as _};
+use serde::{Deserialize, Serialize, Serializer};
+
+use crate::error::ModelError;
+
+/// How a model's initialized part is saved and rebuilt. Implemented by the model type (so that a
+/// model crate can name a part from another crate): `controller: Built<MyFmu>`.
+pub trait Rebuild {
+    /// The part built at initialization.
+    type Part;
+    /// What an FMU state stores of it (typically its parameters and its state).
+    type Saved: Serialize + DeserializeOwned;
+
+    /// What an FMU state stores of `part`.
+    fn save(part: &Self::Part) -> Self::Saved;
+
+    /// Rebuilds the part from what was saved (re-validating it); `Err` rejects the FMU state.
+    fn rebuild(saved: Self::Saved) -> Result<Self::Part, ModelError>;
+}
+
+/// A model's initialized part: none before [`Model::initialize`](crate::Model::initialize).
+/// Serializes as `Option<R::Saved>`.
+pub struct Built<R: Rebuild>(Option<R::Part>);
+
+impl<R: Rebuild> Built<R> {
+    /// Not built yet.
+    pub fn none() -> Self {
+        Built(None)
+    }
+
+    /// Replaces the part (at initialization).
+    pub fn set(&mut self, part: R::Part) {
+        self.0 = Some(part);
+    }
+
+    /// The part, or [`ModelError::NotInitialized`].
+    pub fn get(&self) -> Result<&R::Part, ModelError> {
+        self.0.as_ref().ok_or(ModelError::NotInitialized)
+    }
+
+    /// The part, mutably, or [`ModelError::NotInitialized`].
+    pub fn get_mut(&mut self) -> Result<&mut R::Part, ModelError> {
+        self.0.as_mut().ok_or(ModelError::NotInitialized)
+    }
+
+    /// The part, if built.
+    pub fn as_ref(&self) -> Option<&R::Part> {
+        self.0.as_ref()
+    }
+}
+
+impl<R: Rebuild> Default for Built<R> {
+    fn default() -> Self {
+        Built(None)
+    }
+}
+
+impl<R: Rebuild> Clone for Built<R>
+where
+    R::Part: Clone,
+{
+    fn clone(&self) -> Self {
+        Built(self.0.clone())
+    }
+}
+
+impl<R: Rebuild> std::fmt::Debug for Built<R>
+where
+    R::Part: std::fmt::Debug,
+{
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_tuple("Built").field(&self.0).finish()
+    }
+}
+
+impl<R: Rebuild> Serialize for Built<R> {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        self.0.as_ref().map(R::save).serialize(serializer)
+    }
+}
+
+impl<'de, R: Rebuild> Deserialize<'de> for Built<R> {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        match Option::<R::Saved>::deserialize(deserializer)? {
+            Some(saved) => R::rebuild(saved)
+                .map(|p| Built(Some(p)))
+                .map_err(D::Error::custom),
+            None => Ok(Built(None)),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A part that must stay positive; saved as its value.
+    struct Positive;
+
+    impl Rebuild for Positive {
+        type Part = f64;
+        type Saved = f64;
+        fn save(part: &f64) -> f64 {
+            *part
+        }
+        fn rebuild(saved: f64) -> Result<f64, ModelError> {
+            if saved > 0.0 {
+                Ok(saved)
+            } else {
+                Err(ModelError::invalid(format!("{saved} is not positive")))
+            }
+        }
+    }
+
+    #[test]
+    fn saves_rebuilds_and_rejects_what_does_not_rebuild() {
+        let mut built = Built::<Positive>::none();
+        assert!(matches!(built.get(), Err(ModelError::NotInitialized)));
+        let bytes = postcard::to_stdvec(&built).unwrap();
+        assert!(
+            postcard::from_bytes::<Built<Positive>>(&bytes)
+                .unwrap()
+                .as_ref()
+                .is_none()
+        );
+        built.set(2.5);
+        let bytes = postcard::to_stdvec(&built).unwrap();
+        let back: Built<Positive> = postcard::from_bytes(&bytes).unwrap();
+        assert_eq!(back.get().unwrap(), &2.5);
+        let bad = postcard::to_stdvec(&Some(-1.0f64)).unwrap();
+        assert!(postcard::from_bytes::<Built<Positive>>(&bad).is_err());
+    }
+}
