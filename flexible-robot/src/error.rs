@@ -127,7 +127,7 @@ pub enum Error {
     /// Integration produced a NaN or infinite state.
     #[error("state {state} became non-finite ({value}) at t = {time} s")]
     NonFiniteState {
-        /// Structured name of the state, e.g. `dq[4]` (FMI names of SPEC §7, 1-based).
+        /// Name of the state with its 1-based joint, e.g. `dq[4]` (see [`crate::StateBlock::name`]).
         state: String,
         /// The value.
         value: f64,

@@ -33,8 +33,9 @@ impl StateBlock {
         StateBlock::Ia,
     ];
 
-    /// The FMI variable name of the block (SPEC §7): `q`, `dq`, `theta_m`, `dtheta_m`, `i_a`.
-    pub fn fmi_name(self) -> &'static str {
+    /// The block's name in this crate, that of its accessor on [`FlexibleJointPlant`]: `q`, `dq`,
+    /// `theta_m`, `dtheta_m`, `i_a` (used in error messages).
+    pub fn name(self) -> &'static str {
         match self {
             StateBlock::Q => "q",
             StateBlock::Dq => "dq",
@@ -287,7 +288,7 @@ impl FlexibleJointPlant {
     ) -> Result<(), Error> {
         let n = self.joint_count();
         for (block, values) in StateBlock::ALL.iter().zip([q, dq, theta_m, dtheta_m, i_a]) {
-            check_len(block.fmi_name(), n, values.len())?;
+            check_len(block.name(), n, values.len())?;
             let o = block.offset(n);
             self.state.x.as_mut_slice()[o..o + n].copy_from_slice(values);
         }
@@ -601,13 +602,9 @@ impl FlexibleJointPlant {
     }
 }
 
-/// FMI-style name of state index `index` (SPEC §7, 1-based joint), e.g. `dtheta_m[2]`.
+/// Name of state index `index` with its 1-based joint, e.g. `dtheta_m[2]`.
 fn state_name(index: usize, n: usize) -> String {
-    format!(
-        "{}[{}]",
-        StateBlock::ALL[index / n].fmi_name(),
-        index % n + 1
-    )
+    format!("{}[{}]", StateBlock::ALL[index / n].name(), index % n + 1)
 }
 
 fn rhs_error(failure: RhsFailure, time: f64, n: usize) -> Error {

@@ -246,6 +246,33 @@ impl Variables {
         RealVector { first, len }
     }
 
+    /// Declares the matrix `name[i,j]`, i = 1..`rows`, j = 1..`cols`, as one vector of
+    /// `rows * cols` elements stored row-major (row i at `slice((i - 1) * cols, cols)`), each with
+    /// `unit` and `role`, and `description` with `{i}` and `{j}` replaced by the indices.
+    pub fn real_matrix(
+        &mut self,
+        name: &str,
+        (rows, cols): (usize, usize),
+        unit: Option<&str>,
+        role: Role,
+        description: &str,
+    ) -> RealVector {
+        assert!(rows > 0 && cols > 0, "the matrix `{name}` has no elements");
+        let first = RealRef(self.counts[0]);
+        for i in 1..=rows {
+            for j in 1..=cols {
+                let text = description
+                    .replace("{i}", &i.to_string())
+                    .replace("{j}", &j.to_string());
+                self.real(&format!("{name}[{i},{j}]"), unit, role, &text);
+            }
+        }
+        RealVector {
+            first,
+            len: rows * cols,
+        }
+    }
+
     /// Declares one Real per joint, `name[1]` .. `name[n]` for the `n` joints of `joints`: joint
     /// k (0-based) with unit `unit(joints[k])` (a unit that depends on the joint's kind) and role
     /// `role(k)`; `{i}` in `description` is the joint number k + 1.
@@ -420,5 +447,57 @@ mod tests {
         description.check().unwrap();
         assert_eq!(description.initial_unknowns().collect::<Vec<_>>(), vec![1]);
         assert_eq!(v.start_values().reals(k, 2), &[2.0, 0.0]);
+    }
+
+    #[test]
+    fn vectors_and_matrices_are_consecutive_with_their_names_and_dependencies() {
+        let mut v = Variables::new();
+        let kinds = ["rad", "m", "rad"];
+        let u = v.per_joint(
+            "u",
+            &kinds,
+            Some,
+            |k| Role::Input(k as f64),
+            "input u of joint {i}",
+        );
+        let m = v.real_matrix("m", (2, 3), None, Role::Parameter(0.5), "entry ({i}, {j})");
+        let y = v.per_joint(
+            "y",
+            &kinds,
+            Some,
+            |_| Role::Output,
+            "y of joint {i} [eq. 1]",
+        );
+        v.depends_elementwise(y, &[u]);
+        assert_eq!(
+            (u.first, u.len, m.first, m.len, y.first),
+            (RealRef(0), 3, RealRef(3), 6, RealRef(9))
+        );
+        let list = v.list();
+        assert_eq!(list[1].name, "u[2]");
+        assert_eq!(list[1].description, "input u of joint 2");
+        assert!(
+            matches!(&list[1].kind, Kind::Real { unit: Some(unit), start: Some(s), .. } if unit == "m" && *s == 1.0)
+        );
+        assert_eq!(list[3 + 5].name, "m[2,3]");
+        assert_eq!(list[3 + 5].description, "entry (2, 3)");
+        assert_eq!(m.slice(3, 3).at(0), RealRef(6));
+        assert_eq!(list[10].description, "y of joint 2 [eq. 1]");
+        assert_eq!(list[10].depends_on, vec![1]);
+        assert_eq!(
+            y.refs().collect::<Vec<_>>(),
+            vec![RealRef(9), RealRef(10), RealRef(11)]
+        );
+        let values = v.start_values();
+        assert_eq!(values.vector(u), &[0.0, 1.0, 2.0]);
+        assert_eq!(values.vector(m.slice(3, 3)), &[0.5; 3]);
+    }
+
+    #[test]
+    #[should_panic(expected = "element 3 of a vector of 3")]
+    fn an_element_beyond_the_vector_is_a_bug() {
+        let mut v = Variables::new();
+        v.per_joint("u", &[(); 3], |_| None, |_| Role::Output, "u")
+            .at(3);
     }
 }

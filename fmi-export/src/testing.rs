@@ -1,9 +1,149 @@
 //! Support for the model crates' own tests: an instance driven through the same calls a master
-//! makes (set inputs, step, get outputs), with no C in between.
+//! makes (set inputs, step, get outputs), with no C in between, either by variable name
+//! ([`NamedInstance`]) or in a loop over every input and output ([`StepLoop`]).
 
-use model_description::{Causality, Kind};
+use std::cell::RefCell;
+use std::collections::HashMap;
+use std::rc::Rc;
+
+use model_description::{Causality, Kind, ModelDescription, ScalarVariable};
 
 use crate::{FmuType, Instance, Log, Model, Status};
+
+/// Collects every logged message, for tests of what a model reports.
+#[derive(Clone, Default)]
+pub struct LogCollector(Rc<RefCell<Vec<String>>>);
+
+impl Log for LogCollector {
+    fn log(&self, _: Status, _: &str, message: &str) {
+        self.0.borrow_mut().push(message.into());
+    }
+}
+
+impl LogCollector {
+    /// Every message so far, one a line.
+    pub fn text(&self) -> String {
+        self.0.borrow().join("\n")
+    }
+}
+
+/// The variable `name` of a model description; panics naming it when there is none.
+pub fn variable<'a>(description: &'a ModelDescription, name: &str) -> &'a ScalarVariable {
+    description
+        .variables
+        .iter()
+        .find(|v| v.name == name)
+        .unwrap_or_else(|| panic!("no variable {name}"))
+}
+
+/// The start value and unit of the Real variable `name` of `M` with configuration `config`.
+pub fn real_start_and_unit<M: Model>(
+    config: &M::Config,
+    name: &str,
+) -> (Option<f64>, Option<String>) {
+    let description = crate::model_description::<M>(config);
+    match &variable(&description, name).kind {
+        Kind::Real { start, unit, .. } => (*start, unit.clone()),
+        _ => panic!("{name} is not a Real variable"),
+    }
+}
+
+/// An instance of `M` with its default configuration, in initialization mode (experiment set up
+/// from t = 0), whose Real variables are read and written by name; every call that should
+/// succeed is asserted to. The messages it logs are in [`NamedInstance::log`].
+pub struct NamedInstance<M: Model> {
+    pub instance: Instance<M>,
+    pub log: LogCollector,
+    refs: HashMap<String, u32>,
+}
+
+impl<M: Model> NamedInstance<M> {
+    pub fn new() -> Self {
+        let config = M::configure(None).expect("default configuration");
+        let description = crate::model_description::<M>(&config);
+        let guid = description.guid().expect("guid");
+        let log = LogCollector::default();
+        let mut instance = Instance::<M>::instantiate(
+            "test",
+            FmuType::CoSimulation,
+            &guid,
+            None,
+            false,
+            Box::new(log.clone()),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(instance.setup_experiment(None, 0.0, None), Status::Ok);
+        assert_eq!(instance.enter_initialization_mode(), Status::Ok);
+        let refs = description
+            .variables
+            .iter()
+            .filter(|v| matches!(v.kind, Kind::Real { .. }))
+            .map(|v| (v.name.clone(), v.value_reference))
+            .collect();
+        NamedInstance {
+            instance,
+            log,
+            refs,
+        }
+    }
+
+    /// The value reference of the Real variable `name`.
+    pub fn vr(&self, name: &str) -> u32 {
+        *self
+            .refs
+            .get(name)
+            .unwrap_or_else(|| panic!("no Real variable {name}"))
+    }
+
+    /// The value of `name` (asserting `fmi2OK`).
+    pub fn get(&mut self, name: &str) -> f64 {
+        let mut out = [0.0];
+        let vr = self.vr(name);
+        assert_eq!(
+            self.instance.get_real(&[vr], &mut out),
+            Status::Ok,
+            "get {name}"
+        );
+        out[0]
+    }
+
+    /// Sets `name` and returns the status.
+    pub fn try_set(&mut self, name: &str, value: f64) -> Status {
+        let vr = self.vr(name);
+        self.instance.set_real(&[vr], &[value])
+    }
+
+    /// Sets `name` (asserting `fmi2OK`).
+    pub fn set(&mut self, name: &str, value: f64) {
+        assert_eq!(self.try_set(name, value), Status::Ok, "set {name}");
+    }
+}
+
+impl<M: Model> Default for NamedInstance<M> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Sets each `(name, value)` on a fresh [`NamedInstance`] of `M` and checks that
+/// `fmi2ExitInitializationMode` then fails with a logged message that names the call and
+/// contains `says`.
+pub fn assert_rejected<M: Model>(cases: &[(&str, f64, &str)]) {
+    for &(name, value, says) in cases {
+        let mut fmu = NamedInstance::<M>::new();
+        fmu.set(name, value);
+        assert_eq!(
+            fmu.instance.exit_initialization_mode(),
+            Status::Error,
+            "{name} = {value} should be rejected"
+        );
+        let messages = fmu.log.text();
+        assert!(
+            messages.contains("fmi2ExitInitializationMode") && messages.contains(says),
+            "{name}: {messages}"
+        );
+    }
+}
 
 /// Fails the test on any logged message.
 struct PanicOnLog;

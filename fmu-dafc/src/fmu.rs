@@ -1,37 +1,22 @@
-//! The DAFC as an FMI 2.0 co-simulation FMU (model identifier `Dafc`, SPEC.md §2 and §7): the
-//! variable table, and the mapping between FMI values and the [`Dafc`] controller. All the
-//! controller's mathematics lives in [`crate::controller`]; this file only moves numbers.
+//! The DAFC as an FMI 2.0 co-simulation FMU (model identifier `Dafc`, docs/MODEL.md §2 and §7):
+//! the variable table, and the mapping between FMI values and the [`Dafc`] controller of the
+//! `controllers` crate. All the controller's mathematics lives there; this file only moves
+//! numbers.
 //!
 //! The joint count and the joint kinds (units rad or m) come from the robot description in the
 //! FMU's resources (the paper's SCARA by default).
 
 use std::path::Path;
 
+use controllers::dafc::{
+    Dafc, DafcInputs, DafcJointParams, DafcParams, DafcState, RULES, Symmetric2,
+};
 use flexible_robot::{JointKind, RobotDescription};
 use fmi_export::{
     Built, DefaultExperiment, Interface, Model, ModelError, RealRef, RealVector, Rebuild, Role,
     Values, Variables,
 };
 use serde::{Deserialize, Serialize};
-
-use crate::controller::{
-    Dafc, DafcInputs, DafcJointParams, DafcParams, DafcState, RULES, Symmetric2,
-};
-
-/// α for every joint when the robot does not have four joints: the paper gives α only for its
-/// 4-joint SCARA, (200, 600, 500, 400); for any other joint count each joint gets the smallest
-/// of those, 200 (a placeholder to be tuned, SPEC §6, not a recommendation).
-pub const FALLBACK_ALPHA: f64 = 200.0;
-
-/// The default adaptation gains α for `n` joints: the paper's (200, 600, 500, 400) for n = 4
-/// (SPEC §2), [`FALLBACK_ALPHA`] for every joint otherwise.
-pub fn default_alpha(n: usize) -> Vec<f64> {
-    if n == DafcParams::SCARA_ALPHA.len() {
-        DafcParams::SCARA_ALPHA.to_vec()
-    } else {
-        vec![FALLBACK_ALPHA; n]
-    }
-}
 
 /// The variables, in the order they are declared. The matrices `yhat0[i,l]` and `yhat[i,l]` are
 /// vectors of 9n, row-major (joint i, then rule l).
@@ -43,14 +28,12 @@ struct Layout {
     k1: RealRef,
     sigma: RealRef,
     v_max: RealRef,
-    q11: RealRef,
-    q12: RealRef,
-    q22: RealRef,
+    /// Q[1,1], Q[1,2], Q[2,2].
+    weight_q: [RealRef; 3],
     alpha: RealVector,
     yhat0: RealVector,
-    p11: RealRef,
-    p12: RealRef,
-    p22: RealRef,
+    /// P[1,1], P[1,2], P[2,2].
+    lyapunov_p: [RealRef; 3],
     q_ref: RealVector,
     dq_ref: RealVector,
     q: RealVector,
@@ -58,36 +41,15 @@ struct Layout {
     v: RealVector,
     e: RealVector,
     yhat: RealVector,
+    int_e: RealVector,
+    de: RealVector,
 }
 
-/// Units of position and velocity for a joint kind.
-fn units(kind: JointKind) -> [&'static str; 2] {
+/// Units of position, velocity and time-integrated position for a joint kind.
+fn units(kind: JointKind) -> [&'static str; 3] {
     match kind {
-        JointKind::Revolute => ["rad", "rad/s"],
-        JointKind::Prismatic => ["m", "m/s"],
-    }
-}
-
-/// Declares `name[i,l]` for joints i = 1..n and rules l = 1..9, in V, row-major.
-fn per_rule(v: &mut Variables, n: usize, name: &str, role: Role, what: &str) -> RealVector {
-    let mut first = None;
-    for i in 1..=n {
-        for l in 1..=RULES {
-            let r = v.real(
-                &format!("{name}[{i},{l}]"),
-                Some("V"),
-                role,
-                &format!(
-                    "{what} (joint {i}, rule l = {l}; l = 3(a-1) + b for x1 in set a, x2 in set b, \
-                     sets 1 = N, 2 = Z, 3 = P)"
-                ),
-            );
-            first.get_or_insert(r);
-        }
-    }
-    RealVector {
-        first: first.expect("a robot has at least one joint"),
-        len: n * RULES,
+        JointKind::Revolute => ["rad", "rad/s", "rad.s"],
+        JointKind::Prismatic => ["m", "m/s", "m.s"],
     }
 }
 
@@ -99,95 +61,115 @@ fn velocity(kind: JointKind) -> Option<&'static str> {
     Some(units(kind)[1])
 }
 
+/// The rule numbering of `yhat0[i,l]` and `yhat[i,l]`.
+const RULE_NUMBERING: &str = "rule l = 3(a-1) + b for x1 in set a and x2 in set b, sets 1 = N, \
+                              2 = Z, 3 = P";
+
 fn declare(kinds: &[JointKind]) -> (Layout, Variables) {
     let n = kinds.len();
+    let d = DafcParams::paper_defaults(n);
     let mut v = Variables::new();
+    let parameter = |value: f64| Role::Parameter(value);
     let kp = v.real(
         "kp",
         Some("1/s2"),
-        Role::Parameter(1.0),
-        "k_p of (23)-(28): x2' + kd x2 + kp x1 = 0 is the ideal tracking dynamics (24); positive",
+        parameter(d.kp),
+        "Stiffness k_p of the ideal tracking dynamics x2' + kd x2 + kp x1 = 0; positive [eqs. 23-28]",
     );
     let kd = v.real(
         "kd",
         Some("1/s"),
-        Role::Parameter(1.0),
-        "k_d of (23)-(28); positive",
+        parameter(d.kd),
+        "Damping k_d of the ideal tracking dynamics x2' + kd x2 + kp x1 = 0; positive [eqs. 23-28]",
     );
     let k1 = v.real(
         "k1",
         Some("1/s"),
-        Role::Parameter(0.4),
-        "k_1 of (14)-(15): x1 = e + k1 int(e), x2 = e' + k1 e; positive",
+        parameter(d.k1),
+        "Weight k_1 of the fuzzy inputs x1 = e + k1 int(e), x2 = e' + k1 e; positive [eqs. 14-15]",
     );
     let sigma = v.real(
         "sigma",
         None,
-        Role::Parameter(0.3),
-        "Width of the Gaussian Z set of (18), for x1 and x2 as numbers in SI units; positive",
+        parameter(d.sigma),
+        "Width of the Gaussian Z set for x1 and x2 as numbers in SI units; positive [eq. 18]",
     );
     let v_max = v.real(
         "v_max",
         Some("V"),
-        Role::Parameter(42.0),
-        "Voltage limit of Assumption 3, (36): v is saturated to [-v_max, v_max]; positive",
+        parameter(d.v_max),
+        "Voltage limit: v is saturated to [-v_max, v_max]; positive [Assumption 3, eq. 36]",
     );
-    let q11 = v.real(
-        "Q[1,1]",
-        None,
-        Role::Parameter(1.0),
-        "Q[1,1] of the Lyapunov equation (28) A^T P + P A = -Q; Q must be positive definite",
-    );
-    let q12 = v.real(
-        "Q[1,2]",
-        None,
-        Role::Parameter(0.0),
-        "Q[1,2] = Q[2,1] of the Lyapunov equation (28)",
-    );
-    let q22 = v.real(
-        "Q[2,2]",
-        None,
-        Role::Parameter(1.0),
-        "Q[2,2] of the Lyapunov equation (28)",
-    );
-    let alphas = default_alpha(n);
+    let weight_q = [
+        (
+            "Q[1,1]",
+            d.q.m11,
+            "Weight Q[1,1] of A^T P + P A = -Q; Q positive definite [eq. 28]",
+        ),
+        (
+            "Q[1,2]",
+            d.q.m12,
+            "Weight Q[1,2] = Q[2,1] of A^T P + P A = -Q [eq. 28]",
+        ),
+        (
+            "Q[2,2]",
+            d.q.m22,
+            "Weight Q[2,2] of A^T P + P A = -Q [eq. 28]",
+        ),
+    ]
+    .map(|(name, start, what)| v.real(name, None, parameter(start), what));
     let alpha = v.per_joint(
         "alpha",
         kinds,
         |_| None,
-        |i| Role::Parameter(alphas[i]),
-        "Adaptation gain alpha of yhat' = alpha (X^T P2) psi, (31); positive. Numerical value for \
-         x1 in rad (m), x2 in rad/s (m/s), yhat in V, t in s and P from (28) with Q as pure \
-         numbers, so no unit is declared",
+        |i| parameter(d.joints[i].alpha),
+        "Adaptation gain of joint {i} in yhat' = alpha (X^T P2) psi; positive; the numerical \
+         value for x1 in rad (m), x2 in rad/s (m/s), yhat in V, t in s and Q a pure number, so \
+         no unit is declared [eq. 31]",
     );
-    let yhat0 = per_rule(
-        &mut v,
-        n,
+    let yhat0 = v.real_matrix(
         "yhat0",
-        Role::Parameter(0.0),
-        "Initial output centre yhat(0) of (35)",
+        (n, RULES),
+        Some("V"),
+        parameter(0.0),
+        &format!(
+            "Initial output centre yhat(0) of joint {{i}}, rule {{j}} ({RULE_NUMBERING}) [eq. 35]"
+        ),
     );
-    let p11 = v.calculated_parameter(
-        "P[1,1]",
-        None,
-        "P[1,1] of the solution of (28) A^T P + P A = -Q, A = [[0, 1], [-kp, -kd]]",
-    );
-    let p12 = v.calculated_parameter(
-        "P[1,2]",
-        None,
-        "P[1,2] = P[2,1] of the solution of (28); (P[1,2], P[2,2]) is P2 of (29)-(31)",
-    );
-    let p22 = v.calculated_parameter("P[2,2]", None, "P[2,2] of the solution of (28)");
+    let lyapunov_p = [
+        ("P[1,1]", "Lyapunov matrix P[1,1], the solution of A^T P + P A = -Q, A = [[0, 1], [-kp, -kd]] [eq. 28]"),
+        ("P[1,2]", "Lyapunov matrix P[1,2] = P[2,1]; (P[1,2], P[2,2]) is P2 of the adaptation law [eqs. 28-31]"),
+        ("P[2,2]", "Lyapunov matrix P[2,2] [eq. 28]"),
+    ]
+    .map(|(name, what)| v.calculated_parameter(name, None, what));
     let input = |_| Role::Input(0.0);
-    let q_ref = v.per_joint("q_ref", kinds, position, input, "Desired position q_d");
-    let dq_ref = v.per_joint("dq_ref", kinds, velocity, input, "Desired velocity q_d'");
-    let q = v.per_joint("q", kinds, position, input, "Measured position q");
+    let q_ref = v.per_joint(
+        "q_ref",
+        kinds,
+        position,
+        input,
+        "Desired position q_d of joint {i}",
+    );
+    let dq_ref = v.per_joint(
+        "dq_ref",
+        kinds,
+        velocity,
+        input,
+        "Desired velocity of joint {i}",
+    );
+    let q = v.per_joint(
+        "q",
+        kinds,
+        position,
+        input,
+        "Measured position q of joint {i}",
+    );
     let dq = v.per_joint(
         "dq",
         kinds,
         velocity,
         input,
-        "Measured velocity q'; e' = dq_ref - dq (SPEC 2)",
+        "Measured velocity of joint {i}",
     );
     let output = |_| Role::Output;
     let volts = v.per_joint(
@@ -195,25 +177,45 @@ fn declare(kinds: &[JointKind]) -> (Layout, Variables) {
         kinds,
         |_| Some("V"),
         output,
-        "Motor voltage v = sat(yhat^T psi(x1, x2)), (20), (21), (36)",
+        "Motor voltage of joint {i}, v = sat(yhat^T psi(x1, x2)) [eqs. 20, 21, 36]",
     );
     let e = v.per_joint(
         "e",
         kinds,
         position,
         output,
-        "Tracking error e = q_ref - q, (16)",
+        "Tracking error of joint {i}, e = q_ref - q [eq. 16]",
     );
-    let yhat = per_rule(
-        &mut v,
-        n,
+    let yhat = v.real_matrix(
         "yhat",
+        (n, RULES),
+        Some("V"),
         Role::Output,
-        "Output centre yhat of (20) at the current communication point, adapted by (31), (35)",
+        &format!(
+            "Output centre yhat of joint {{i}}, rule {{j}} ({RULE_NUMBERING}), at the current \
+             communication point [eqs. 20, 31, 35]"
+        ),
     );
-    // Decentralized (SPEC §2): joint i's voltage sees joint i's four inputs only.
+    let int_e = v.per_joint(
+        "int_e",
+        kinds,
+        |kind| Some(units(kind)[2]),
+        output,
+        "Integral of the tracking error of joint {i}, int(e), as it stands at the current \
+         communication point (state; no direct feedthrough) [eq. 14]",
+    );
+    let de = v.per_joint(
+        "de",
+        kinds,
+        velocity,
+        output,
+        "Velocity error of joint {i}, e' = dq_ref - dq, from the measured velocity [eq. 15]",
+    );
+    // Decentralized (docs/MODEL.md §2): joint i's outputs see joint i's inputs only; int_e and
+    // yhat are state and depend on no input.
     v.depends_elementwise(volts, &[q_ref, dq_ref, q, dq]);
     v.depends_elementwise(e, &[q_ref, q]);
+    v.depends_elementwise(de, &[dq_ref, dq]);
     let layout = Layout {
         joints: n,
         kp,
@@ -221,14 +223,10 @@ fn declare(kinds: &[JointKind]) -> (Layout, Variables) {
         k1,
         sigma,
         v_max,
-        q11,
-        q12,
-        q22,
+        weight_q,
         alpha,
         yhat0,
-        p11,
-        p12,
-        p22,
+        lyapunov_p,
         q_ref,
         dq_ref,
         q,
@@ -236,6 +234,8 @@ fn declare(kinds: &[JointKind]) -> (Layout, Variables) {
         v: volts,
         e,
         yhat,
+        int_e,
+        de,
     };
     (layout, v)
 }
@@ -250,9 +250,9 @@ impl Layout {
             sigma: values.real(self.sigma),
             v_max: values.real(self.v_max),
             q: Symmetric2::new(
-                values.real(self.q11),
-                values.real(self.q12),
-                values.real(self.q22),
+                values.real(self.weight_q[0]),
+                values.real(self.weight_q[1]),
+                values.real(self.weight_q[2]),
             ),
             joints: (0..self.joints)
                 .map(|i| {
@@ -314,7 +314,7 @@ impl DafcFmu {
         Ok(())
     }
 
-    /// Writes `v`, `e` and `yhat` from the controller's state and inputs.
+    /// Writes `v`, `e`, `yhat`, `int_e` and `de` from the controller's state and inputs.
     fn write_outputs(&self, values: &mut Values) -> Result<(), ModelError> {
         let l = &self.layout;
         let controller = self.controller.get()?;
@@ -322,6 +322,8 @@ impl DafcFmu {
             let out = controller.output(i).map_err(ModelError::model)?;
             values.set_real(l.v.at(i), out.v);
             values.set_real(l.e.at(i), out.e);
+            values.set_real(l.de.at(i), out.de);
+            values.set_real(l.int_e.at(i), out.integral_error);
             values
                 .vector_mut(l.yhat.slice(RULES * i, RULES))
                 .copy_from_slice(&out.yhat);
@@ -368,9 +370,9 @@ impl Model for DafcFmu {
         let l = &self.layout;
         let controller = Dafc::new(l.params(values)).map_err(ModelError::model)?;
         let p = controller.lyapunov_p();
-        values.set_real(l.p11, p.m11);
-        values.set_real(l.p12, p.m12);
-        values.set_real(l.p22, p.m22);
+        for (r, value) in l.lyapunov_p.iter().zip([p.m11, p.m12, p.m22]) {
+            values.set_real(*r, value);
+        }
         self.controller.set(controller);
         self.calculate(values)
     }
@@ -396,16 +398,18 @@ impl Model for DafcFmu {
 
 /// The text of the FMU's `documentation/index.html`.
 fn documentation(n: usize) -> String {
-    let alpha = default_alpha(n)
+    let d = DafcParams::paper_defaults(n);
+    let alpha = d
+        .joints
         .iter()
-        .map(|a| format!("{a}"))
+        .map(|j| format!("{}", j.alpha))
         .collect::<Vec<_>>()
         .join(", ");
     format!(
         "\
 Dafc: the decentralized direct adaptive fuzzy controller (DAFC) of \"Decentralized Direct
-Adaptive Fuzzy Control for Flexible-Joint Robots\", section 3, as fixed by the project's SPEC.md
-section 2. This FMU has {n} joints (from the robot description in resources/robot.toml).
+Adaptive Fuzzy Control for Flexible-Joint Robots\", section 3, as fixed by the project's
+docs/MODEL.md section 2. This FMU has {n} joints (from the robot description in resources/robot.toml).
 
 One independent controller per joint i (decentralized: v[i] depends on joint i's inputs only):
 
@@ -421,13 +425,16 @@ Membership functions (18) for both inputs: P the S-shaped quadratic spline from 
 N its mirror, Z the Gaussian exp(-x^2 / (2 sigma^2)). Rule l = 3(a-1) + b for x1 in set a and x2
 in set b, sets 1 = N, 2 = Z, 3 = P (l = 5 is the Z-Z rule): yhat[i,l], yhat0[i,l].
 
+Outputs besides v: e[i] = q_ref - q, de[i] = dq_ref - dq (both direct feedthrough), the state
+int_e[i] = int(e) and yhat[i,l] as they stand at the communication point.
+
 P is solved in closed form from (28) at initialization and exposed as the calculated parameters
 P[1,1], P[1,2], P[2,2]. kp, kd, k1, sigma, v_max and every alpha[i] must be positive and Q
 positive definite; otherwise fmi2ExitInitializationMode fails with a message naming the
 parameter.
 
-Sampling (SPEC section 2). At communication point t_k the outputs are a direct function of the
-inputs set at t_k (direct feedthrough, declared in the model description):
+Sampling (docs/MODEL.md section 2). At communication point t_k the outputs are a direct
+function of the inputs set at t_k (direct feedthrough, declared in the model description):
 v_k = sat(yhat_k^T psi(x1_k, x2_k)), with int(e) and yhat as they stand at t_k.
 fmi2DoStep(t_k, h) then advances by forward Euler at the t_k values:
   int(e) <- int(e) + h e_k,   yhat <- yhat + h alpha (X_k^T P2) psi(x1_k, x2_k).
@@ -435,16 +442,26 @@ A master that sets the inputs, reads v and passes it to the plant before steppin
 exact sample-and-hold loop with no added delay (the paper's T = 1 ms is the default step); a
 master that exchanges values only between steps adds one step of delay.
 
-Defaults (SPEC section 2): kp = kd = 1, k1 = 0.4, sigma = 0.3, v_max = 42 V, Q = I, yhat0 = 0,
-alpha = ({alpha}). The paper gives alpha = (200, 600, 500, 400) for its 4-joint SCARA; for any
-other joint count every joint defaults to 200, the smallest of the paper's gains (a placeholder
-to tune, not a recommendation).
+Defaults (docs/MODEL.md section 2): kp = {kp}, kd = {kd}, k1 = {k1}, sigma = {sigma},
+v_max = {v_max} V, Q = [[{q11}, {q12}], [{q12}, {q22}]], yhat0 = 0, alpha = ({alpha}).
+The paper gives alpha = (200, 600, 500, 400) for its 4-joint SCARA; for any other joint count
+every joint defaults to {fallback}, the smallest of the paper's gains (a placeholder to tune, not
+a recommendation).
 
 Units. kp is in 1/s^2, kd and k1 in 1/s (x2' + kd x2 + kp x1 = 0, eq. (24)). The paper's Q = I
 adds numbers with different units (x1 in rad, x2 in rad/s), so Q, P, sigma and alpha have no
 consistent SI unit: they are declared without one and are the numerical values for x1 in rad
 (m), x2 in rad/s (m/s), v in V and t in s.
-"
+",
+        kp = d.kp,
+        kd = d.kd,
+        k1 = d.k1,
+        sigma = d.sigma,
+        v_max = d.v_max,
+        q11 = d.q.m11,
+        q12 = d.q.m12,
+        q22 = d.q.m22,
+        fallback = controllers::dafc::FALLBACK_ALPHA,
     )
 }
 

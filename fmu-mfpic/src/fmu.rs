@@ -1,12 +1,16 @@
-//! The MFPIC as an FMI 2.0 co-simulation FMU (model identifier `Mfpic`, SPEC.md §4 and §7): the
-//! variable table, and the mapping between FMI values and the [`Mfpic`] controller. All the
-//! controller's mathematics lives in [`crate::controller`]; this file only moves numbers.
+//! The MFPIC as an FMI 2.0 co-simulation FMU (model identifier `Mfpic`, docs/MODEL.md §4 and
+//! §7): the variable table, and the mapping between FMI values and the [`Mfpic`] controller of
+//! the `controllers` crate. All the controller's mathematics lives there; this file only moves
+//! numbers.
 //!
 //! The joint count, the joint kinds (units) and the motor constants' defaults come from the
 //! robot description in the FMU's resources (the paper's SCARA by default).
 
 use std::path::Path;
 
+use controllers::mfpic::{
+    Error, Mfpic, MfpicInputs, MfpicJointParams, MfpicParams, MfpicState, default_gains,
+};
 use flexible_robot::{JointKind, Robot, RobotDescription, gravity_vector};
 use fmi_export::{
     Built, DefaultExperiment, Interface, Model, ModelError, RealRef, RealVector, Rebuild, Role,
@@ -14,33 +18,7 @@ use fmi_export::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::Error;
-use crate::controller::{Mfpic, MfpicInputs, MfpicJointParams, MfpicParams, MfpicState};
-
-/// (k_i, k_p) for every joint when the robot does not have four joints: Table 4 gives gains
-/// only for the paper's 4-joint SCARA; any other robot gets Table 4's joint-1 gains on every
-/// joint (a placeholder to tune, not a recommendation).
-pub const FALLBACK_GAINS: (f64, f64) = (1.5, 0.5);
-
-/// The default (k_i, k_p) of `n` joints: Table 4 for n = 4, [`FALLBACK_GAINS`] otherwise.
-pub fn default_gains(n: usize) -> Vec<(f64, f64)> {
-    if n == MfpicParams::SCARA_K_I.len() {
-        MfpicParams::SCARA_K_I
-            .iter()
-            .copied()
-            .zip(MfpicParams::SCARA_K_P)
-            .collect()
-    } else {
-        vec![FALLBACK_GAINS; n]
-    }
-}
-
-/// Shared defaults of SPEC §4 (`G0`, `beta`, `k_tau`, `s_e`, `s_r`, `tau_d0`), from the
-/// controller's own defaults.
-const SPEC_DEFAULTS: MfpicJointParams = MfpicJointParams::new(0.0, 0.0);
-
-/// Value references of the variables, in the order they are declared. Vector variables occupy
-/// n consecutive references from the one stored here.
+/// The variables, in the order they are declared.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct Layout {
     joints: usize,
@@ -65,17 +43,20 @@ struct Layout {
     dtheta_m: RealVector,
     v: RealVector,
     tau_d: RealVector,
+    tau_d_rate_max: RealVector,
 }
 
-/// Units that depend on the joint kind.
+/// Units that depend on the joint kind (Modelica unit grammar).
 struct JointUnits {
     position: &'static str,
     velocity: &'static str,
     /// Joint torque (revolute) or force (prismatic).
     torque: &'static str,
-    /// k_p: torque per unit of e' scaled... i.e. torque rate per unit error rate.
+    /// Its rate, the unit of dtau_d/dt.
+    torque_rate: &'static str,
+    /// k_p: torque rate per unit error rate, (N.m/s) / (rad/s).
     k_p: &'static str,
-    /// k_i: torque rate per unit error.
+    /// k_i: torque rate per unit error, (N.m/s) / rad.
     k_i: &'static str,
     /// r: link motion per rotor radian (`None`: rad/rad, dimensionless).
     gear: Option<&'static str>,
@@ -87,176 +68,213 @@ fn units(kind: JointKind) -> JointUnits {
             position: "rad",
             velocity: "rad/s",
             torque: "N.m",
+            torque_rate: "N.m/s",
             k_p: "N.m/rad",
-            k_i: "N.m/rad.s",
+            k_i: "N.m/(rad.s)",
             gear: None,
         },
         JointKind::Prismatic => JointUnits {
             position: "m",
             velocity: "m/s",
             torque: "N",
+            torque_rate: "N/s",
             k_p: "N/m",
-            k_i: "N/m.s",
+            k_i: "N/(m.s)",
             gear: Some("m/rad"),
         },
     }
 }
 
+/// The default parameters of `robot`: the controller's defaults for its joint count, with the
+/// motor constants of its description.
+fn defaults(robot: &RobotDescription) -> MfpicParams {
+    let mut params = MfpicParams::defaults(robot.joints.len());
+    for (jp, joint) in params.joints.iter_mut().zip(&robot.joints) {
+        let motor = &joint.motor;
+        jp.r = motor.gear_ratio;
+        jp.resistance = motor.armature_resistance;
+        jp.km = motor.torque_constant;
+        jp.kb = motor.back_emf_constant;
+        jp.u_max = motor.u_max;
+    }
+    params
+}
+
+/// The interpretation's section, cited by the variables it defines.
+const SECTION: &str = "[docs/MODEL.md §4]";
+
 fn declare(robot: &RobotDescription) -> (Layout, Variables) {
     let kinds: Vec<JointKind> = robot.joints.iter().map(|j| j.kind).collect();
     let kinds = &kinds[..];
-    let motor = |i: usize| &robot.joints[i].motor;
-    let gains = default_gains(kinds.len());
-    let d = SPEC_DEFAULTS;
+    let d = defaults(robot);
+    let shared = d.joints[0];
     let mut v = Variables::new();
-    let k_i = v.per_joint(
+    // A per-joint parameter with unit `unit`, start `start(params of joint i)` and meaning `what`.
+    let mut parameter = |name: &str,
+                         unit: &dyn Fn(JointUnits) -> Option<&'static str>,
+                         start: fn(&MfpicJointParams) -> f64,
+                         what: &str| {
+        v.per_joint(
+            name,
+            kinds,
+            |k| unit(units(k)),
+            |i| Role::Parameter(start(&d.joints[i])),
+            &format!("{what} {SECTION}"),
+        )
+    };
+    let k_i = parameter(
         "k_i",
-        kinds,
-        |k| Some(units(k).k_i),
-        |i| Role::Parameter(gains[i].0),
-        "Integral gain k_i (Table 4) of u' = G (k_p s_r F_R + k_i s_e F_E); non-negative",
+        &|u| Some(u.k_i),
+        |p| p.k_i,
+        "Integral gain of joint {i} (Table 4) in u' = G (k_p s_r F_R + k_i s_e F_E); non-negative",
     );
-    let k_p = v.per_joint(
+    let k_p = parameter(
         "k_p",
-        kinds,
-        |k| Some(units(k).k_p),
-        |i| Role::Parameter(gains[i].1),
-        "Proportional gain k_p (Table 4) of u' = G (k_p s_r F_R + k_i s_e F_E); non-negative",
+        &|u| Some(u.k_p),
+        |p| p.k_p,
+        "Proportional gain of joint {i} (Table 4) in u' = G (k_p s_r F_R + k_i s_e F_E); \
+         non-negative",
     );
-    let s_e = v.per_joint(
+    let s_e = parameter(
         "s_e",
-        kinds,
-        |k| Some(units(k).position),
-        |_| Role::Parameter(d.s_e),
-        "Error scaling s_e, E = e / s_e (SPEC 4 interpretation); positive",
+        &|u| Some(u.position),
+        |p| p.s_e,
+        "Error scaling of joint {i}, E = e / s_e; positive",
     );
-    let s_r = v.per_joint(
+    let s_r = parameter(
         "s_r",
-        kinds,
-        |k| Some(units(k).velocity),
-        |_| Role::Parameter(d.s_r),
-        "Error-rate scaling s_r, R = e' / s_r (SPEC 4 interpretation); positive",
+        &|u| Some(u.velocity),
+        |p| p.s_r,
+        "Error-rate scaling of joint {i}, R = e' / s_r; positive",
+    );
+    let r = parameter(
+        "r",
+        &|u| u.gear,
+        |p| p.r,
+        "Gear ratio of joint {i} in the inner torque loop (default: the robot description's motor)",
+    );
+    let resistance = parameter(
+        "R",
+        &|_| Some("Ohm"),
+        |p| p.resistance,
+        "Armature resistance of motor {i} in v = R tau_m* / Km + Kb dtheta_m (default: the \
+         robot's motor)",
+    );
+    let km = parameter(
+        "Km",
+        &|_| Some("N.m/A"),
+        |p| p.km,
+        "Torque constant of motor {i} in v = R tau_m* / Km + Kb dtheta_m (default: the robot's \
+         motor)",
+    );
+    let kb = parameter(
+        "Kb",
+        &|_| Some("V.s/rad"),
+        |p| p.kb,
+        "Back-emf constant of motor {i} in v = R tau_m* / Km + Kb dtheta_m (default: the \
+         robot's motor)",
+    );
+    let u_max = parameter(
+        "u_max",
+        &|_| Some("V"),
+        |p| p.u_max,
+        "Voltage limit of motor {i}: v is saturated to [-u_max, u_max] (default: the robot's \
+         motor, Table 3)",
+    );
+    let tau_d0 = parameter(
+        "tau_d0",
+        &|u| Some(u.torque),
+        |p| p.tau_d0,
+        "Initial torque (force) command of joint {i}, u_0 = tau_d(0)",
     );
     let g0 = v.real(
         "G0",
         None,
-        Role::Parameter(d.g0),
-        "Level G0 of the automatic gain G = G0 (beta + (1 - beta) min(|E|, 1)) (SPEC 4 interpretation); positive",
+        Role::Parameter(shared.g0),
+        &format!(
+            "Level of the automatic gain G = G0 (beta + (1 - beta) min(|E|, 1)); positive {SECTION}"
+        ),
     );
     let beta = v.real(
         "beta",
         None,
-        Role::Parameter(d.beta),
-        "Floor beta of the automatic gain, G in [G0 beta, G0] (SPEC 4 interpretation); in [0, 1]",
+        Role::Parameter(shared.beta),
+        &format!("Floor of the automatic gain, G in [G0 beta, G0]; in [0, 1] {SECTION}"),
     );
     let k_tau = v.real(
         "k_tau",
         None,
-        Role::Parameter(d.k_tau),
-        "Inner torque-loop gain: tau_m* = r (tau_d + k_tau (tau_d - tau_s)) (SPEC 4 interpretation); non-negative",
+        Role::Parameter(shared.k_tau),
+        &format!(
+            "Inner torque-loop gain in tau_m* = r (tau_d + k_tau (tau_d - tau_s)); non-negative \
+             {SECTION}"
+        ),
     );
-    let r = v.per_joint(
-        "r",
-        kinds,
-        |k| units(k).gear,
-        |i| Role::Parameter(motor(i).gear_ratio),
-        "Gear ratio r of the inner loop (default: the robot description's motor)",
-    );
-    let resistance = v.per_joint(
-        "R",
-        kinds,
-        |_| Some("Ohm"),
-        |i| Role::Parameter(motor(i).armature_resistance),
-        "Armature resistance R of v = R tau_m* / Km + Kb dtheta_m (default: the robot's motor)",
-    );
-    let km = v.per_joint(
-        "Km",
-        kinds,
-        |_| Some("N.m/A"),
-        |i| Role::Parameter(motor(i).torque_constant),
-        "Torque constant Km of v = R tau_m* / Km + Kb dtheta_m (default: the robot's motor)",
-    );
-    let kb = v.per_joint(
-        "Kb",
-        kinds,
-        |_| Some("V.s/rad"),
-        |i| Role::Parameter(motor(i).back_emf_constant),
-        "Back-emf constant Kb of v = R tau_m* / Km + Kb dtheta_m (default: the robot's motor)",
-    );
-    let u_max = v.per_joint(
-        "u_max",
-        kinds,
-        |_| Some("V"),
-        |i| Role::Parameter(motor(i).u_max),
-        "Voltage limit: v is saturated to [-u_max, u_max] (default: the robot's motor, Table 3)",
-    );
-    let tau_d0 = v.per_joint(
-        "tau_d0",
-        kinds,
-        |k| Some(units(k).torque),
-        |_| Role::Parameter(d.tau_d0),
-        "Initial torque command u_0 = tau_d(0) (SPEC 4: 0)",
-    );
-    let input = |_| Role::Input(0.0);
-    let q_ref = v.per_joint(
+    let input = Role::Input(0.0);
+    let mut signal = |name: &str, unit: fn(JointUnits) -> &'static str, role: Role, what: &str| {
+        v.per_joint(name, kinds, |k| Some(unit(units(k))), |_| role, what)
+    };
+    let q_ref = signal(
         "q_ref",
-        kinds,
-        |k| Some(units(k).position),
+        |u| u.position,
         input,
-        "Desired position q_d",
+        "Desired position of joint {i}",
     );
-    let dq_ref = v.per_joint(
+    let dq_ref = signal(
         "dq_ref",
-        kinds,
-        |k| Some(units(k).velocity),
+        |u| u.velocity,
         input,
-        "Desired velocity q_d'",
+        "Desired velocity of joint {i}",
     );
-    let q = v.per_joint(
-        "q",
-        kinds,
-        |k| Some(units(k).position),
-        input,
-        "Measured position q",
-    );
-    let dq = v.per_joint(
+    let q = signal("q", |u| u.position, input, "Measured position of joint {i}");
+    let dq = signal(
         "dq",
-        kinds,
-        |k| Some(units(k).velocity),
+        |u| u.velocity,
         input,
-        "Measured velocity q'",
+        "Measured velocity of joint {i}",
     );
-    let tau_s = v.per_joint(
+    let tau_s = signal(
         "tau_s",
-        kinds,
-        |k| Some(units(k).torque),
+        |u| u.torque,
         input,
-        "Measured spring torque (force) tau_s = K (r theta_m - q)",
+        "Measured spring torque (force) of joint {i}, tau_s = K (r theta_m - q) [eq. 1]",
     );
-    let dtheta_m = v.per_joint(
+    let dtheta_m = signal(
         "dtheta_m",
-        kinds,
-        |_| Some("rad/s"),
+        |_| "rad/s",
         input,
-        "Measured rotor velocity theta_m'",
+        "Measured rotor velocity of motor {i}",
     );
-    let output = |_| Role::Output;
-    let volts = v.per_joint(
+    let output = Role::Output;
+    let volts = signal(
         "v",
-        kinds,
-        |_| Some("V"),
+        |_| "V",
         output,
-        "Motor voltage v = sat_umax(R tau_m* / Km + Kb dtheta_m), tau_m* = r (tau_d + k_tau (tau_d - tau_s))",
+        &format!(
+            "Motor voltage of joint {{i}}, v = sat_umax(R tau_m* / Km + Kb dtheta_m) with \
+             tau_m* = r (tau_d + k_tau (tau_d - tau_s)) {SECTION}"
+        ),
     );
-    let tau_d = v.per_joint(
+    let tau_d = signal(
         "tau_d",
-        kinds,
-        |k| Some(units(k).torque),
+        |u| u.torque,
         output,
-        "Desired joint torque (force) tau_d = u_k of the incremental fuzzy PI (state; no direct feedthrough)",
+        &format!(
+            "Desired torque (force) of joint {{i}}, tau_d = u_k of the incremental fuzzy PI \
+             (state; no direct feedthrough) {SECTION}"
+        ),
     );
-    // v_k = f(u_k, tau_s,k, dtheta_m,k): the only inputs v sees at t_k (SPEC §4). τ_d = u_k is
-    // state and depends on no input.
+    let tau_d_rate_max = signal(
+        "tau_d_rate_max",
+        |u| u.torque_rate,
+        Role::CalculatedParameter,
+        &format!(
+            "Bound on the rate of the torque (force) command of joint {{i}}, \
+             |dtau_d/dt| <= G0 (k_p s_r + k_i s_e) {SECTION}"
+        ),
+    );
+    // v_k = f(u_k, tau_s,k, dtheta_m,k): the only inputs v sees at t_k (docs/MODEL.md §4).
+    // tau_d = u_k is state and depends on no input.
     v.depends_elementwise(volts, &[tau_s, dtheta_m]);
     let layout = Layout {
         joints: kinds.len(),
@@ -281,6 +299,7 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
         dtheta_m,
         v: volts,
         tau_d,
+        tau_d_rate_max,
     };
     (layout, v)
 }
@@ -403,7 +422,7 @@ impl Model for MfpicFmu {
             model_name: "Mfpic".into(),
             description: format!(
                 "Modified fuzzy PI controller with inner torque loop (the paper's Simulation 2 \
-                 comparison, in the project's interpretation of SPEC 4) for {} joints",
+                 comparison, in the project's interpretation, docs/MODEL.md §4) for {} joints",
                 robot.joints.len()
             ),
             default_experiment: DefaultExperiment {
@@ -425,6 +444,9 @@ impl Model for MfpicFmu {
 
     fn initialize(&mut self, values: &mut Values, _start_time: f64) -> Result<(), ModelError> {
         let controller = Mfpic::new(self.layout.params(values)).map_err(fmu_error)?;
+        for (i, jp) in controller.params().joints.iter().enumerate() {
+            values.set_real(self.layout.tau_d_rate_max.at(i), jp.torque_rate_bound());
+        }
         self.controller.set(controller);
         self.calculate(values)
     }
@@ -448,17 +470,11 @@ impl Model for MfpicFmu {
     }
 }
 
-/// The bound on |dτ_d/dt| of joint `jp`: each bank is at most 1 in magnitude and G ≤ G0, so
-/// |u'| ≤ G0 (k_p s_r + k_i s_e).
-pub fn torque_rate_bound(jp: &MfpicJointParams) -> f64 {
-    jp.g0 * (jp.k_p * jp.s_r + jp.k_i * jp.s_e)
-}
-
 /// The rate-limit table of the documentation: per joint the bound on |dτ_d/dt| with the default
 /// parameters, the most |τ_d| can reach from τ_d(0) = 0 in `horizon` seconds, the static gravity
 /// load |g_i(q = 0)| of the robot, and the shortest time to reach it.
 fn rate_limit_table(robot: &RobotDescription, horizon: f64) -> String {
-    let gains = default_gains(robot.joints.len());
+    let params = defaults(robot);
     let gravity = Robot::new(robot.clone()).ok().map(|model| {
         let mut ws = model.workspace();
         let q = vec![0.0; robot.joints.len()];
@@ -466,9 +482,7 @@ fn rate_limit_table(robot: &RobotDescription, horizon: f64) -> String {
     });
     let mut text = String::new();
     for (i, joint) in robot.joints.iter().enumerate() {
-        let mut jp = MfpicJointParams::new(gains[i].0, gains[i].1);
-        jp.r = joint.motor.gear_ratio;
-        let bound = torque_rate_bound(&jp);
+        let bound = params.joints[i].torque_rate_bound();
         let unit = units(joint.kind).torque;
         text += &format!(
             "  joint {}: |dtau_d/dt| <= {bound:.4} {unit}/s, |tau_d(t)| <= {:.4} {unit} for t <= {horizon} s",
@@ -504,15 +518,15 @@ fn documentation(robot: &RobotDescription) -> String {
         "\
 Mfpic: the modified fuzzy PI controller (MFPIC) that \"Decentralized Direct Adaptive Fuzzy
 Control for Flexible-Joint Robots\" compares its DAFC against in Simulation 2, as interpreted
-by the project's SPEC.md section 4. This FMU has {n} joints (robot: {name}).
+by the project's docs/MODEL.md section 4. This FMU has {n} joints (robot: {name}).
 
 WHAT IS THE PAPER'S. The paper cites Tang, Chen and Lu (2001) and states only: two inputs
 (tracking error and its derivative), three membership functions per input, six rules, a PI
 structure with an automatic output gain, feedback of joint position and velocity, motor
 position and torque, and Table 4: k_i = (1.5, 1.5, 0.02, 0.04), k_p = (0.5, 0.25, 0.4, 0.05).
 
-WHAT IS THIS PROJECT'S INTERPRETATION (SPEC section 4). The cited source is not available, so
-every missing piece is a stated choice, exposed as a parameter:
+WHAT IS THIS PROJECT'S INTERPRETATION (docs/MODEL.md section 4). The cited source is not
+available, so every missing piece is a stated choice, exposed as a parameter:
   e = q_ref - q, e' = dq_ref - dq, E = e / s_e, R = e' / s_r          (s_e = s_r = 1)
   two banks of three rules (six in all): IF E is N/Z/P THEN F_E = -1/0/+1, and likewise
   F_R for R; triangular sets Z = triangle(-1, 0, 1), N and P the shoulders; singleton
@@ -536,14 +550,14 @@ Defaults: (k_i, k_p) per joint =
 (Table 4 for a 4-joint robot; for any other joint count every joint gets Table 4's joint-1
 gains (1.5, 0.5), a placeholder to tune).
 
-SAMPLING (SPEC section 4, like the DAFC). At communication point t_k the outputs come from the
+SAMPLING (docs/MODEL.md section 4, like the DAFC). At communication point t_k the outputs come from the
 state u_k and the inputs set at t_k: tau_d,k = u_k (no direct feedthrough) and v_k from
 tau_d,k, tau_s,k and dtheta_m,k (direct feedthrough from tau_s[i] and dtheta_m[i] only,
 declared in the model description). fmi2DoStep(t_k, h) then advances u with E_k, R_k.
 
 A PROPERTY OF THIS INTERPRETATION: THE TORQUE COMMAND IS RATE-LIMITED. |F_E|, |F_R| <= 1 and
-G <= G0, so |dtau_d/dt| <= G0 (k_p s_r + k_i s_e), whatever the error. With the default
-parameters, starting from tau_d(0) = 0:
+G <= G0, so |dtau_d/dt| <= G0 (k_p s_r + k_i s_e), whatever the error (the calculated
+parameter tau_d_rate_max[i]). With the default parameters, starting from tau_d(0) = 0:
 {table}For the paper's SCARA (the default robot) with Table 4, joint 3 (prismatic, vertical)
 carries (m3 + m4) 9.81 = (2.35 + 0.38) 9.81 = 26.78 N; its bound is 1 (0.4 + 0.02) = 0.42 N/s,
 so within the 15 s of

@@ -1,4 +1,4 @@
-//! The reference trajectory FMU (SPEC.md §3): per joint a rest-to-rest cubic, eqs. (41)–(42),
+//! The reference trajectory FMU (docs/MODEL.md §3): per joint a rest-to-rest cubic, eqs. (41)–(42),
 //!
 //! q_ref(t) = q_start + (q_end − q_start)(3τ² − 2τ³),  τ = clamp(t / t_f, 0, 1),
 //!
@@ -15,7 +15,7 @@ use fmi_export::{
 };
 use serde::{Deserialize, Serialize};
 
-/// Position, velocity and acceleration of the cubic at time `t` (SPEC §3).
+/// Position, velocity and acceleration of the cubic at time `t` (docs/MODEL.md §3).
 pub fn cubic(q_start: f64, q_end: f64, t_f: f64, t: f64) -> (f64, f64, f64) {
     let delta = q_end - q_start;
     let tau = (t / t_f).clamp(0.0, 1.0);
@@ -193,7 +193,7 @@ impl Model for Trajectory {
     fn documentation(kinds: &Self::Config) -> Option<String> {
         Some(format!(
             "Trajectory FMU: q_ref(t) = q_start + (q_end - q_start)(3 tau^2 - 2 tau^3), \
-             tau = clamp(t / t_f, 0, 1), for {} joints (SPEC.md section 3, eqs. (41)-(42)).",
+             tau = clamp(t / t_f, 0, 1), for {} joints (docs/MODEL.md section 3, eqs. (41)-(42)).",
             kinds.len()
         ))
     }

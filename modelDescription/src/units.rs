@@ -93,10 +93,18 @@ fn product(text: &str) -> Option<BaseUnit> {
     Some(total)
 }
 
-/// The SI definition of a unit name, or `None` for a name this crate cannot define.
+/// The SI definition of a unit name, or `None` for a name this crate cannot define. The grammar
+/// is Modelica's (Modelica Language Specification, section 19.1): `numerator/denominator`, where
+/// the denominator is one factor (`m/s2`) or a parenthesised product (`N.m/(rad.s)`); `N.m/rad.s`
+/// is not a unit.
 pub fn base_unit(name: &str) -> Option<BaseUnit> {
     match name.split_once('/') {
         Some((numerator, denominator)) => {
+            let denominator = match denominator.strip_prefix('(') {
+                Some(inner) => inner.strip_suffix(')')?,
+                None if denominator.contains('.') => return None,
+                None => denominator,
+            };
             Some(product(numerator)?.plus(product(denominator)?.scaled(-1)))
         }
         None => product(name),
@@ -116,6 +124,11 @@ mod tests {
         assert_eq!(base_unit("V.s/rad"), Some(BaseUnit::new(1, 2, -2, -1, -1)));
         assert_eq!(base_unit("1/s"), Some(BaseUnit::new(0, 0, -1, 0, 0)));
         assert_eq!(base_unit("1"), Some(BaseUnit::default()));
+        assert_eq!(
+            base_unit("N.m/(rad.s)"),
+            Some(BaseUnit::new(1, 2, -3, 0, -1))
+        );
+        assert_eq!(base_unit("N/(m.s)"), Some(BaseUnit::new(1, 0, -3, 0, 0)));
     }
 
     #[test]
@@ -123,5 +136,8 @@ mod tests {
         assert_eq!(base_unit("furlong"), None);
         assert_eq!(base_unit("m/"), None);
         assert_eq!(base_unit("kgx2"), None);
+        // Modelica's grammar: the denominator is one factor or a parenthesised product.
+        assert_eq!(base_unit("N.m/rad.s"), None);
+        assert_eq!(base_unit("N/(m.s"), None);
     }
 }

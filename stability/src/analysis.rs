@@ -1,7 +1,7 @@
 //! The whole analysis of SPEC §6: paper gains, windows, uniform scale, stable design.
 
+use controllers::dafc::{DafcParams, Symmetric2, linearised_gains};
 use flexible_robot::{Robot, RobotDescription};
-use fmu_dafc::{DafcParams, Symmetric2, linearised_gains};
 
 use crate::closed_loop::{DafcGains, SampledLoop};
 use crate::criterion::{Criterion, Resonance, SplitSpectrum};
@@ -62,15 +62,16 @@ impl AnalysisConfig {
     /// α = (200, 600, 500, 400), h = 1 ms, q0 = 0; T = 15 s, A = 2; the step sensitivity at
     /// h = 0.1, 0.15, …, 2 ms.
     pub fn paper() -> Self {
+        let dafc = DafcParams::default();
         Self {
             robot: RobotDescription::scara(),
             q0: vec![0.0; 4],
             step: 1e-3,
-            kp: 1.0,
-            kd: 1.0,
-            k1: 0.4,
-            q: Symmetric2::IDENTITY,
-            alpha: DafcParams::SCARA_ALPHA.to_vec(),
+            kp: dafc.kp,
+            kd: dafc.kd,
+            k1: dafc.k1,
+            q: dafc.q,
+            alpha: dafc.joints.iter().map(|j| j.alpha).collect(),
             scan: ScanSettings::default(),
             horizon: 15.0,
             max_amplification: 2.0,

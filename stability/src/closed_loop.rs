@@ -1,7 +1,7 @@
 //! The sampled-data closed loop of SPEC §2, linearised: plant (exact ZOH) + n decentralised
 //! DAFCs (forward Euler), z_{k+1} = Φ z_k.
 
-use fmu_dafc::{DafcParams, LinearisedStateSpace, Symmetric2};
+use controllers::dafc::{DafcParams, LinearisedStateSpace, Symmetric2};
 use nalgebra::DMatrix;
 
 use crate::eigen::spectral_radius;

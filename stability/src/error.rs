@@ -12,7 +12,7 @@ pub enum Error {
     /// The DAFC parameters are invalid (kp, kd, k1, α not positive; Q or P of eq. (28) not
     /// positive definite).
     #[error(transparent)]
-    Controller(#[from] fmu_dafc::Error),
+    Controller(#[from] controllers::dafc::Error),
     /// The communication step h of SPEC §2 is not positive and finite.
     #[error("the communication step h must be positive and finite (got {h})")]
     Step {

@@ -9,8 +9,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
+use controllers::dafc::{DafcParams, Symmetric2};
 use flexible_robot::RobotDescription;
-use fmu_dafc::Symmetric2;
 use stability::{AnalysisConfig, Error, StabilityAnalysis};
 
 /// Linear stability of the flexible-joint robot under decentralised DAFCs, sampled as the FMUs
@@ -31,22 +31,22 @@ struct Cli {
     )]
     step: f64,
     /// k1 of (14)-(15).
-    #[arg(long, default_value_t = 0.4, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = DafcParams::default().k1, allow_hyphen_values = true)]
     k1: f64,
     /// kp of (28).
-    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = DafcParams::default().kp, allow_hyphen_values = true)]
     kp: f64,
     /// kd of (28).
-    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = DafcParams::default().kd, allow_hyphen_values = true)]
     kd: f64,
     /// Q[1,1] of (28).
-    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = DafcParams::default().q.m11, allow_hyphen_values = true)]
     q11: f64,
     /// Q[1,2] of (28).
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = DafcParams::default().q.m12, allow_hyphen_values = true)]
     q12: f64,
     /// Q[2,2] of (28).
-    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = DafcParams::default().q.m22, allow_hyphen_values = true)]
     q22: f64,
     /// Nominal adaptation gains, one per joint (default: the paper's 200,600,500,400 on the
     /// SCARA; required for a robot with another number of joints).

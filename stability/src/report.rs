@@ -2,7 +2,7 @@
 
 use std::io::{self, Write};
 
-use fmu_dafc::Symmetric2;
+use controllers::dafc::Symmetric2;
 use serde::Serialize;
 
 use crate::criterion::Resonance;

@@ -2,8 +2,8 @@
 //! consistency of the windows, and the design at h = 1 ms.
 
 use approx::assert_relative_eq;
+use controllers::dafc::Symmetric2;
 use flexible_robot::{FlexibleJointPlant, IntegratorSettings, Robot};
-use fmu_dafc::Symmetric2;
 use nalgebra::{DMatrix, DVector};
 use stability::{
     AnalysisConfig, Criterion, DafcGains, SampledLoop, ScanSettings, StabilityAnalysis,

@@ -3,8 +3,8 @@
 //! the FMUs run.
 
 use approx::assert_relative_eq;
+use controllers::dafc::{Dafc, DafcInputs, DafcParams, Symmetric2, solve_lyapunov};
 use flexible_robot::{FlexibleJointPlant, IntegratorSettings, Robot, RobotDescription};
-use fmu_dafc::{Dafc, DafcInputs, DafcParams, Symmetric2, solve_lyapunov};
 use nalgebra::{Complex, DMatrix};
 mod common;
 use common::ONE_JOINT;

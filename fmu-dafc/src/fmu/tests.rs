@@ -1,133 +1,75 @@
-//! The FMU wrapper through the FMI layer's safe [`Instance`]: variable table, calculated P,
-//! parameter errors, and outputs identical to the bare controller's.
+//! The FMU wrapper through the FMI layer's safe [`Instance`](fmi_export::Instance): variable
+//! table, calculated P, parameter errors, and outputs identical to the bare controller's.
 
-use std::cell::RefCell;
-use std::rc::Rc;
-
+use controllers::dafc::{FALLBACK_ALPHA, solve_lyapunov};
+use fmi_export::Status;
 use fmi_export::description::{Causality, Initial};
-use fmi_export::{FmuType, Instance, Log, Status};
+use fmi_export::testing::{NamedInstance, assert_rejected, real_start_and_unit, variable};
 
 use super::*;
-use crate::controller::solve_lyapunov;
-
-#[derive(Clone, Default)]
-struct Collector(Rc<RefCell<Vec<String>>>);
-
-impl Log for Collector {
-    fn log(&self, _: Status, _: &str, message: &str) {
-        self.0.borrow_mut().push(message.into());
-    }
-}
 
 fn scara() -> Vec<JointKind> {
     DafcFmu::configure(None).unwrap()
 }
 
-fn vr(name: &str) -> u32 {
-    thread_local! {
-        static REFS: std::collections::HashMap<String, u32> = DafcFmu::interface(&scara())
-            .variables
-            .list()
-            .iter()
-            .map(|v| (v.name.clone(), v.value_reference))
-            .collect();
-    }
-    REFS.with(|refs| {
-        *refs
-            .get(name)
-            .unwrap_or_else(|| panic!("no variable {name}"))
-    })
-}
-
-fn instance(log: &Collector) -> Instance<DafcFmu> {
-    let guid = fmi_export::model_description::<DafcFmu>(&scara())
-        .guid()
-        .unwrap();
-    let mut i = Instance::instantiate(
-        "dafc",
-        FmuType::CoSimulation,
-        &guid,
-        None,
-        false,
-        Box::new(log.clone()),
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(i.setup_experiment(None, 0.0, None), Status::Ok);
-    assert_eq!(i.enter_initialization_mode(), Status::Ok);
-    i
-}
-
-fn get(i: &mut Instance<DafcFmu>, name: &str) -> f64 {
-    let mut out = [0.0];
-    assert_eq!(i.get_real(&[vr(name)], &mut out), Status::Ok, "get {name}");
-    out[0]
-}
-
-fn set(i: &mut Instance<DafcFmu>, name: &str, value: f64) {
-    assert_eq!(i.set_real(&[vr(name)], &[value]), Status::Ok, "set {name}");
-}
-
 #[test]
-fn interface_follows_spec_7_with_decentralized_dependencies() {
+fn interface_is_decentralized_with_the_declared_dependencies() {
     let kinds = scara();
     let description = fmi_export::model_description::<DafcFmu>(&kinds);
     description.check().unwrap();
     let list = &description.variables;
     let index = |name: &str| list.iter().position(|v| v.name == name).unwrap();
     for i in 1..=4 {
-        let own: Vec<usize> = ["q_ref", "dq_ref", "q", "dq"]
-            .iter()
-            .map(|b| index(&format!("{b}[{i}]")))
-            .collect();
-        let mut sorted = own.clone();
-        sorted.sort_unstable();
-        assert_eq!(list[index(&format!("v[{i}]"))].depends_on, sorted);
-        assert_eq!(
-            list[index(&format!("e[{i}]"))].depends_on,
-            vec![own[0], own[2]]
-        );
+        let own = |names: &[&str]| -> Vec<usize> {
+            let mut refs: Vec<usize> = names.iter().map(|b| index(&format!("{b}[{i}]"))).collect();
+            refs.sort_unstable();
+            refs
+        };
+        let depends = |name: &str| &list[index(&format!("{name}[{i}]"))].depends_on;
+        assert_eq!(depends("v"), &own(&["q_ref", "dq_ref", "q", "dq"]));
+        assert_eq!(depends("e"), &own(&["q_ref", "q"]));
+        assert_eq!(depends("de"), &own(&["dq_ref", "dq"]));
+        assert!(depends("int_e").is_empty(), "int_e is state");
         for l in 1..=9 {
             assert!(list[index(&format!("yhat[{i},{l}]"))].depends_on.is_empty());
         }
     }
-    assert_eq!(list[index("q[3]")].kind_unit(), Some("m"));
-    assert_eq!(list[index("dq[3]")].kind_unit(), Some("m/s"));
-    assert_eq!(list[index("e[1]")].kind_unit(), Some("rad"));
+    let unit = |name: &str| real_start_and_unit::<DafcFmu>(&kinds, name).1;
+    assert_eq!(unit("q[3]").as_deref(), Some("m"));
+    assert_eq!(unit("dq[3]").as_deref(), Some("m/s"));
+    assert_eq!(unit("e[1]").as_deref(), Some("rad"));
+    assert_eq!(unit("int_e[1]").as_deref(), Some("rad.s"));
+    assert_eq!(unit("int_e[3]").as_deref(), Some("m.s"));
+    assert_eq!(unit("de[2]").as_deref(), Some("rad/s"));
+    assert_eq!(unit("de[3]").as_deref(), Some("m/s"));
     for name in ["P[1,1]", "P[1,2]", "P[2,2]"] {
-        let p = &list[index(name)];
+        let p = variable(&description, name);
         assert_eq!(p.causality, Causality::CalculatedParameter);
         assert_eq!(p.effective_initial(), Some(Initial::Calculated));
         assert!(description.initial_unknowns().any(|k| k == index(name)));
     }
-    // 4 + 4·4 inputs, 4 + 4 + 36 outputs, 8 + 4 + 36 parameters, 3 calculated parameters.
-    assert_eq!(list.len(), 16 + 44 + 48 + 3);
-}
-
-trait KindUnit {
-    fn kind_unit(&self) -> Option<&str>;
-}
-
-impl KindUnit for fmi_export::description::ScalarVariable {
-    fn kind_unit(&self) -> Option<&str> {
-        match &self.kind {
-            fmi_export::description::Kind::Real { unit, .. } => unit.as_deref(),
-            _ => None,
-        }
+    for v in list {
+        assert!(
+            !v.description.contains("SPEC"),
+            "{}: {}",
+            v.name,
+            v.description
+        );
     }
+    assert!(
+        variable(&description, "alpha[2]")
+            .description
+            .contains("joint 2")
+    );
+    // 4 + 4·4 inputs, 4 + 4 + 36 + 4 + 4 outputs, 8 + 4 + 36 parameters, 3 calculated.
+    assert_eq!(list.len(), 16 + 52 + 48 + 3);
 }
 
 #[test]
 fn default_alpha_is_the_papers_for_four_joints_and_200_otherwise() {
     let start = |kinds: &[JointKind], name: &str| {
-        DafcFmu::interface(&kinds.to_vec())
-            .variables
-            .list()
-            .iter()
-            .find(|v| v.name == name)
-            .map(|v| match v.kind {
-                fmi_export::description::Kind::Real { start, .. } => start.unwrap(),
-                _ => unreachable!(),
-            })
+        real_start_and_unit::<DafcFmu>(&kinds.to_vec(), name)
+            .0
             .unwrap()
     };
     let scara = scara();
@@ -143,30 +85,36 @@ fn default_alpha_is_the_papers_for_four_joints_and_200_otherwise() {
             .unwrap()
             .contains("alpha = (200, 200, 200, 200, 200, 200)")
     );
+    // The shared gains come from the controller's defaults.
+    let d = DafcParams::default();
+    for (name, value) in [("kp", d.kp), ("kd", d.kd), ("k1", d.k1), ("sigma", d.sigma)] {
+        assert_eq!(start(&scara, name), value, "{name}");
+    }
+    assert_eq!(start(&scara, "v_max"), d.v_max);
+    assert_eq!(start(&scara, "Q[2,2]"), d.q.m22);
 }
 
 #[test]
 fn p_is_readable_in_initialization_mode_and_solves_eq_28() {
-    let log = Collector::default();
-    let mut i = instance(&log);
-    set(&mut i, "kp", 2.5);
-    set(&mut i, "kd", 0.7);
-    set(&mut i, "Q[1,1]", 3.0);
-    set(&mut i, "Q[1,2]", 0.4);
-    set(&mut i, "Q[2,2]", 0.5);
+    let mut fmu = NamedInstance::<DafcFmu>::new();
+    fmu.set("kp", 2.5);
+    fmu.set("kd", 0.7);
+    fmu.set("Q[1,1]", 3.0);
+    fmu.set("Q[1,2]", 0.4);
+    fmu.set("Q[2,2]", 0.5);
     let p = solve_lyapunov(2.5, 0.7, Symmetric2::new(3.0, 0.4, 0.5)).unwrap();
-    assert_eq!(get(&mut i, "P[1,1]"), p.m11);
-    assert_eq!(get(&mut i, "P[1,2]"), p.m12);
-    assert_eq!(get(&mut i, "P[2,2]"), p.m22);
-    assert_eq!(i.exit_initialization_mode(), Status::Ok);
-    assert_eq!(get(&mut i, "P[1,2]"), p.m12);
+    assert_eq!(fmu.get("P[1,1]"), p.m11);
+    assert_eq!(fmu.get("P[1,2]"), p.m12);
+    assert_eq!(fmu.get("P[2,2]"), p.m22);
+    assert_eq!(fmu.instance.exit_initialization_mode(), Status::Ok);
+    assert_eq!(fmu.get("P[1,2]"), p.m12);
     // A calculated parameter cannot be set.
-    assert_eq!(i.set_real(&[vr("P[1,1]")], &[1.0]), Status::Error);
+    assert_eq!(fmu.try_set("P[1,1]", 1.0), Status::Error);
 }
 
 #[test]
 fn bad_parameters_fail_initialization_naming_them() {
-    for (name, value, says) in [
+    assert_rejected::<DafcFmu>(&[
         ("kp", 0.0, "`kp`"),
         ("kd", -1.0, "`kd`"),
         ("k1", 0.0, "`k1`"),
@@ -178,17 +126,7 @@ fn bad_parameters_fail_initialization_naming_them() {
             2.0,
             "Q = [[1, 2], [2, 1]] must be positive definite",
         ),
-    ] {
-        let log = Collector::default();
-        let mut i = instance(&log);
-        set(&mut i, name, value);
-        assert_eq!(i.exit_initialization_mode(), Status::Error, "{name}");
-        let messages = log.0.borrow().join("\n");
-        assert!(
-            messages.contains("fmi2ExitInitializationMode") && messages.contains(says),
-            "{name}: {messages}"
-        );
-    }
+    ]);
 }
 
 /// A deterministic input sequence with large errors (both banks saturated at times).
@@ -205,43 +143,49 @@ fn inputs_at(k: usize, joint: usize) -> DafcInputs {
 
 #[test]
 fn fmu_outputs_equal_the_bare_controller_bit_for_bit() {
-    let log = Collector::default();
-    let mut i = instance(&log);
-    set(&mut i, "yhat0[2,5]", 1.25);
-    assert_eq!(i.exit_initialization_mode(), Status::Ok);
+    let mut fmu = NamedInstance::<DafcFmu>::new();
+    fmu.set("yhat0[2,5]", 1.25);
+    assert_eq!(fmu.instance.exit_initialization_mode(), Status::Ok);
     let mut params = DafcParams::default();
     params.joints[1].yhat0[4] = 1.25;
     let mut bare = Dafc::new(params).unwrap();
     let h = 1e-3;
     let mut saturated = false;
+    // ∫e from the tracking errors the FMU reports, by the same forward Euler (docs/MODEL.md §2).
+    let mut integral = [0.0f64; 4];
     for k in 0..500 {
         for j in 0..4 {
             let u = inputs_at(k, j);
             let n = j + 1;
-            set(&mut i, &format!("q_ref[{n}]"), u.q_ref);
-            set(&mut i, &format!("dq_ref[{n}]"), u.dq_ref);
-            set(&mut i, &format!("q[{n}]"), u.q);
-            set(&mut i, &format!("dq[{n}]"), u.dq);
+            fmu.set(&format!("q_ref[{n}]"), u.q_ref);
+            fmu.set(&format!("dq_ref[{n}]"), u.dq_ref);
+            fmu.set(&format!("q[{n}]"), u.q);
+            fmu.set(&format!("dq[{n}]"), u.dq);
             bare.set_inputs(j, u).unwrap();
         }
-        for j in 0..4 {
+        for (j, integral) in integral.iter_mut().enumerate() {
             let n = j + 1;
             let want = bare.output(j).unwrap();
+            let u = inputs_at(k, j);
+            assert_eq!(fmu.get(&format!("v[{n}]")), want.v, "v[{n}] at step {k}");
+            assert_eq!(fmu.get(&format!("e[{n}]")), want.e);
+            assert_eq!(fmu.get(&format!("de[{n}]")), u.dq_ref - u.dq, "de[{n}]");
+            assert_eq!(fmu.get(&format!("int_e[{n}]")), *integral, "int_e[{n}]");
             assert_eq!(
-                get(&mut i, &format!("v[{n}]")),
-                want.v,
-                "v[{n}] at step {k}"
+                fmu.get(&format!("int_e[{n}]")),
+                bare.state().joints()[j].integral_error
             );
-            assert_eq!(get(&mut i, &format!("e[{n}]")), want.e);
             for l in 0..9 {
-                assert_eq!(get(&mut i, &format!("yhat[{n},{}]", l + 1)), want.yhat[l]);
+                assert_eq!(fmu.get(&format!("yhat[{n},{}]", l + 1)), want.yhat[l]);
             }
             saturated |= want.v.abs() == 42.0;
+            *integral += h * want.e;
         }
-        assert_eq!(i.do_step(k as f64 * h, h), Status::Ok);
+        assert_eq!(fmu.instance.do_step(k as f64 * h, h), Status::Ok);
         bare.advance(h).unwrap();
     }
     assert!(saturated, "the test inputs should drive v into saturation");
+    assert!(integral.iter().all(|x| x.abs() > 1e-3), "{integral:?}");
 }
 
 #[test]

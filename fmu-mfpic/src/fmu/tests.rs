@@ -1,83 +1,24 @@
-//! The FMU wrapper through the FMI layer's safe [`Instance`]: variable table, defaults from the
-//! robot, parameter errors, and outputs identical to the bare controller's.
+//! The FMU wrapper through the FMI layer's safe [`Instance`](fmi_export::Instance): variable
+//! table, defaults from the robot, parameter errors, and outputs identical to the bare
+//! controller's.
 
-use std::cell::RefCell;
-use std::collections::HashMap;
-use std::rc::Rc;
-
-use fmi_export::description::Kind;
-use fmi_export::{FmuType, Instance, Log, Status};
+use controllers::mfpic::FALLBACK_GAINS;
+use fmi_export::Status;
+use fmi_export::description::{Causality, Initial};
+use fmi_export::testing::{NamedInstance, assert_rejected, real_start_and_unit, variable};
 
 use super::*;
-
-#[derive(Clone, Default)]
-struct Collector(Rc<RefCell<Vec<String>>>);
-
-impl Log for Collector {
-    fn log(&self, _: Status, _: &str, message: &str) {
-        self.0.borrow_mut().push(message.into());
-    }
-}
 
 fn scara() -> RobotDescription {
     MfpicFmu::configure(None).unwrap()
 }
 
-fn vr(name: &str) -> u32 {
-    thread_local! {
-        static REFS: HashMap<String, u32> = MfpicFmu::interface(&scara())
-            .variables
-            .list()
-            .iter()
-            .map(|v| (v.name.clone(), v.value_reference))
-            .collect();
-    }
-    REFS.with(|refs| {
-        *refs
-            .get(name)
-            .unwrap_or_else(|| panic!("no variable {name}"))
-    })
-}
-
 fn start_and_unit(robot: &RobotDescription, name: &str) -> (Option<f64>, Option<String>) {
-    let list = MfpicFmu::interface(robot).variables;
-    let v = list.list().iter().find(|v| v.name == name).unwrap();
-    match &v.kind {
-        Kind::Real { start, unit, .. } => (*start, unit.clone()),
-        _ => unreachable!(),
-    }
-}
-
-fn instance(log: &Collector) -> Instance<MfpicFmu> {
-    let guid = fmi_export::model_description::<MfpicFmu>(&scara())
-        .guid()
-        .unwrap();
-    let mut i = Instance::instantiate(
-        "mfpic",
-        FmuType::CoSimulation,
-        &guid,
-        None,
-        false,
-        Box::new(log.clone()),
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(i.setup_experiment(None, 0.0, None), Status::Ok);
-    assert_eq!(i.enter_initialization_mode(), Status::Ok);
-    i
-}
-
-fn get(i: &mut Instance<MfpicFmu>, name: &str) -> f64 {
-    let mut out = [0.0];
-    assert_eq!(i.get_real(&[vr(name)], &mut out), Status::Ok, "get {name}");
-    out[0]
-}
-
-fn set(i: &mut Instance<MfpicFmu>, name: &str, value: f64) {
-    assert_eq!(i.set_real(&[vr(name)], &[value]), Status::Ok, "set {name}");
+    real_start_and_unit::<MfpicFmu>(robot, name)
 }
 
 #[test]
-fn interface_follows_spec_7_with_direct_dependencies_of_v_only() {
+fn interface_declares_direct_dependencies_of_v_only() {
     let robot = scara();
     let description = fmi_export::model_description::<MfpicFmu>(&robot);
     description.check().unwrap();
@@ -92,8 +33,28 @@ fn interface_follows_spec_7_with_direct_dependencies_of_v_only() {
         assert_eq!(list[index(&format!("v[{i}]"))].depends_on, want);
         assert!(list[index(&format!("tau_d[{i}]"))].depends_on.is_empty());
     }
-    // 6·4 inputs, 2·4 outputs, 10·4 + 3 parameters.
-    assert_eq!(list.len(), 24 + 8 + 43);
+    for i in 1..=4 {
+        let bound = variable(&description, &format!("tau_d_rate_max[{i}]"));
+        assert_eq!(bound.causality, Causality::CalculatedParameter);
+        assert_eq!(bound.effective_initial(), Some(Initial::Calculated));
+    }
+    for v in list {
+        assert!(
+            !v.description.contains("SPEC"),
+            "{}: {}",
+            v.name,
+            v.description
+        );
+        fmi_export::description::base_unit(match &v.kind {
+            fmi_export::description::Kind::Real {
+                unit: Some(unit), ..
+            } => unit,
+            _ => continue,
+        })
+        .unwrap_or_else(|| panic!("{}: unit is not Modelica grammar", v.name));
+    }
+    // 6·4 inputs, 2·4 outputs, 10·4 + 3 parameters, 4 calculated parameters.
+    assert_eq!(list.len(), 24 + 8 + 43 + 4);
 }
 
 #[test]
@@ -119,7 +80,10 @@ fn defaults_are_table_4_and_the_robots_motors_with_honest_units() {
     let unit = |name: &str| start_and_unit(&robot, name).1;
     assert_eq!(unit("tau_s[3]").as_deref(), Some("N"));
     assert_eq!(unit("tau_d[1]").as_deref(), Some("N.m"));
-    assert_eq!(unit("k_i[1]").as_deref(), Some("N.m/rad.s"));
+    assert_eq!(unit("k_i[1]").as_deref(), Some("N.m/(rad.s)"));
+    assert_eq!(unit("k_i[3]").as_deref(), Some("N/(m.s)"));
+    assert_eq!(unit("tau_d_rate_max[1]").as_deref(), Some("N.m/s"));
+    assert_eq!(unit("tau_d_rate_max[3]").as_deref(), Some("N/s"));
     assert_eq!(unit("k_p[3]").as_deref(), Some("N/m"));
     assert_eq!(unit("r[3]").as_deref(), Some("m/rad"));
     assert_eq!(unit("r[1]"), None);
@@ -144,7 +108,7 @@ fn documentation_states_the_rate_limit_with_the_numbers() {
 
 #[test]
 fn bad_parameters_fail_initialization_naming_them() {
-    for (name, value, says) in [
+    assert_rejected::<MfpicFmu>(&[
         ("k_i[2]", -1.0, "`k_i[2]`"),
         ("s_r[4]", 0.0, "`s_r[4]`"),
         ("G0", 0.0, "`G0` must be positive"),
@@ -152,17 +116,58 @@ fn bad_parameters_fail_initialization_naming_them() {
         ("k_tau", -0.1, "`k_tau` must be non-negative"),
         ("Km[3]", 0.0, "`Km[3]`"),
         ("u_max[1]", -42.0, "`u_max[1]`"),
-    ] {
-        let log = Collector::default();
-        let mut i = instance(&log);
-        set(&mut i, name, value);
-        assert_eq!(i.exit_initialization_mode(), Status::Error, "{name}");
-        let messages = log.0.borrow().join("\n");
+    ]);
+}
+
+#[test]
+fn the_torque_rate_bound_is_g0_k_p_s_r_plus_k_i_s_e_and_holds() {
+    let mut fmu = NamedInstance::<MfpicFmu>::new();
+    fmu.set("G0", 2.0);
+    fmu.set("s_e[2]", 0.5);
+    fmu.set("s_r[2]", 3.0);
+    // Readable in initialization mode, from the parameters as they stand.
+    assert_eq!(fmu.get("tau_d_rate_max[2]"), 2.0 * (0.25 * 3.0 + 1.5 * 0.5));
+    assert_eq!(fmu.instance.exit_initialization_mode(), Status::Ok);
+    let table_4 = [(1.5, 0.5), (1.5, 0.25), (0.02, 0.4), (0.04, 0.05)];
+    let bound: Vec<f64> = (1..=4)
+        .map(|i| fmu.get(&format!("tau_d_rate_max[{i}]")))
+        .collect();
+    for (i, (k_i, k_p)) in table_4.iter().enumerate() {
+        let (s_e, s_r) = if i == 1 { (0.5, 3.0) } else { (1.0, 1.0) };
+        assert_eq!(bound[i], 2.0 * (k_p * s_r + k_i * s_e), "joint {}", i + 1);
+    }
+    // Large errors both ways: tau_d never moves faster than the bound.
+    let h = 1e-3;
+    let mut previous: Vec<f64> = (1..=4).map(|i| fmu.get(&format!("tau_d[{i}]"))).collect();
+    let mut fastest = [0.0f64; 4];
+    for k in 0..400 {
+        let sign = if (k / 100) % 2 == 0 { 1.0 } else { -1.0 };
+        for i in 1..=4 {
+            fmu.set(&format!("q_ref[{i}]"), sign * 5.0);
+            fmu.set(&format!("dq_ref[{i}]"), sign * 9.0);
+        }
+        assert_eq!(fmu.instance.do_step(k as f64 * h, h), Status::Ok);
+        for i in 0..4 {
+            let now = fmu.get(&format!("tau_d[{}]", i + 1));
+            fastest[i] = fastest[i].max((now - previous[i]).abs() / h);
+            previous[i] = now;
+        }
+    }
+    for i in 0..4 {
         assert!(
-            messages.contains("fmi2ExitInitializationMode") && messages.contains(says),
-            "{name}: {messages}"
+            fastest[i] <= bound[i] * (1.0 + 1e-12),
+            "joint {}: {fastest:?} vs {bound:?}",
+            i + 1
+        );
+        // With |E|, |R| >= 1 the banks saturate and G = G0: the bound is reached.
+        assert!(
+            fastest[i] >= bound[i] * (1.0 - 1e-9),
+            "joint {}: {fastest:?} vs {bound:?}",
+            i + 1
         );
     }
+    // A calculated parameter cannot be set.
+    assert_eq!(fmu.try_set("tau_d_rate_max[1]", 1.0), Status::Error);
 }
 
 fn inputs_at(k: usize, joint: usize) -> MfpicInputs {
@@ -180,11 +185,10 @@ fn inputs_at(k: usize, joint: usize) -> MfpicInputs {
 
 #[test]
 fn fmu_outputs_equal_the_bare_controller_bit_for_bit() {
-    let log = Collector::default();
-    let mut i = instance(&log);
-    set(&mut i, "tau_d0[3]", -2.0);
-    set(&mut i, "G0", 3.0);
-    assert_eq!(i.exit_initialization_mode(), Status::Ok);
+    let mut fmu = NamedInstance::<MfpicFmu>::new();
+    fmu.set("tau_d0[3]", -2.0);
+    fmu.set("G0", 3.0);
+    assert_eq!(fmu.instance.exit_initialization_mode(), Status::Ok);
     let mut params = MfpicParams::default();
     params.joints[2].tau_d0 = -2.0;
     for jp in &mut params.joints {
@@ -198,17 +202,17 @@ fn fmu_outputs_equal_the_bare_controller_bit_for_bit() {
             let u = inputs_at(k, j);
             let vals = [u.q_ref, u.dq_ref, u.q, u.dq, u.tau_s, u.dtheta_m];
             for (name, value) in names.iter().zip(vals) {
-                set(&mut i, &format!("{name}[{}]", j + 1), value);
+                fmu.set(&format!("{name}[{}]", j + 1), value);
             }
             bare.set_inputs(j, u).unwrap();
         }
         for j in 0..4 {
             let want = bare.output(j).unwrap();
-            assert_eq!(get(&mut i, &format!("v[{}]", j + 1)), want.v, "step {k}");
-            assert_eq!(get(&mut i, &format!("tau_d[{}]", j + 1)), want.tau_d);
+            assert_eq!(fmu.get(&format!("v[{}]", j + 1)), want.v, "step {k}");
+            assert_eq!(fmu.get(&format!("tau_d[{}]", j + 1)), want.tau_d);
             saturated |= want.v.abs() == 42.0;
         }
-        assert_eq!(i.do_step(k as f64 * 1e-3, 1e-3), Status::Ok);
+        assert_eq!(fmu.instance.do_step(k as f64 * 1e-3, 1e-3), Status::Ok);
         bare.advance(1e-3).unwrap();
     }
     assert!(saturated);

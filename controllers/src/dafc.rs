@@ -1,10 +1,10 @@
 //! The decentralized direct adaptive fuzzy controller (DAFC) of the paper's section 3, as fixed by
-//! SPEC.md §2: one independent controller per joint, nine rules, a voltage output.
+//! docs/MODEL.md §2: one independent controller per joint, nine rules, a voltage output.
 //!
 //! Per joint, at communication point t_k with inputs q_ref, dq_ref, q, dq:
 //!
 //! ```text
-//! e  = q_ref − q,  e' = dq_ref − dq                              (16), SPEC §2
+//! e  = q_ref − q,  e' = dq_ref − dq                              (16), docs/MODEL.md §2
 //! x1 = e + k1 ∫e                                                 (14)
 //! x2 = e' + k1 e                                                 (15)
 //! v  = sat_vmax( ŷᵀ ψ(x1, x2) )                                  (20), (36)
@@ -21,16 +21,17 @@
 //!
 //! The outputs ([`Dafc::output`]) are a pure function of the state (∫e, ŷ) and of the inputs last
 //! set ([`Dafc::set_inputs`]); reading them never changes the state. This is the direct
-//! feedthrough SPEC §2 declares for the FMU. Nothing here allocates after [`Dafc::new`].
+//! feedthrough docs/MODEL.md §2 declares for the FMU. Nothing here allocates after [`Dafc::new`].
 
 use serde::{Deserialize, Serialize};
 
-use crate::Error;
+mod error;
+pub use error::Error;
 
 /// Number of fuzzy rules (three sets for each of the two inputs), eq. (17).
 pub const RULES: usize = 9;
 
-/// Index (0-based, into ψ and ŷ) of the Z–Z rule, the paper's rule l = 5 (SPEC §2).
+/// Index (0-based, into ψ and ŷ) of the Z–Z rule, the paper's rule l = 5 (docs/MODEL.md §2).
 pub const ZZ_RULE: usize = 4;
 
 // ---------------------------------------------------------------------------------------------
@@ -60,12 +61,12 @@ pub fn mu_negative(x: f64) -> f64 {
     mu_positive(-x)
 }
 
-/// μ_Z of eq. (18): the Gaussian exp(−x² / (2σ²)); the paper uses σ = 0.3 (SPEC §2).
+/// μ_Z of eq. (18): the Gaussian exp(−x² / (2σ²)); the paper uses σ = 0.3 (docs/MODEL.md §2).
 pub fn mu_zero(x: f64, sigma: f64) -> f64 {
     (-(x * x) / (2.0 * sigma * sigma)).exp()
 }
 
-/// The three memberships of one input, in the order of SPEC §2's set numbers: `[N, Z, P]`
+/// The three memberships of one input, in the order of docs/MODEL.md §2's set numbers: `[N, Z, P]`
 /// (set a = 1, 2, 3 is array index a − 1).
 pub fn memberships(x: f64, sigma: f64) -> [f64; 3] {
     [mu_negative(x), mu_zero(x, sigma), mu_positive(x)]
@@ -73,7 +74,7 @@ pub fn memberships(x: f64, sigma: f64) -> [f64; 3] {
 
 /// The fuzzy basis functions ψ_l(x1, x2) of eq. (21), l = 1..9 at array index l − 1.
 ///
-/// Rule l = 3(a − 1) + b has x1 in set a and x2 in set b, sets 1 = N, 2 = Z, 3 = P (SPEC §2), so
+/// Rule l = 3(a − 1) + b has x1 in set a and x2 in set b, sets 1 = N, 2 = Z, 3 = P (docs/MODEL.md §2), so
 /// index 4 ([`ZZ_RULE`]) is the Z–Z rule. Because the nine rules are the full grid of the two
 /// inputs' sets, the denominator of (21) factorises:
 /// Σ_l μ_Al(x1) μ_Bl(x2) = (Σ_a μ_a(x1)) (Σ_b μ_b(x2)), and each factor is positive for every
@@ -98,7 +99,7 @@ pub fn psi(x1: f64, x2: f64, sigma: f64) -> [f64; RULES] {
 // ---------------------------------------------------------------------------------------------
 
 /// A symmetric 2×2 matrix [[m11, m12], [m12, m22]]: the weight Q and the solution P of eq. (28).
-/// FMI parameters `Q[1,1]`, `Q[1,2]`, `Q[2,2]` (SPEC §7) map to `m11`, `m12`, `m22`.
+/// FMI parameters `Q[1,1]`, `Q[1,2]`, `Q[2,2]` (docs/MODEL.md §7) map to `m11`, `m12`, `m22`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Symmetric2 {
     pub m11: f64,
@@ -107,7 +108,7 @@ pub struct Symmetric2 {
 }
 
 impl Symmetric2 {
-    /// The identity, SPEC §2's default Q.
+    /// The identity, docs/MODEL.md §2's default Q.
     pub const IDENTITY: Self = Self::new(1.0, 0.0, 1.0);
 
     /// [[m11, m12], [m12, m22]].
@@ -201,10 +202,10 @@ fn check_positive(parameter: &'static str, value: f64) -> Result<(), Error> {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Linearisation about zero error (SPEC §6)
+// Linearisation about zero error (docs/MODEL.md §6)
 // ---------------------------------------------------------------------------------------------
 
-/// The DAFC linearised about zero error, as gains on e, ∫e and ∫∫e (SPEC §6):
+/// The DAFC linearised about zero error, as gains on e, ∫e and ∫∫e (docs/MODEL.md §6):
 ///
 /// ```text
 /// v = proportional · e + integral · ∫e + double_integral · ∫∫e
@@ -223,7 +224,7 @@ pub struct LinearisedGains {
     pub double_integral: f64,
 }
 
-/// The gains of the DAFC linearised about zero error (SPEC §6), for adaptation gain `alpha`,
+/// The gains of the DAFC linearised about zero error (docs/MODEL.md §6), for adaptation gain `alpha`,
 /// gain `k1` of (14)–(15) and the Lyapunov solution `p` of (28).
 ///
 /// Derivation. ψ_l are even to second order at the origin: μ_P(x) = 2x² for small x > 0 (0 for
@@ -250,7 +251,7 @@ pub fn linearised_gains(alpha: f64, k1: f64, p: Symmetric2) -> LinearisedGains {
 }
 
 /// The same linearisation as a state-space model, for a closed-loop analysis that has e' as a
-/// measured signal (SPEC §2: e' = dq_ref − dq, not a derivative of e):
+/// measured signal (docs/MODEL.md §2: e' = dq_ref − dq, not a derivative of e):
 ///
 /// ```text
 /// z = (∫e, ŷ5),  w = (e, e')
@@ -293,7 +294,7 @@ impl LinearisedStateSpace {
 // Parameters
 // ---------------------------------------------------------------------------------------------
 
-/// Per-joint parameters (SPEC §2, §7: `alpha[i]`, `yhat0[i,l]`).
+/// Per-joint parameters (docs/MODEL.md §2, §7: `alpha[i]`, `yhat0[i,l]`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DafcJointParams {
     /// Adaptation gain α of (27) and (31); positive.
@@ -315,7 +316,7 @@ impl DafcJointParams {
 /// Parameters of a [`Dafc`]: gains shared by all joints and one [`DafcJointParams`] per joint
 /// (the number of joints n is `joints.len()`).
 ///
-/// [`Default`] is the paper's Simulation 1 on the 4-joint SCARA (SPEC §2): kp = kd = 1,
+/// [`Default`] is the paper's Simulation 1 on the 4-joint SCARA (docs/MODEL.md §2): kp = kd = 1,
 /// k1 = 0.4, σ = 0.3, v_max = 42 V, Q = I, α = (200, 600, 500, 400), ŷ(0) = 0.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DafcParams {
@@ -335,11 +336,28 @@ pub struct DafcParams {
     pub joints: Vec<DafcJointParams>,
 }
 
+/// α for every joint when the robot does not have four joints: the paper gives α only for its
+/// 4-joint SCARA, (200, 600, 500, 400); for any other joint count each joint gets the smallest
+/// of those, 200 (a placeholder to be tuned, docs/MODEL.md §6, not a recommendation).
+pub const FALLBACK_ALPHA: f64 = 200.0;
+
+/// The default adaptation gains α for `n` joints: the paper's (200, 600, 500, 400) for n = 4,
+/// [`FALLBACK_ALPHA`] for every joint otherwise.
+pub fn default_alpha(n: usize) -> Vec<f64> {
+    if n == DafcParams::SCARA_ALPHA.len() {
+        DafcParams::SCARA_ALPHA.to_vec()
+    } else {
+        vec![FALLBACK_ALPHA; n]
+    }
+}
+
 impl DafcParams {
     /// The paper's adaptation gains for the SCARA's joints 1–4 (Simulation 1).
     pub const SCARA_ALPHA: [f64; 4] = [200.0, 600.0, 500.0, 400.0];
 
-    /// SPEC §2's shared defaults with one joint per entry of `alphas` (ŷ(0) = 0).
+    /// The paper's Simulation 1 gains shared by every joint (docs/MODEL.md §2) with one joint per
+    /// entry of `alphas` (ŷ(0) = 0): kp = kd = 1, k1 = 0.4, σ = 0.3, v_max = 42 V, Q = I. The one
+    /// home of the DAFC's defaults.
     pub fn with_alphas(alphas: &[f64]) -> Self {
         Self {
             kp: 1.0,
@@ -350,6 +368,12 @@ impl DafcParams {
             q: Symmetric2::IDENTITY,
             joints: alphas.iter().map(|&a| DafcJointParams::new(a)).collect(),
         }
+    }
+
+    /// The defaults for a robot of `n` joints: the shared gains of [`DafcParams::with_alphas`]
+    /// and α from [`default_alpha`].
+    pub fn paper_defaults(n: usize) -> Self {
+        Self::with_alphas(&default_alpha(n))
     }
 
     /// Checks every parameter and solves (28); returns P.
@@ -380,7 +404,7 @@ impl DafcParams {
 
 impl Default for DafcParams {
     fn default() -> Self {
-        Self::with_alphas(&Self::SCARA_ALPHA)
+        Self::paper_defaults(Self::SCARA_ALPHA.len())
     }
 }
 
@@ -388,7 +412,7 @@ impl Default for DafcParams {
 // Inputs, outputs, state
 // ---------------------------------------------------------------------------------------------
 
-/// One joint's inputs (SPEC §7: `q_ref[i]`, `dq_ref[i]`, `q[i]`, `dq[i]`), in rad or m and their
+/// One joint's inputs (docs/MODEL.md §7: `q_ref[i]`, `dq_ref[i]`, `q[i]`, `dq[i]`), in rad or m and their
 /// rates.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct DafcInputs {
@@ -398,7 +422,7 @@ pub struct DafcInputs {
     pub dq_ref: f64,
     /// Measured joint position q.
     pub q: f64,
-    /// Measured joint velocity q' (used for e' directly, SPEC §2).
+    /// Measured joint velocity q' (used for e' directly, docs/MODEL.md §2).
     pub dq: f64,
 }
 
@@ -429,6 +453,10 @@ pub struct DafcOutput {
     pub v: f64,
     /// Tracking error e = q_ref − q, (16) (FMI `e[i]`).
     pub e: f64,
+    /// Velocity error e' = dq_ref − dq, from the measured velocity (FMI `de[i]`).
+    pub de: f64,
+    /// ∫e as it stands at this communication point, the state of (14) (FMI `int_e[i]`).
+    pub integral_error: f64,
     /// Fuzzy input x1 = e + k1 ∫e, (14).
     pub x1: f64,
     /// Fuzzy input x2 = e' + k1 e, (15).
@@ -466,7 +494,7 @@ impl DafcState {
 // The controller
 // ---------------------------------------------------------------------------------------------
 
-/// n independent DAFCs, one per joint (SPEC §2), sharing kp, kd, k1, σ, v_max and Q.
+/// n independent DAFCs, one per joint (docs/MODEL.md §2), sharing kp, kd, k1, σ, v_max and Q.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Dafc {
     pub(crate) params: DafcParams,
@@ -542,31 +570,33 @@ impl Dafc {
     /// Joint `joint`'s outputs from the current state and inputs; changes nothing.
     pub fn output(&self, joint: usize) -> Result<DafcOutput, Error> {
         let js = self.joint_state(joint)?;
-        let (e, x1, x2) = self.fuzzy_inputs(js);
+        let (e, de, x1, x2) = self.fuzzy_inputs(js);
         let psi = psi(x1, x2, self.params.sigma);
         // (20): v = ŷᵀψ, then Assumption 3 / (36): |v| ≤ v_max.
         let v: f64 = js.yhat.iter().zip(psi.iter()).map(|(y, p)| y * p).sum();
         Ok(DafcOutput {
             v: v.clamp(-self.params.v_max, self.params.v_max),
             e,
+            de,
+            integral_error: js.integral_error,
             x1,
             x2,
             yhat: js.yhat,
         })
     }
 
-    /// (e, x1, x2) of (16), (14), (15) from a joint's state and inputs.
-    fn fuzzy_inputs(&self, js: &DafcJointState) -> (f64, f64, f64) {
+    /// (e, e', x1, x2) of (16), (14), (15) from a joint's state and inputs.
+    fn fuzzy_inputs(&self, js: &DafcJointState) -> (f64, f64, f64, f64) {
         let k1 = self.params.k1;
         let u = &js.inputs;
         let e = u.q_ref - u.q; // (16)
-        let de = u.dq_ref - u.dq; // SPEC §2: measured velocity
+        let de = u.dq_ref - u.dq; // docs/MODEL.md §2: measured velocity
         let x1 = e + k1 * js.integral_error; // (14)
         let x2 = de + k1 * e; // (15)
-        (e, x1, x2)
+        (e, de, x1, x2)
     }
 
-    /// Advances every joint from t_k to t_k + h by forward Euler at the t_k values (SPEC §2):
+    /// Advances every joint from t_k to t_k + h by forward Euler at the t_k values (docs/MODEL.md §2):
     /// ∫e ← ∫e + h e_k and ŷ ← ŷ + h α (Xᵀ P2) ψ(x1_k, x2_k), (31)/(35), with the inputs as last
     /// set. Fails, changing nothing, if h is not positive and finite.
     pub fn advance(&mut self, h: f64) -> Result<(), Error> {
@@ -576,7 +606,7 @@ impl Dafc {
         let [p12, p22] = self.p.second_column();
         let sigma = self.params.sigma;
         for j in 0..self.state.joints.len() {
-            let (e, x1, x2) = self.fuzzy_inputs(&self.state.joints[j]);
+            let (e, _, x1, x2) = self.fuzzy_inputs(&self.state.joints[j]);
             let psi = psi(x1, x2, sigma);
             // (31): ŷ' = α (Xᵀ P2) ψ
             let rate = self.params.joints[j].alpha * (x1 * p12 + x2 * p22);

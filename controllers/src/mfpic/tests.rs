@@ -1,4 +1,4 @@
-//! Unit tests of the MFPIC (SPEC §4). Each compares against an independent transcription or an
+//! Unit tests of the MFPIC (docs/MODEL.md §4). Each compares against an independent transcription or an
 //! analytic result, so that a wrong implementation fails it.
 
 use approx::assert_relative_eq;
@@ -355,4 +355,40 @@ fn state_round_trips_bit_for_bit() {
     ));
     c.reset();
     assert_eq!(c, Mfpic::new(MfpicParams::default()).unwrap());
+}
+
+#[test]
+fn the_torque_rate_bound_is_g0_k_p_s_r_plus_k_i_s_e_and_is_reached_when_saturated() {
+    let mut jp = MfpicJointParams::new(0.02, 0.4);
+    assert_relative_eq!(jp.torque_rate_bound(), 0.42, max_relative = 1e-15);
+    jp.g0 = 2.0;
+    jp.s_e = 0.5;
+    jp.s_r = 3.0;
+    let bound = 2.0 * (0.4 * 3.0 + 0.02 * 0.5);
+    assert_eq!(jp.torque_rate_bound(), bound);
+    let mut c = Mfpic::new(MfpicParams { joints: vec![jp] }).unwrap();
+    let far = MfpicInputs {
+        q_ref: 10.0,
+        dq_ref: 30.0,
+        ..MfpicInputs::default()
+    };
+    c.set_inputs(0, far).unwrap();
+    c.advance(1e-3).unwrap();
+    assert_relative_eq!(
+        c.state().joints()[0].tau_d,
+        1e-3 * bound,
+        max_relative = 1e-15
+    );
+}
+
+#[test]
+fn defaults_for_other_joint_counts_use_the_fallback_gains() {
+    assert_eq!(MfpicParams::defaults(4), MfpicParams::default());
+    let three = MfpicParams::defaults(3);
+    assert_eq!(three.joints.len(), 3);
+    for j in &three.joints {
+        assert_eq!((j.k_i, j.k_p), FALLBACK_GAINS);
+        assert_eq!((j.g0, j.beta, j.s_e), (1.0, 0.5, 1.0));
+    }
+    assert_eq!(default_gains(4)[2], (0.02, 0.4));
 }

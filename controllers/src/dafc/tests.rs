@@ -1,4 +1,4 @@
-//! Unit tests of the DAFC (SPEC §2). Each test compares against an independent transcription
+//! Unit tests of the DAFC (docs/MODEL.md §2). Each test compares against an independent transcription
 //! or an analytic result, so that a wrong implementation fails it.
 
 use approx::assert_relative_eq;
@@ -44,7 +44,7 @@ fn paper_psi(x1: f64, x2: f64, sigma: f64) -> [f64; 9] {
     let mut num = [0.0; 9];
     for a in 1..=3 {
         for b in 1..=3 {
-            let l = 3 * (a - 1) + b; // SPEC §2
+            let l = 3 * (a - 1) + b; // docs/MODEL.md §2
             num[l - 1] = set(a, x1) * set(b, x2);
         }
     }
@@ -660,4 +660,44 @@ fn linearised_gains_match_a_small_signal_run() {
         iie += h * ie;
         ie += h * e;
     }
+}
+
+#[test]
+fn outputs_report_the_velocity_error_and_the_integral_as_it_stands() {
+    let mut c = Dafc::new(DafcParams::default()).unwrap();
+    let h = 1e-3;
+    let mut integral = 0.0;
+    for k in 0..200 {
+        let t = k as f64 * h;
+        let u = inputs(0.4 * t.sin(), 0.4 * t.cos(), 0.1 * t, -0.3);
+        c.set_inputs(1, u).unwrap();
+        let out = c.output(1).unwrap();
+        assert_eq!(out.de, u.dq_ref - u.dq);
+        // ∫e before this step's increment, forward Euler of e (docs/MODEL.md §2).
+        assert_eq!(out.integral_error, integral);
+        assert_eq!(out.x1, out.e + 0.4 * integral);
+        integral += h * (u.q_ref - u.q);
+        c.advance(h).unwrap();
+    }
+    assert!(integral.abs() > 1e-3);
+}
+
+#[test]
+fn defaults_are_the_papers_and_alpha_falls_back_for_other_robots() {
+    let d = DafcParams::default();
+    assert_eq!(
+        (d.kp, d.kd, d.k1, d.sigma, d.v_max),
+        (1.0, 1.0, 0.4, 0.3, 42.0)
+    );
+    assert_eq!(d.q, Symmetric2::IDENTITY);
+    let alpha: Vec<f64> = d.joints.iter().map(|j| j.alpha).collect();
+    assert_eq!(alpha, [200.0, 600.0, 500.0, 400.0]);
+    assert_eq!(default_alpha(6), vec![FALLBACK_ALPHA; 6]);
+    let two = DafcParams::paper_defaults(2);
+    assert_eq!((two.kp, two.k1, two.joints.len()), (d.kp, d.k1, 2));
+    assert!(
+        two.joints
+            .iter()
+            .all(|j| j.alpha == FALLBACK_ALPHA && j.yhat0 == [0.0; RULES])
+    );
 }

@@ -1,17 +1,17 @@
 //! The modified fuzzy PI controller (MFPIC) of the paper's Simulation 2, in the interpretation
-//! fixed by SPEC.md §4.
+//! fixed by docs/MODEL.md §4.
 //!
 //! **This is the project's interpretation, not the paper's text.** The paper cites Tang, Chen and
 //! Lu (2001) and states only: two inputs (tracking error and its derivative), three membership
 //! functions per input, six rules, a PI structure with an automatic output gain, feedback of joint
-//! position and velocity, motor position and torque, and Table 4 (k_i, k_p). SPEC §4 fills in the
+//! position and velocity, motor position and torque, and Table 4 (k_i, k_p). docs/MODEL.md §4 fills in the
 //! rest as follows, and this module implements exactly that, one independent controller per joint:
 //!
 //! ```text
 //! e = q_ref − q,  e' = dq_ref − dq,  E = e / s_e,  R = e' / s_r
 //! F_E = bank(E),  F_R = bank(R)                                  two three-rule banks (6 rules)
 //! G_k = G0 (β + (1 − β) min(|E_k|, 1))                           automatic gain
-//! u_{k+1} = u_k + h G_k (k_p s_r F_R + k_i s_e F_E),  u_0 = τ_d0 (SPEC: 0)
+//! u_{k+1} = u_k + h G_k (k_p s_r F_R + k_i s_e F_E),  u_0 = τ_d0 (default 0)
 //! τ_d = u                                                        desired joint torque
 //! τ_m* = r (τ_d + k_τ (τ_d − τ_s))                               inner torque loop
 //! v = sat_umax( R τ_m* / Km + Kb θm' )
@@ -20,7 +20,7 @@
 //! Each bank is "IF x is N THEN F = −1; IF x is Z THEN F = 0; IF x is P THEN F = +1" with
 //! singleton consequents and weighted-average defuzzification,
 //! F = (−μ_N + 0·μ_Z + μ_P) / (μ_N + μ_Z + μ_P). The triangular sets, as this project defines them
-//! (SPEC §4 says only "Z = triangle(−1, 0, 1), N and P the shoulders"):
+//! (docs/MODEL.md §4 says only "Z = triangle(−1, 0, 1), N and P the shoulders"):
 //!
 //! - μ_Z(x) = max(0, 1 − |x|): the triangle with feet at −1 and +1 and apex at 0;
 //! - μ_N(x) = 1 for x ≤ −1, falling linearly to 0 at x = 0, 0 for x ≥ 0, i.e. clamp(−x, 0, 1);
@@ -30,25 +30,26 @@
 //! saturates outside. With s_e = s_r = 1 (the default) the banks therefore saturate at
 //! |e| = 1 rad (m) and |e'| = 1 rad/s (m/s), and |du/dt| ≤ G0 (k_p s_r + k_i s_e).
 //!
-//! Sampling (SPEC §4, like the DAFC): at communication point t_k the outputs come from the state
+//! Sampling (docs/MODEL.md §4, like the DAFC): at communication point t_k the outputs come from the state
 //! u_k and the inputs set at t_k (τ_d,k = u_k; v_k from τ_d,k, τ_s,k and θm'_k, so v has direct
 //! feedthrough from those inputs), and [`Mfpic::advance`] then updates u with E_k, R_k. Reading
 //! the outputs never changes the state; nothing allocates after [`Mfpic::new`].
 
 use serde::{Deserialize, Serialize};
 
-use crate::Error;
+mod error;
+pub use error::Error;
 
 // ---------------------------------------------------------------------------------------------
 // Rule banks
 // ---------------------------------------------------------------------------------------------
 
-/// μ_N: 1 for x ≤ −1, linear down to 0 at x = 0, 0 for x ≥ 0 (this project's shoulder, SPEC §4).
+/// μ_N: 1 for x ≤ −1, linear down to 0 at x = 0, 0 for x ≥ 0 (this project's shoulder, docs/MODEL.md §4).
 pub fn triangle_negative(x: f64) -> f64 {
     (-x).clamp(0.0, 1.0)
 }
 
-/// μ_Z: triangle(−1, 0, 1) = max(0, 1 − |x|) (SPEC §4). NaN gives NaN.
+/// μ_Z: triangle(−1, 0, 1) = max(0, 1 − |x|) (docs/MODEL.md §4). NaN gives NaN.
 pub fn triangle_zero(x: f64) -> f64 {
     if x.is_nan() {
         f64::NAN
@@ -57,19 +58,19 @@ pub fn triangle_zero(x: f64) -> f64 {
     }
 }
 
-/// μ_P: the mirror of μ_N, 0 for x ≤ 0, linear up to 1 at x = 1, 1 for x ≥ 1 (SPEC §4).
+/// μ_P: the mirror of μ_N, 0 for x ≤ 0, linear up to 1 at x = 1, 1 for x ≥ 1 (docs/MODEL.md §4).
 pub fn triangle_positive(x: f64) -> f64 {
     x.clamp(0.0, 1.0)
 }
 
-/// One three-rule bank (SPEC §4): IF x is N/Z/P THEN F = −1/0/+1, singleton consequents,
+/// One three-rule bank (docs/MODEL.md §4): IF x is N/Z/P THEN F = −1/0/+1, singleton consequents,
 /// weighted-average defuzzification. Equals clamp(x, −1, 1) for this project's sets.
 pub fn rule_bank(x: f64) -> f64 {
     let (n, z, p) = (triangle_negative(x), triangle_zero(x), triangle_positive(x));
     (-n + 0.0 * z + p) / (n + z + p)
 }
 
-/// The automatic output gain G = G0 (β + (1 − β) min(|E|, 1)) of SPEC §4.
+/// The automatic output gain G = G0 (β + (1 − β) min(|E|, 1)) of docs/MODEL.md §4.
 pub fn automatic_gain(g0: f64, beta: f64, scaled_error: f64) -> f64 {
     g0 * (beta + (1.0 - beta) * scaled_error.abs().min(1.0))
 }
@@ -78,7 +79,7 @@ pub fn automatic_gain(g0: f64, beta: f64, scaled_error: f64) -> f64 {
 // Parameters
 // ---------------------------------------------------------------------------------------------
 
-/// One joint's MFPIC constants (SPEC §4). Every joint has its own controller and its own copy of
+/// One joint's MFPIC constants (docs/MODEL.md §4). Every joint has its own controller and its own copy of
 /// every constant.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MfpicJointParams {
@@ -96,22 +97,22 @@ pub struct MfpicJointParams {
     pub beta: f64,
     /// Inner torque-loop gain k_τ; non-negative. Default 1.
     pub k_tau: f64,
-    /// Gear ratio r (SPEC §1); positive. Default 0.01.
+    /// Gear ratio r (docs/MODEL.md §1); positive. Default 0.01.
     pub r: f64,
-    /// Armature resistance R in Ω (SPEC §1); positive. Default 1.6.
+    /// Armature resistance R in Ω (docs/MODEL.md §1); positive. Default 1.6.
     pub resistance: f64,
-    /// Torque constant Km in N m/A (SPEC §1); positive. Default 0.26.
+    /// Torque constant Km in N m/A (docs/MODEL.md §1); positive. Default 0.26.
     pub km: f64,
-    /// Back-emf constant Kb in V s/rad (SPEC §1); non-negative. Default 0.26.
+    /// Back-emf constant Kb in V s/rad (docs/MODEL.md §1); non-negative. Default 0.26.
     pub kb: f64,
     /// Voltage limit u_max in V (Table 3); positive. Default 42.
     pub u_max: f64,
-    /// Initial torque command u_0 = τ_d(0) in N m (N); finite. SPEC §4: 0.
+    /// Initial torque command u_0 = τ_d(0) in N m (N); finite. docs/MODEL.md §4: 0.
     pub tau_d0: f64,
 }
 
 impl MfpicJointParams {
-    /// A joint with Table 4 gains `k_i`, `k_p` and SPEC §1/§4 defaults for everything else.
+    /// A joint with Table 4 gains `k_i`, `k_p` and docs/MODEL.md §1/§4 defaults for everything else.
     pub const fn new(k_i: f64, k_p: f64) -> Self {
         Self {
             k_i,
@@ -128,6 +129,12 @@ impl MfpicJointParams {
             u_max: 42.0,
             tau_d0: 0.0,
         }
+    }
+
+    /// The bound on |dτ_d/dt|: each bank is at most 1 in magnitude and G ≤ G0, so
+    /// |u'| ≤ G0 (k_p s_r + k_i s_e), whatever the error (FMI `tau_d_rate_max[i]`).
+    pub fn torque_rate_bound(&self) -> f64 {
+        self.g0 * (self.k_p * self.s_r + self.k_i * self.s_e)
     }
 
     fn validate(&self, joint: usize) -> Result<(), Error> {
@@ -170,7 +177,7 @@ impl MfpicJointParams {
 /// Parameters of an [`Mfpic`]: one [`MfpicJointParams`] per joint (n = `joints.len()`).
 ///
 /// [`Default`] is the paper's Simulation 2 on the 4-joint SCARA: Table 4
-/// k_i = (1.5, 1.5, 0.02, 0.04), k_p = (0.5, 0.25, 0.4, 0.05), and SPEC §1/§4 defaults
+/// k_i = (1.5, 1.5, 0.02, 0.04), k_p = (0.5, 0.25, 0.4, 0.05), and docs/MODEL.md §1/§4 defaults
 /// (r 0.01, R 1.6 Ω, Km 0.26 N m/A, Kb 0.26 V s/rad, u_max 42 V, G0 1, β 0.5, s_e = s_r = 1,
 /// k_τ 1, τ_d0 0) for every joint.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -179,7 +186,32 @@ pub struct MfpicParams {
     pub joints: Vec<MfpicJointParams>,
 }
 
+/// (k_i, k_p) for every joint when the robot does not have four joints: Table 4 gives gains
+/// only for the paper's 4-joint SCARA; any other robot gets Table 4's joint-1 gains on every
+/// joint (a placeholder to tune, not a recommendation).
+pub const FALLBACK_GAINS: (f64, f64) = (1.5, 0.5);
+
+/// The default (k_i, k_p) of `n` joints: Table 4 for n = 4, [`FALLBACK_GAINS`] otherwise.
+pub fn default_gains(n: usize) -> Vec<(f64, f64)> {
+    if n == MfpicParams::SCARA_K_I.len() {
+        MfpicParams::SCARA_K_I
+            .iter()
+            .copied()
+            .zip(MfpicParams::SCARA_K_P)
+            .collect()
+    } else {
+        vec![FALLBACK_GAINS; n]
+    }
+}
+
 impl MfpicParams {
+    /// The defaults for a robot of `n` joints: (k_i, k_p) from [`default_gains`], every other
+    /// constant that of [`MfpicJointParams::new`]. The one home of the MFPIC's defaults.
+    pub fn defaults(n: usize) -> Self {
+        let (k_i, k_p): (Vec<f64>, Vec<f64>) = default_gains(n).into_iter().unzip();
+        Self::with_gains(&k_i, &k_p)
+    }
+
     /// Table 4's integral gains k_i for the SCARA's joints 1–4.
     pub const SCARA_K_I: [f64; 4] = [1.5, 1.5, 0.02, 0.04];
     /// Table 4's proportional gains k_p for the SCARA's joints 1–4.
@@ -210,7 +242,7 @@ impl MfpicParams {
 
 impl Default for MfpicParams {
     fn default() -> Self {
-        Self::with_gains(&Self::SCARA_K_I, &Self::SCARA_K_P)
+        Self::defaults(Self::SCARA_K_I.len())
     }
 }
 
@@ -218,7 +250,7 @@ impl Default for MfpicParams {
 // Inputs, outputs, state
 // ---------------------------------------------------------------------------------------------
 
-/// One joint's inputs (SPEC §7: `q_ref[i]`, `dq_ref[i]`, `q[i]`, `dq[i]`, `tau_s[i]`,
+/// One joint's inputs (docs/MODEL.md §7: `q_ref[i]`, `dq_ref[i]`, `q[i]`, `dq[i]`, `tau_s[i]`,
 /// `dtheta_m[i]`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct MfpicInputs {
@@ -298,7 +330,7 @@ impl MfpicState {
 // The controller
 // ---------------------------------------------------------------------------------------------
 
-/// n independent MFPICs, one per joint (SPEC §4).
+/// n independent MFPICs, one per joint (docs/MODEL.md §4).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Mfpic {
     pub(crate) params: MfpicParams,
@@ -369,7 +401,7 @@ impl Mfpic {
         let jp = &self.params.joints[joint];
         let u = &js.inputs;
         let tau_d = js.tau_d;
-        // Inner torque loop, SPEC §4.
+        // Inner torque loop, docs/MODEL.md §4.
         let tau_m_command = jp.r * (tau_d + jp.k_tau * (tau_d - u.tau_s));
         let v = jp.resistance * tau_m_command / jp.km + jp.kb * u.dtheta_m;
         Ok(MfpicOutput {
@@ -388,7 +420,7 @@ impl Mfpic {
         gain * (jp.k_p * jp.s_r * rule_bank(big_r) + jp.k_i * jp.s_e * rule_bank(big_e))
     }
 
-    /// Advances every joint from t_k to t_k + h (SPEC §4):
+    /// Advances every joint from t_k to t_k + h (docs/MODEL.md §4):
     /// u_{k+1} = u_k + h G_k (k_p s_r F_R + k_i s_e F_E) with E_k, R_k from the inputs as last set.
     /// Fails, changing nothing, if h is not positive and finite.
     pub fn advance(&mut self, h: f64) -> Result<(), Error> {
