@@ -88,7 +88,6 @@ def _s1_as_written(c: _Context, add: _Add) -> None:
         add("S1 as written (paper gains)", " ".join(parts), ev, reproduced)
 
 
-
 def _s1_stable(c: _Context, add: _Add) -> None:
     """S1 with the stable design."""
     runs, st, units, diags = c.runs, c.st, c.units, c.diags
@@ -137,7 +136,6 @@ def _s1_stable(c: _Context, add: _Add) -> None:
             add("S1 with a stable design", f"Not run: {s1s.reason}", {})
 
 
-
 def _currents(c: _Context, add: _Add) -> None:
     """Currents."""
     runs, units, hold, n = c.runs, c.units, c.hold, c.n
@@ -163,7 +161,6 @@ def _currents(c: _Context, add: _Add) -> None:
             parts.append(f"{nm}: the peaks occur at t = " + ", ".join(f"{num(m['t_max_i'])} s" for m in r.metrics)
                          + "; RMS currents " + ", ".join(f"{num(m['rms_i'])} A" for m in r.metrics) + ".")
         add("Motor currents (Fig. 7)", " ".join(parts), ev)
-
 
 
 def _yhat(c: _Context, add: _Add) -> None:
@@ -201,7 +198,6 @@ def _yhat(c: _Context, add: _Add) -> None:
                      "errors fire the outer rules. Fig. 8's remark cannot be reproduced with (20), (21), (31) as written.")
         r.extra["yhat"]["classification"] = kinds
         add(f"Adapting parameters ŷ (Fig. 8), {nm}", " ".join(parts), r.extra["yhat"], equal)
-
 
 
 def _start(c: _Context, add: _Add) -> None:
@@ -243,7 +239,6 @@ def _start(c: _Context, add: _Add) -> None:
             parts.append("The paper does not say how its simulation started (an equilibrium start, the SPEC §1 option, "
                          "would avoid the fall).")
         add("Start at t = 0 (joint 3 under gravity)", " ".join(parts), se)
-
 
 
 def _s2(c: _Context, add: _Add) -> None:
@@ -307,10 +302,9 @@ def _s2(c: _Context, add: _Add) -> None:
         add("S2: MFPIC", " ".join(parts), ev)
 
 
-
 def _sampling(c: _Context, add: _Add) -> None:
     """Master / sampling."""
-    runs, units, hold, diags = c.runs, c.units, c.hold, c.diags
+    runs, units, diags = c.runs, c.units, c.diags
     text = ("All runs use the exact sample-and-hold loop (SPEC §2): at each t_k the master sets the controller's inputs, "
             "reads its v (direct feedthrough) and passes it to the plant before stepping, so there is no added delay; the "
             "plant integrates internally with v held. The paper gives T = 1 ms but not its solver or coupling.")
@@ -323,6 +317,7 @@ def _sampling(c: _Context, add: _Add) -> None:
                  + " and the time in saturation " + ", ".join(f"{num(b_['t_sat'])} s" for b_ in dl.metrics) + ".")
         ev2["delayed"] = {"max_abs_e": [m["max_abs_e"] for m in dl.metrics], "t_sat": [m["t_sat"] for m in dl.metrics]}
     add("Sampling and coupling", text, ev2)
+
 
 def _s1_stability_parts(st: StabilityInfo | None, s1: Run, n: int, plant_vars: Mapping[str, Any],
                         parts: list[str], ev: dict[str, Any]) -> None:

@@ -7,6 +7,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+
 def num(x: Any, digits: int = 4) -> str:
     if x is None:
         return "—"

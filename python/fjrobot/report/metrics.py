@@ -9,6 +9,7 @@ import numpy as np
 
 from ..cosim import CosimResult
 
+
 def signed_peak(x: np.ndarray) -> tuple[float, int]:
     k = int(np.argmax(np.abs(x)))
     return float(x[k]), k

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Mapping
 
+
 def model_vars(path: Path) -> dict[str, Any]:
     from fmpy import read_model_description
 
