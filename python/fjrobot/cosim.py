@@ -376,9 +376,9 @@ class _Loop:
             f.instantiate(logging_on)
             f.slave.setupExperiment(startTime=self.t0, stopTime=self.t_stop)
             f.slave.enterInitializationMode()
-            f.initialized = True  # terminate() is legal from here on
             f.set_params(params[role])
             f.slave.exitInitializationMode()
+            f.initialized = True  # terminate() is legal from here on (not in initialization mode)
         traj, ctrl, plant = self.fmus["trajectory"], self.fmus["controller"], self.fmus["plant"]
         self.g = {role: _RealIO(self.fmus[role].slave, self.fmus[role].real_vrs(self.get_names[role])) for role in ROLES}
         self.s_ctrl = _RealIO(ctrl.slave, ctrl.real_vrs(self.ctrl_in))

@@ -333,11 +333,13 @@ def test_declared_dependencies_are_decentralized(fmu):
         attr = u.get("dependencies")
         assert attr is not None, f"{name_of[int(u.get('index'))]}: no dependencies attribute (= all inputs)"
         deps[name_of[int(u.get("index"))]] = {name_of[int(d)] for d in attr.split()}
-    expected_outputs = set(names("v") + names("e") + YHAT)
+    expected_outputs = set(names("v") + names("e") + names("int_e") + names("de") + YHAT)
     assert set(deps) == expected_outputs
     for i in range(1, N_J + 1):
         assert deps[f"v[{i}]"] == {f"q_ref[{i}]", f"dq_ref[{i}]", f"q[{i}]", f"dq[{i}]"}
         assert deps[f"e[{i}]"] == {f"q_ref[{i}]", f"q[{i}]"}
+        assert deps[f"de[{i}]"] == {f"dq_ref[{i}]", f"dq[{i}]"}
+        assert deps[f"int_e[{i}]"] == set()  # a state: the integral up to the communication point
         for l in range(1, 10):
             assert deps[f"yhat[{i},{l}]"] == set()
     initial = {name_of[int(u.get("index"))] for u in root.find("ModelStructure").find("InitialUnknowns")}

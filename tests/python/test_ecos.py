@@ -101,7 +101,9 @@ def accumulated_clock(n: int, h: float) -> np.ndarray:
 
 
 def e_keys(res) -> list[str]:
-    return [k for k in res.values if k.startswith("controller.e[")]
+    """The DAFC's direct-feedthrough outputs that no connection passes on: e = q_ref - q and
+    de = dq_ref - dq (ecos reads them after the inputs are set, fmpy's Jacobi order before)."""
+    return [k for k in res.values if k.startswith(("controller.e[", "controller.de["))]
 
 
 # ---------------------------------------------------------------------------------------------
