@@ -1,7 +1,7 @@
 """Closed-loop co-simulation of Trajectory -> controller (DAFC or MFPIC) -> plant on fmpy.
 
 Three FMI 2.0 co-simulation FMUs, one `fmpy.fmi2.FMU2Slave` each, coupled by the FMI variable
-names of SPEC §7:
+names of docs/MODEL.md §7:
 
     controller input X  <- trajectory output X if the trajectory has one, else plant output X
                            (DAFC: q_ref, dq_ref, q, dq; MFPIC also tau_s, dtheta_m)

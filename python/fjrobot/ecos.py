@@ -1,7 +1,7 @@
 """The same closed loop as `cosim.simulate_loop`, coupled by ecos (ecospy) instead of fmpy.
 
 Three model instances, "trajectory", "controller", "plant", connected by the FMI variable names
-of SPEC §7 exactly as cosim.py wires them (`ssp.loop_connections`: read from the SSP build-fmu writes):
+of docs/MODEL.md §7 exactly as cosim.py wires them (`ssp.loop_connections`: read from the SSP build-fmu writes):
 
     controller input X  <- trajectory output X if the trajectory has one, else plant output X
                            (DAFC: q_ref, dq_ref, q, dq; MFPIC also tau_s, dtheta_m)

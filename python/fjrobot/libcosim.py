@@ -1,6 +1,6 @@
 """The same closed loop as `cosim.simulate_loop`, coupled by libcosim (libcosimpy) instead of fmpy.
 
-Three slaves, "trajectory", "controller", "plant", connected by the FMI variable names of SPEC §7
+Three slaves, "trajectory", "controller", "plant", connected by the FMI variable names of docs/MODEL.md §7
 exactly as cosim.py wires them (`ssp.loop_connections`: read from the SSP build-fmu writes):
 
     controller input X  <- trajectory output X if the trajectory has one, else plant output X

@@ -43,7 +43,7 @@ pytestmark = pytest.mark.skipif(bool(MISSING), reason=f"FMUs missing in {PATHS['
 STOP, STEP = 0.5, 1e-3
 N_J = 4
 SECTIONS = ["# Paper report", "## Runs", "## Per-scenario results", "### S1 —", "### S1-stable —", "### S2 —",
-            "## Stability analysis (SPEC §6)", "## DAFC (as written, stable design) vs MFPIC", "## Diagnostic runs",
+            "## Stability analysis (docs/MODEL.md §6)", "## DAFC (as written, stable design) vs MFPIC", "## Diagnostic runs",
             "## Differences from the paper",
             "## Environment"]
 PNG = {
@@ -177,7 +177,7 @@ def test_full_report_summary_json(full_report, design_json):
         assert diag[name]["status"] == "ok" and len(diag[name]["joints"]) == N_J, name
         assert diag[name]["step"] == STEP, name
     assert STRICT_NAME in diag  # checked in test_full_report_strict_design_diagnostic
-    assert s["holding_point"]["i_a"][2] < 0  # motor 3 holds links 3-4 against gravity (SPEC §1 sign)
+    assert s["holding_point"]["i_a"][2] < 0  # motor 3 holds links 3-4 against gravity (docs/MODEL.md §1 sign)
     topics = [d["topic"] for d in s["differences"]]
     assert any(t.startswith("S1 as written") for t in topics)
     assert any(t.startswith("S2") for t in topics)

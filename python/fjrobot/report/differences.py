@@ -153,7 +153,7 @@ def _currents(c: _Context, add: _Add) -> None:
                 f"{num(x)} A" for x in hold["i_a"]) + " (Ia = r g(q0)/Km; spring torques " +
                 ", ".join(f"{num(x)} {torque_unit(units[j])}" for j, x in enumerate(hold.get('tau_s', []))) +
                 "): motor 3 carries the gravity load of links 3–4, which is why its current is the largest and negative "
-                "(SPEC §1 sign convention).")
+                "(docs/MODEL.md §1 sign convention).")
             ev["holding_current"] = hold["i_a"]
             if n >= 3 and abs(hold["i_a"][2]) > 0:
                 parts.append(f"The paper's −3.7 A for motor 3 is {3.7 / abs(hold['i_a'][2]):.3g}× the static holding current.")
@@ -208,7 +208,7 @@ def _start(c: _Context, add: _Add) -> None:
         se = base.extra["start"]
         parts = []
         if se.get("ddq0") is not None:
-            parts.append("All scenarios start from the SPEC default state (q = 0, θm = 0, Ia = 0, at rest) with "
+            parts.append("All scenarios start from the default state of docs/MODEL.md §1 (q = 0, θm = 0, Ia = 0, at rest) with "
                          "ŷ(0) = 0, so v(0) = 0 and no spring torque holds the links: the plant's accelerations at "
                          "t = 0 are ddq(0) = " + ", ".join(f"{num(x)} {units[j]}/s²" for j, x in enumerate(se["ddq0"])) + ".")
         if n >= 3:
@@ -236,7 +236,7 @@ def _start(c: _Context, add: _Add) -> None:
             parts.append("So the part of each error that disappears with the equilibrium start is due to the initial fall "
                          "under gravity, not to the controller's tracking; the paper does not say how its simulation started.")
         else:
-            parts.append("The paper does not say how its simulation started (an equilibrium start, the SPEC §1 option, "
+            parts.append("The paper does not say how its simulation started (an equilibrium start, the docs/MODEL.md §1 option, "
                          "would avoid the fall).")
         add("Start at t = 0 (joint 3 under gravity)", " ".join(parts), se)
 
@@ -261,7 +261,7 @@ def _s2(c: _Context, add: _Add) -> None:
         if mf.get("joints"):
             rows = mf["joints"]
             parts.append(
-                "Under this project's interpretation (SPEC §4) the torque command is an incremental PI with "
+                "Under this project's interpretation (docs/MODEL.md §4) the torque command is an incremental PI with "
                 "|F_E|, |F_R| ≤ 1 and G_k ≤ G0, so it can change at most |dτ_d/dt| ≤ G0 (k_p s_r + k_i s_e) per second: "
                 + ", ".join(f"joint {d['joint']}: bound {num(d['rate_bound'])}, observed max {num(d['max_rate_observed'])} "
                             f"{torque_unit(units[d['joint'] - 1])}/s" for d in rows) + ".")
@@ -288,7 +288,7 @@ def _s2(c: _Context, add: _Add) -> None:
         if far:
             parts.append("At t = " + f"{s2.result.time[-1]:g} s the joints stand at q = " + ", ".join(
                 f"{num(qf[j])} {units[j]}" for j in range(n)) + " moving at dq = " + ", ".join(
-                f"{num(dqf[j])} {units[j]}/s" for j in range(n)) + "; the plant model has no end stops (SPEC §1 specifies "
+                f"{num(dqf[j])} {units[j]}/s" for j in range(n)) + "; the plant model has no end stops (docs/MODEL.md §1 specifies "
                 "none), so errors of joint(s) " + ", ".join(str(j + 1) for j in far) + " are those of the unconstrained model.")
         d2 = next((d for d in diags if d.base == "S2" and d.name.endswith("from equilibrium") and d.status == "ok"), None)
         if d2 is not None:
@@ -305,7 +305,7 @@ def _s2(c: _Context, add: _Add) -> None:
 def _sampling(c: _Context, add: _Add) -> None:
     """Master / sampling."""
     runs, units, diags = c.runs, c.units, c.diags
-    text = ("All runs use the exact sample-and-hold loop (SPEC §2): at each t_k the master sets the controller's inputs, "
+    text = ("All runs use the exact sample-and-hold loop (docs/MODEL.md §2): at each t_k the master sets the controller's inputs, "
             "reads its v (direct feedthrough) and passes it to the plant before stepping, so there is no added delay; the "
             "plant integrates internally with v held. The paper gives T = 1 ms but not its solver or coupling.")
     ev2: dict[str, Any] = {"order": "sample-hold"}

@@ -37,10 +37,10 @@ SCENARIOS: dict[str, Scenario] = {
     "S1-stable": Scenario(
         "S1-stable", "dafc", "S1-stable — DAFC with the stability analysis's design alpha",
         "As S1, with the adaptation gains alpha chosen by the project's linear stability analysis "
-        "(SPEC §6); every other parameter at its default.",
+        "(docs/MODEL.md §6); every other parameter at its default.",
     ),
     "S2": Scenario(
-        "S2", "mfpic", "S2 — MFPIC (SPEC §4 interpretation)",
+        "S2", "mfpic", "S2 — MFPIC (docs/MODEL.md §4 interpretation)",
         "The MFPIC with its defaults (Table 4 gains k_i, k_p; s_e = s_r = 1, G0 = 1, beta = 0.5, "
         "k_tau = 1), plant tau_s and dtheta_m wired to the controller, same plant and trajectory.",
     ),

@@ -97,7 +97,7 @@ def _modes_table(modes: Sequence[Mapping[str, Any]], k: int, discrete: bool) -> 
 
 
 def stability_section(st: StabilityInfo | None, n: int) -> str:
-    lines = ["## Stability analysis (SPEC §6)", ""]
+    lines = ["## Stability analysis (docs/MODEL.md §6)", ""]
     if st is None:
         return "\n".join(lines + ["Not run.", ""])
     lines += [f"Command: `{' '.join(st.command)}` (wall time {st.wall_time:.1f} s). Its JSON is kept as "
