@@ -15,6 +15,7 @@
 #![forbid(unsafe_code)]
 
 mod interface;
+mod presets;
 mod ssp;
 
 use std::fs;
@@ -117,6 +118,8 @@ enum Failure {
         fmu: String,
         source: interface::Error,
     },
+    #[error("the presets of {ssp}: {source}")]
+    Presets { ssp: String, source: presets::Error },
     #[error("{ssp}: {source}")]
     Ssp {
         ssp: String,
@@ -310,6 +313,7 @@ fn package_ssp(
     closed_loop: &ClosedLoop,
     fmus: [&Packaged; 3],
     out: &Path,
+    analysis: &presets::Analysis,
 ) -> Result<PathBuf, Failure> {
     let [trajectory, controller, plant] = fmus.map(|p| {
         interface::Interface::parse(&p.model_description).map_err(|source| Failure::Interface {
@@ -323,14 +327,21 @@ fn package_ssp(
         ssp: closed_loop.file_name.into(),
         source: Box::new(source),
     };
-    let ssd = ssp::closed_loop(name, &trajectory, &controller, &plant)
-        .and_then(|ssd| ssd.to_xml())
-        .map_err(ssp_failure)?;
-    let resources: Vec<(String, PathBuf)> = [&trajectory, &controller, &plant]
+    let mut ssd = ssp::closed_loop(name, &trajectory, &controller, &plant).map_err(ssp_failure)?;
+    let ssv_files =
+        presets::attach(&mut ssd, &fmus[1].model_description, analysis).map_err(|source| {
+            Failure::Presets {
+                ssp: closed_loop.file_name.into(),
+                source,
+            }
+        })?;
+    let ssd = ssd.to_xml().map_err(ssp_failure)?;
+    let mut resources: Vec<(String, PathBuf)> = [&trajectory, &controller, &plant]
         .iter()
         .zip(fmus)
         .map(|(i, p)| (format!("{}.fmu", i.model_identifier), p.path.clone()))
         .collect();
+    resources.extend(ssv_files);
     let path = out.join(closed_loop.file_name);
     ssp::write_ssp(&path, &ssd, &resources).map_err(ssp_failure)?;
     Ok(path)
@@ -385,7 +396,12 @@ fn run(args: Args) -> Result<(), Failure> {
         let needed = [TRAJECTORY, closed_loop.controller, PLANT];
         let path = out.join(closed_loop.file_name);
         if let (false, [Some(t), Some(c), Some(p)]) = (args.no_ssp, needed.map(find)) {
-            let path = package_ssp(closed_loop, [t, c, p], &out)?;
+            let analysis = presets::Analysis {
+                root: &root,
+                target: &target,
+                robot: args.robot.as_deref(),
+            };
+            let path = package_ssp(closed_loop, [t, c, p], &out, &analysis)?;
             println!("{}", path.display());
             continue;
         }

@@ -139,6 +139,13 @@ pub struct Component {
     pub implementation: String,
     #[serde(rename(serialize = "ssd:Connectors", deserialize = "Connectors"))]
     pub connectors: Connectors,
+    /// The named parameter sets of the component (`crate::presets`).
+    #[serde(
+        rename(serialize = "ssd:ParameterBindings", deserialize = "ParameterBindings"),
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub parameter_bindings: Option<crate::presets::ParameterBindings>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -332,6 +339,7 @@ fn component(element: &str, fmu: &Interface, connections: &[Connection]) -> Comp
         source: format!("resources/{}.fmu", fmu.model_identifier),
         implementation: "CoSimulation".into(),
         connectors: Connectors { connectors },
+        parameter_bindings: None,
     }
 }
 

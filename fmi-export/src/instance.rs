@@ -77,6 +77,12 @@ type Outcome<T = ()> = Result<T, Failure>;
 /// Relative tolerance on `currentCommunicationPoint` (masters accumulate steps in floating point).
 const TIME_TOLERANCE: f64 = 1e-9;
 
+/// `x` in the shortest form that reads back exactly: `0.5`, `1e-9`, `2.2250738585072014e-308`,
+/// `inf` (Rust's `Debug` of f64; `Display` writes every digit of a large or tiny bound).
+fn shortest(x: f64) -> String {
+    format!("{x:?}")
+}
+
 pub struct Instance<M: Model> {
     name: String,
     logger: Box<dyn Log>,
@@ -298,7 +304,7 @@ impl<M: Model> Instance<M> {
                 && !(tolerance.is_finite() && tolerance >= 0.0)
             {
                 return Err(error(format!(
-                    "the tolerance {tolerance} is not a finite non-negative number"
+                    "the tolerance {tolerance:e} is not a finite non-negative number"
                 )));
             }
             if let Some(stop) = stop {
@@ -495,10 +501,11 @@ impl<M: Model> Instance<M> {
                     && (min.is_some_and(|min| value < min) || max.is_some_and(|max| value > max))
                 {
                     return Err(error(format!(
-                        "variable `{}`: the value {value} is outside [{}, {}]",
+                        "variable `{}`: the value {} is outside [{}, {}]",
                         variable.name,
-                        min.unwrap_or(f64::NEG_INFINITY),
-                        max.unwrap_or(f64::INFINITY)
+                        shortest(value),
+                        shortest(min.unwrap_or(f64::NEG_INFINITY)),
+                        shortest(max.unwrap_or(f64::INFINITY))
                     )));
                 }
             }

@@ -49,8 +49,13 @@ pub fn model_description<M: Model>(config: &M::Config) -> ModelDescription {
     ModelDescription {
         model_name: interface.model_name,
         description: interface.description,
-        author: "fjr-fmi project".into(),
+        author: env!("CARGO_PKG_AUTHORS").replace(':', ", "),
         version: env!("CARGO_PKG_VERSION").into(),
+        copyright: format!(
+            "Copyright (c) 2026 {}",
+            env!("CARGO_PKG_AUTHORS").replace(':', ", ")
+        ),
+        license: env!("CARGO_PKG_LICENSE").into(),
         generation_tool: concat!("fmi-export ", env!("CARGO_PKG_VERSION")).into(),
         co_simulation: model_description::CoSimulation {
             model_identifier: M::MODEL_IDENTIFIER.into(),

@@ -174,6 +174,10 @@ pub struct ModelDescription {
     pub description: String,
     pub author: String,
     pub version: String,
+    /// FMI 2.0 `copyright`, e.g. "Copyright (c) 2026 NAME".
+    pub copyright: String,
+    /// FMI 2.0 `license`: the SPDX expression of the model's licence.
+    pub license: String,
     pub generation_tool: String,
     pub co_simulation: CoSimulation,
     pub log_categories: Vec<LogCategory>,

@@ -39,6 +39,8 @@ fn example() -> ModelDescription {
         description: "an example".into(),
         author: "test".into(),
         version: "1".into(),
+        copyright: "Copyright (c) test".into(),
+        license: "MIT".into(),
         generation_tool: "test".into(),
         co_simulation: CoSimulation {
             model_identifier: "Example".into(),

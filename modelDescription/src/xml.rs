@@ -22,6 +22,10 @@ pub struct FmiModelDescription {
     pub author: String,
     #[serde(rename = "@version")]
     pub version: String,
+    #[serde(rename = "@copyright", default)]
+    pub copyright: String,
+    #[serde(rename = "@license", default)]
+    pub license: String,
     #[serde(rename = "@generationTool")]
     pub generation_tool: String,
     #[serde(rename = "@variableNamingConvention")]
@@ -321,6 +325,8 @@ pub fn to_xml_types(description: &ModelDescription, guid: &str) -> FmiModelDescr
         description: description.description.clone(),
         author: description.author.clone(),
         version: description.version.clone(),
+        copyright: description.copyright.clone(),
+        license: description.license.clone(),
         generation_tool: description.generation_tool.clone(),
         variable_naming_convention: "structured".into(),
         number_of_event_indicators: 0,

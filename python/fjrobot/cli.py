@@ -65,8 +65,13 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
                                     "(exact sample-and-hold coupling unless --order delayed).")
     ap.add_argument("--controller", choices=("dafc", "mfpic"), default="dafc", help="the controller FMU (default dafc)")
     ap.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
+    ap.add_argument("--preset", default=None, metavar="NAME",
+                    help="a named parameter set of the loop's SSP: paper (the defaults), stable (the stability "
+                         "analysis's alpha for the robot built), stable-0.2ms (its strictly stable design at h = 0.2 ms, "
+                         "run at that step); --param overrides single values")
     ap.add_argument("--stop-time", type=float, default=15.0, help="simulated time in s (default 15)")
-    ap.add_argument("--step", type=float, default=1e-3, help="communication step h in s (default 0.001)")
+    ap.add_argument("--step", type=float, default=None,
+                    help="communication step h in s (default: the preset's, else 0.001)")
     ap.add_argument("--order", choices=("sample-hold", "delayed"), default="sample-hold",
                     help="exchange order: sample-hold (no delay, default) or delayed (one step, as libcosim)")
     ap.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
@@ -82,7 +87,8 @@ def _simulate(a: argparse.Namespace) -> int:
     from .simulate import simulate
 
     return simulate(a.controller, _fmu_dir(a.fmu_dir), stop_time=a.stop_time, step=a.step, order=a.order,
-                    controller_params=dict(a.param), plant_params=dict(a.plant_param), csv=a.csv, plot=a.plot)
+                    controller_params=dict(a.param), plant_params=dict(a.plant_param), csv=a.csv, plot=a.plot,
+                    preset=a.preset)
 
 
 def _add_build(sub: argparse._SubParsersAction) -> None:

@@ -59,6 +59,7 @@ from .wiring import (
     whole_steps,
 
 )
+from . import presets
 from .ssp import loop_connections, loop_ssp
 
 __all__ = [
@@ -277,7 +278,7 @@ def simulate_loop(
     plant_fmu: str | Path,
     *,
     stop_time: float = 15.0,
-    step: float = 1e-3,
+    step: float | None = None,
     start_time: float = 0.0,
     order: str = "sample-hold",
     trajectory_params: Mapping[str, Any] | None = None,
@@ -291,8 +292,13 @@ def simulate_loop(
     progress_every: int = 100,
     time_grid: str = "float",
     ssp: str | Path | None = None,
+    preset: str | None = None,
 ) -> CosimResult:
     """Run the closed loop from start_time to stop_time with communication step `step`.
+
+    preset: a named parameter set of the SSP ("paper", "stable", "stable-0.2ms"; see presets.py):
+    its controller values under controller_params (an explicit one wins) and its step unless
+    `step` is given. Without a preset the step defaults to 1 ms.
 
     *_params: name -> value, set in initialization mode (Booleans via setBoolean; array values are
     expanded to structured names, see expand_params). phi: None, a constant (scalar or n values)
@@ -310,6 +316,8 @@ def simulate_loop(
         raise CosimError(f"order must be one of {ORDERS}, got {order!r}")
     if time_grid not in ("float", "ns"):
         raise CosimError(f"time_grid must be 'float' or 'ns', got {time_grid!r}")
+    ssp = ssp if ssp is not None else loop_ssp(controller_fmu)
+    controller_params, step = presets.resolve(ssp, preset, controller_params, step)
     t0 = float(start_time)
     h = positive_step(step)
     span = float(stop_time) - t0
@@ -323,7 +331,7 @@ def simulate_loop(
     loop = _Loop(order, t0, h, n_steps, time_grid)
     try:
         loop.load({"trajectory": trajectory_fmu, "controller": controller_fmu, "plant": plant_fmu})
-        loop.wire(ssp if ssp is not None else loop_ssp(controller_fmu), phi, record)
+        loop.wire(ssp, phi, record)
         loop.initialise({"trajectory": trajectory_params, "controller": controller_params, "plant": plant_params},
                         logging_on)
         loop.run(progress, progress_every)

@@ -6,7 +6,9 @@ import sys
 from pathlib import Path
 from typing import Any, Mapping
 
+from . import presets
 from .cosim import CosimError, scenario_fmus, simulate_loop
+from .ssp import loop_ssp
 from .progress import Progress
 
 
@@ -30,19 +32,25 @@ def _plot(res: Any, path: Path, controller: str) -> None:
     plt.close(fig)
 
 
-def simulate(controller: str, fmu_dir: Path, *, stop_time: float, step: float, order: str,
+def simulate(controller: str, fmu_dir: Path, *, stop_time: float, step: float | None, order: str,
              controller_params: Mapping[str, Any], plant_params: Mapping[str, Any],
-             csv: str | None, plot: str | None) -> int:
+             csv: str | None, plot: str | None, preset: str | None = None) -> int:
     """Run the loop; print the largest error per joint; exit status 1 with a message on a bad set-up."""
     missing = [str(p) for p in scenario_fmus(controller, fmu_dir) if not p.is_file()]
     if missing:
         print(f"fjrobot simulate: FMU(s) missing: {', '.join(missing)} (build them with `fjrobot build`)", file=sys.stderr)
         return 1
-    progress = Progress()
-    progress.start(controller)
+    fmus = scenario_fmus(controller, fmu_dir)
     try:
-        res = simulate_loop(*scenario_fmus(controller, fmu_dir), stop_time=stop_time, step=step, order=order,
-                            controller_params=controller_params or None, plant_params=plant_params or None,
+        params, step = presets.resolve(loop_ssp(fmus[1]), preset, controller_params, step)
+    except CosimError as exc:
+        print(f"fjrobot simulate: {exc}", file=sys.stderr)
+        return 1
+    progress = Progress()
+    progress.start(controller + (f" ({preset})" if preset else ""))
+    try:
+        res = simulate_loop(*fmus, stop_time=stop_time, step=step, order=order,
+                            controller_params=params, plant_params=plant_params or None,
                             progress=progress, progress_every=max(1, int(round(0.05 / step))))
     except CosimError as exc:
         print(f"fjrobot simulate: {exc}", file=sys.stderr)

@@ -208,7 +208,10 @@ def test_ssp_structure(controller, tmp_path):
     with zipfile.ZipFile(ssp) as z:
         assert z.testzip() is None
         names = z.namelist()
-        assert sorted(names) == sorted(["SystemStructure.ssd"] + [f"resources/{p.name}" for p in fmus.values()])
+        # the three FMUs and the presets' parameter values (test_presets.py checks those)
+        ssv = [n for n in names if n.startswith("resources/") and n.endswith(".ssv")]
+        assert "resources/paper.ssv" in ssv
+        assert sorted(names) == sorted(["SystemStructure.ssd"] + [f"resources/{p.name}" for p in fmus.values()] + ssv)
         assert names[0] == "SystemStructure.ssd"
         for p in fmus.values():  # the very FMUs the fmpy comparison below runs
             assert z.read(f"resources/{p.name}") == p.read_bytes(), f"{ssp.name} holds a stale {p.name}"

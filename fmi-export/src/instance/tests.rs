@@ -327,3 +327,29 @@ fn status_queries() {
     );
     assert_eq!(i.get_status(StatusKind::DoStepStatus), Status::Discard);
 }
+
+#[test]
+fn numbers_in_messages_are_short_bounds_and_scientific_tolerances() {
+    // A bound of f64::MIN_POSITIVE or f64::MAX used to print all of its ~310 decimal digits.
+    assert_eq!(shortest(f64::MIN_POSITIVE), "2.2250738585072014e-308");
+    assert_eq!(shortest(f64::MAX), "1.7976931348623157e308");
+    assert_eq!(shortest(0.0), "0.0");
+    assert_eq!(shortest(15.0), "15.0");
+    assert_eq!(shortest(f64::INFINITY), "inf");
+    let message = format!(
+        "variable `t_f`: the value {} is outside [{}, {}]",
+        shortest(0.0),
+        shortest(f64::MIN_POSITIVE),
+        shortest(f64::INFINITY)
+    );
+    assert!(message.len() < 80, "{message}");
+
+    let log = Collector::default();
+    let mut i = instance(&log);
+    assert_eq!(i.setup_experiment(Some(-1e-7), 0.0, None), Status::Error);
+    assert!(
+        log.last().contains("the tolerance -1e-7 "),
+        "{}",
+        log.last()
+    );
+}
