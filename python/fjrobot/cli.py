@@ -97,7 +97,8 @@ def _add_build(sub: argparse._SubParsersAction) -> None:
                                     "(needs the checkout and cargo). Options after -- go to build-fmu as they are.")
     ap.add_argument("--out", default=None, help="output folder (default target/fmu of the checkout)")
     ap.add_argument("--robot", default=None, help="robot description TOML for the plant (default the paper's SCARA)")
-    ap.add_argument("--only", default=None, help="build only this FMU (build-fmu's --only)")
+    ap.add_argument("--only", action="append", default=[], metavar="NAME",
+                    help="build only this FMU (Trajectory, Plant, Dafc, Mfpic; repeat for several: build-fmu's --only)")
     ap.add_argument("--no-ssp", action="store_true", help="do not write the closed-loop SSP packages")
     ap.add_argument("extra", nargs="*", help="further build-fmu options, after --")
     ap.set_defaults(func=_build)
@@ -113,8 +114,8 @@ def _build(a: argparse.Namespace) -> int:
     cmd = ["cargo", "run", "--release", "--quiet", "-p", "build-fmu", "--", "--out", str(out)]
     if a.robot:
         cmd += ["--robot", str(Path(a.robot).resolve())]
-    if a.only:
-        cmd += ["--only", a.only]
+    for name in a.only:
+        cmd += ["--only", name]
     if a.no_ssp:
         cmd.append("--no-ssp")
     cmd += a.extra
