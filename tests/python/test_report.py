@@ -114,6 +114,8 @@ def test_full_report_markdown_sections(full_report):
     # a per-joint table per scenario, beside the paper's numbers
     assert md.count("| joint | max abs(e) | signed max e | paper max e |") == 3
     assert "0.049 rad" in md and "-0.069 rad" in md and "0.25 rad" in md  # the paper's values quoted
+    # ... with a word that this run is shorter than the paper's 15 s: in the header and per scenario
+    assert md.count(f"This run stops at {STOP:g} s, before the paper's 15 s") == 1 + 3
     # wall times reported
     assert "wall time" in md
     for sc in ("S1", "S1-stable", "S2"):
@@ -379,3 +381,24 @@ def test_report_numbers_unchanged_by_the_package_split(report_2s):
         if d["name"] == STRICT_NAME and got["params"] != d["params"]:
             continue  # the live analysis at 0.2 ms designs another alpha: a change of the analysis
         assert_same_numbers(d, {k: got[k] for k in d}, d["name"])
+
+
+def test_report_refuses_a_plant_that_is_not_the_papers_robot_at_once(tmp_path):
+    """A plant built for another robot (examples/two_link.toml): the paper report does not apply;
+    it exits 2 at once with a message naming the robot, before any analysis or run."""
+    import time
+
+    if shutil.which("cargo") is None:
+        pytest.skip("cargo is not on PATH")
+    fmu = tmp_path / "fmu"
+    build = subprocess.run(["cargo", "run", "--release", "-q", "-p", "build-fmu", "--", "--robot",
+                            str(REPO / "examples" / "two_link.toml"), "--out", str(fmu), "--only", "Plant"],
+                           cwd=REPO, capture_output=True, text=True, timeout=900)
+    assert build.returncode == 0, build.stderr[-2000:]
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "fjrobot.cli", "report", "--fmu-dir", str(fmu), "--out",
+                           str(tmp_path / "report")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "built for the robot 'TwoLink' (2 joints), not the paper's SCARA" in proc.stderr
+    assert time.perf_counter() - t0 < 30
+    assert not (tmp_path / "report" / "report.md").exists()

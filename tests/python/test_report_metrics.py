@@ -98,6 +98,8 @@ def test_scenario_table_prints_the_numbers_and_the_ratio_to_the_paper(metrics):
     assert c1[12:] == ["1 (50.0 %)", "0.5"]
     c2 = [c.strip() for c in rows[1].strip("|").split("|")]
     assert c2[3:5] == ["-0.069 m", num(0.6 / 0.069, 3) + "×"]
+    # the synthetic run is shorter than the paper's 15 s: the section says so
+    assert f"This run stops at {res.time[-1]:g} s, before the paper's 15 s" in md
     assert c2[12:] == ["0 (0.0 %)", "—"]
 
 

@@ -22,6 +22,7 @@ from .fmt import jsonable, num, table
 from .metrics import joint_metrics
 from .modelvars import joint_units, model_vars, start_value, voltage_limits
 from .paper import PAPER, SCENARIOS, STRICT_JSON
+from .robot_check import refusal, short_run_note
 from .runs import Diagnostic, Run, diagnostic_runs, holding_point, run_one, strict_design_diagnostic
 from .sections import comparison_section, diagnostics_section, scenario_section, stability_section
 from .stability import StabilityInfo, run_stability
@@ -45,6 +46,7 @@ class Job:
     common_files: list[str] = field(default_factory=list)
     diffs: list[dict[str, Any]] = field(default_factory=list)
     wall0: float = field(default_factory=_time.perf_counter)
+    robot_file: Path | None = None
 
     @property
     def n(self) -> int:
@@ -59,7 +61,8 @@ def _stability(job: Job, requested: list[str]) -> None:
     a = job.args
     if a.no_stability or not ("S1-stable" in requested or "S1" in requested or a.stability_json):
         return
-    st = run_stability(job.out, Path(a.stability_json) if a.stability_json else None, n=job.n, note=job.note)
+    st = run_stability(job.out, Path(a.stability_json) if a.stability_json else None, n=job.n, note=job.note,
+                       robot=job.robot_file)
     job.note(f"== stability analysis: {'ok' if st.ok else ('no stable design' if st.ran else 'FAILED')}"
              + (f" (paper rho {st.paper_spectral_radius})" if st.ran else "")
              + (f", design alpha {st.design_alpha}" if st.ok else f": {st.message}"))
@@ -139,6 +142,7 @@ def _markdown(job: Job, now: str, exit_code: int) -> str:
         f"Generated {now} by `fjrobot report` from the FMUs in `{job.fmu_dir}` "
         f"(stop time {a.stop_time:g} s, h = {a.step * 1e3:g} ms). Every number below was computed by this run; "
         "the paper's values are quoted beside them from its section 4.", "",
+        *([f"**{short_run_note(a.stop_time)}**", ""] if short_run_note(a.stop_time) else []),
         "## Runs", "",
         table(["scenario", "controller", "status", "wall time (s)", "note"],
               [[nm, r.scenario.controller.upper(), r.status, num(r.wall_time, 4), r.reason or ""]
@@ -204,9 +208,14 @@ def run_report(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     paths = fmu_paths(args.fmu_dir)
+    why, robot_file = refusal(paths["plant"], out)
+    if why is not None:
+        print(f"fjrobot report: {why}", file=sys.stderr)
+        return 2
     plant_vars = model_vars(paths["plant"]) if paths["plant"].is_file() else {}
     n = len([nm for nm in plant_vars if nm.startswith("q[")]) or 4
-    job = Job(args, out, Path(args.fmu_dir), paths, Progress(), plant_vars, joint_units(plant_vars, n))
+    job = Job(args, out, Path(args.fmu_dir), paths, Progress(), plant_vars, joint_units(plant_vars, n),
+              robot_file=robot_file)
     _stability(job, requested)
     for name in requested:
         _scenario(job, name)

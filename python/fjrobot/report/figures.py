@@ -139,15 +139,19 @@ def comparison_figure(runs: Sequence[Run], out: Path, units: Sequence[str], file
         for r in ok:
             res = r.result
             e = res.vector("trajectory", "q_ref")[:, j] - res.vector("plant", "q")[:, j]
-            ax.plot(res.time, e, lw=0.8, label=r.scenario.name)
+            # |e| on a log scale: S2's fall of joint 3 (tens of metres) and the DAFC's
+            # hundredths stay readable in one panel; e = 0 (the start) is left out
+            ax.plot(res.time, abs(e), lw=0.8, label=r.scenario.name)
+        ax.set_yscale("log", nonpositive="mask")
+        ax.grid(alpha=0.3, which="both")
         ax.set_title(f"joint {j + 1}")
-        ax.set_ylabel(f"e{j + 1} ({units[j]})")
+        ax.set_ylabel(f"abs(e{j + 1}) ({units[j]}, log)")
         if j // cols == rows - 1 or j + cols >= n:
             ax.set_xlabel("time t (s)")
         if j == 0:
             ax.legend(fontsize=8)
     for j in range(n, rows * cols):
         axes[j // cols][j % cols].set_visible(False)
-    fig.suptitle("Tracking errors of all scenarios on the same plant and trajectory")
+    fig.suptitle("Tracking errors abs(q_ref − q) of all scenarios on the same plant and trajectory (log scale)")
     _save(fig, out / "compare_errors.png", files)
     plt.close(fig)

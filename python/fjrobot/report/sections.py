@@ -7,6 +7,7 @@ from typing import Any, Mapping, Sequence
 
 from .fmt import complex_str, jsonable, num, ratio_text, table
 from .paper import PAPER, PAPER_ALPHA
+from .robot_check import short_run_note
 from .runs import Diagnostic, Run
 from .stability import StabilityInfo
 
@@ -27,7 +28,10 @@ def scenario_section(run: Run, units: Sequence[str]) -> str:
         P = run.extra["P"]
         lines += ["Lyapunov solution of (28) as the DAFC FMU computed it (calculated parameters): "
                   + ", ".join(f"{k} = {num(v, 6)}" for k, v in P.items()) + ".", ""]
+    short = short_run_note(float(res.time[-1]))
     paper = PAPER.get(sc.name, {})
+    if short and paper:
+        lines += [f"**{short}**", ""]
     pe = paper.get("max_e")
     pi = paper.get("max_i")
     header = ["joint", "max abs(e)", "signed max e", "paper max e", "ratio", "t at max (s)", "RMS e",

@@ -210,10 +210,10 @@ def parse_stability(doc: Any, n: int = 4) -> StabilityInfo:
 
 def run_stability(out_dir: Path, json_path: Path | None = None, timeout: float = 1800.0,
                   n: int = 4, note: Callable[[str], None] = print, step: float | None = None,
-                  name: str = "stability.json") -> StabilityInfo:
+                  name: str = "stability.json", robot: Path | None = None) -> StabilityInfo:
     """Run `cargo run --release -q -p stability -- --json FILE [--step H]` from the repo root
     (unless json_path is given: then just read that file) and adapt its output. FILE is
-    out_dir/name; a stale copy from an earlier report is removed first, so a failed run can
+    out_dir/name (robot: the robot file to analyse, default the paper's SCARA); a stale copy from an earlier report is removed first, so a failed run can
     never be read as this one's result."""
     target = out_dir / name
     cmd: list[str] = []
@@ -222,6 +222,8 @@ def run_stability(out_dir: Path, json_path: Path | None = None, timeout: float =
         cmd = ["cargo", "run", "--release", "-q", "-p", "stability", "--", "--json", str(target.resolve())]
         if step is not None:
             cmd += ["--step", repr(float(step))]
+        if robot is not None:  # the robot of the plant under test (report.robot_check)
+            cmd += ["--robot", str(Path(robot).resolve())]
         target.unlink(missing_ok=True)
         note("== stability analysis: " + " ".join(cmd))
         try:
