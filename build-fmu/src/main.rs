@@ -14,6 +14,8 @@
 //! them.
 #![forbid(unsafe_code)]
 
+mod docs;
+mod icon;
 mod interface;
 mod presets;
 mod ssp;
@@ -218,6 +220,12 @@ fn add_file(
     Ok(())
 }
 
+/// The reference figure of the documentation: the paper's loop, so only for the paper's SCARA.
+fn reference_figure(robot_toml: &str) -> Option<PathBuf> {
+    (robot_toml == flexible_robot::description::SCARA_TOML)
+        .then(|| workspace_root().join("docs").join("s1-stable-errors.png"))
+}
+
 /// A packaged FMU: where it is and the model description it holds.
 struct Packaged {
     path: PathBuf,
@@ -255,6 +263,15 @@ fn package(fmu: &Fmu, robot_toml: &str, target: &Path, out: &Path) -> Result<Pac
         });
     }
 
+    docs::write(
+        &stage,
+        fmu.model_identifier,
+        reference_figure(robot_toml).as_deref(),
+    )
+    .map_err(|e| Failure::Describe {
+        fmu: fmu.model_identifier.into(),
+        message: e.to_string(),
+    })?;
     let library = release.join(format!("lib{}.so", fmu.crate_name.replace('-', "_")));
     let fmu_path = out.join(format!("{}.fmu", fmu.model_identifier));
     // Written beside the target and renamed at the end: a reader never sees half a zip.
@@ -272,6 +289,13 @@ fn package(fmu: &Fmu, robot_toml: &str, target: &Path, out: &Path) -> Result<Pac
         &mut zip,
         &stage.join("modelDescription.xml"),
         "modelDescription.xml",
+        options,
+        &fmu_path,
+    )?;
+    add_file(
+        &mut zip,
+        &stage.join("model.png"),
+        "model.png",
         options,
         &fmu_path,
     )?;
