@@ -87,6 +87,7 @@ from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 
+from . import presets
 from .cosim import CosimResult, scenario_fmus
 from .ssp import loop_connections, loop_ssp
 from .wiring import (
@@ -163,7 +164,7 @@ def simulate_loop_ecos(
     plant_fmu: str | Path,
     *,
     stop_time: float = 15.0,
-    step: float = 1e-3,
+    step: float | None = None,
     trajectory_params: Mapping[str, Any] | None = None,
     controller_params: Mapping[str, Any] | None = None,
     plant_params: Mapping[str, Any] | None = None,
@@ -173,6 +174,7 @@ def simulate_loop_ecos(
     log_level: str = "warn",
     check_fmi_status: bool = True,
     ssp: str | Path | None = None,
+    preset: str | None = None,
 ) -> CosimResult:
     """Run the closed loop in ecos from 0 to stop_time with communication step `step`.
 
@@ -188,10 +190,15 @@ def simulate_loop_ecos(
     temporary file while ecos runs, and any fmi2Error/fmi2Fatal/fmi2Discard line raises
     CosimError; the captured output, less ecos's debug lines, is written back to stdout. With
     False, nothing is redirected and `log_level` applies.
+
+    preset: a named parameter set of the SSP (presets.py), as in cosim.simulate_loop: its values
+    under controller_params, its step unless `step` is given (default 1 ms).
     """
     from ecospy import EcosLib
 
     EcosLib.set_log_level("debug" if check_fmi_status else log_level)
+    ssp = ssp if ssp is not None else loop_ssp(controller_fmu)
+    controller_params, step = presets.resolve(ssp, preset, controller_params, step)
     h = positive_step(step)
     n_steps = whole_steps(float(stop_time), h)
     if n_steps is None or n_steps < 1:

@@ -55,6 +55,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from . import presets
 from .cosim import CosimResult, scenario_fmus
 from .ssp import loop_connections, loop_ssp
 from .wiring import ROLES, CosimError, ModelDesc, settable_values
@@ -99,7 +100,7 @@ def simulate_loop_libcosim(
     plant_fmu: str | Path,
     *,
     stop_time: float = 15.0,
-    step: float = 1e-3,
+    step: float | None = None,
     trajectory_params: Mapping[str, Any] | None = None,
     controller_params: Mapping[str, Any] | None = None,
     plant_params: Mapping[str, Any] | None = None,
@@ -107,15 +108,21 @@ def simulate_loop_libcosim(
     chunk_steps: int = 500,
     log_level: str = "WARNING",
     ssp: str | Path | None = None,
+    preset: str | None = None,
 ) -> CosimResult:
     """Run the closed loop in libcosim from 0 to stop_time with communication step `step`.
 
     Returns a CosimResult (order "libcosim") with every Real variable of the three FMUs, keys as
     in cosim.py. progress(t, t_stop) is called between chunks of `chunk_steps` steps (the loop
     itself runs inside libcosim: cosim_execution_simulate_until).
+
+    preset: a named parameter set of the SSP (presets.py), as in cosim.simulate_loop: its values
+    under controller_params, its step unless `step` is given (default 1 ms).
     """
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    ssp = ssp if ssp is not None else loop_ssp(controller_fmu)
+    controller_params, step = presets.resolve(ssp, preset, controller_params, step)
 
     log_output_level(getattr(CosimLogLevel, log_level))
     h_ns, n_steps = _steps_ns(step, stop_time)
@@ -313,7 +320,7 @@ def run_scenario_libcosim(controller: str = "dafc", fmu_dir: str | Path | None =
 
 
 def _main(argv: Sequence[str] | None = None) -> int:
-    """python -m fjrobot.libcosim [--fmu-dir D] [--controller dafc|mfpic] [--stop-time T] [--step H]
+    """python -m fjrobot.libcosim [--fmu-dir D] [--controller dafc|mfpic] [--stop-time T] [--step H] [--preset NAME]
     [--trajectory-params JSON] [--controller-params JSON] [--plant-params JSON] [--npz FILE]:
     run the loop in libcosim (in its own process, as the tests and the bench do) and print the
     wall times as JSON; --npz also saves time and every value."""
@@ -324,7 +331,8 @@ def _main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--fmu-dir", default=None)
     ap.add_argument("--controller", default="dafc", choices=("dafc", "mfpic"))
     ap.add_argument("--stop-time", type=float, default=15.0)
-    ap.add_argument("--step", type=float, default=1e-3)
+    ap.add_argument("--step", type=float, default=None, help="default: the preset's, else 0.001")
+    ap.add_argument("--preset", default=None, help="a named parameter set of the SSP (paper, stable, stable-0.2ms)")
     ap.add_argument("--trajectory-params", default=None, help="JSON object")
     ap.add_argument("--controller-params", default=None, help="JSON object")
     ap.add_argument("--plant-params", default=None, help="JSON object")
@@ -334,7 +342,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
     res = run_scenario_libcosim(
         a.controller, a.fmu_dir, stop_time=a.stop_time, step=a.step,
         trajectory_params=js(a.trajectory_params), controller_params=js(a.controller_params),
-        plant_params=js(a.plant_params),
+        plant_params=js(a.plant_params), preset=a.preset,
     )
     if a.npz:
         np.savez(a.npz, time=res.time, **{"v:" + k: v for k, v in res.values.items()})

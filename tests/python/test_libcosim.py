@@ -41,10 +41,13 @@ def _needs(*keys):
     return pytest.mark.skipif(bool(missing), reason=f"FMUs missing in {PATHS['plant'].parent}: {missing}")
 
 
-def run_libcosim(tmp_path: Path, fmu_dir: Path, ctrl: str, stop: float, step: float = 1e-3, **params) -> tuple:
+def run_libcosim(tmp_path: Path, fmu_dir: Path, ctrl: str, stop: float, step: float = 1e-3, preset=None,
+                 **params) -> tuple:
     npz = tmp_path / f"libcosim-{ctrl}-{len(list(tmp_path.iterdir()))}.npz"
     cmd = [sys.executable, "-m", "fjrobot.libcosim", "--fmu-dir", str(fmu_dir), "--controller", ctrl,
            "--stop-time", repr(stop), "--step", repr(step), "--npz", str(npz)]
+    if preset:
+        cmd += ["--preset", preset]
     for role in ("trajectory", "controller", "plant"):
         if params.get(role):
             cmd += [f"--{role}-params", json.dumps(params[role])]
@@ -55,10 +58,11 @@ def run_libcosim(tmp_path: Path, fmu_dir: Path, ctrl: str, stop: float, step: fl
     return load_npz(npz), info
 
 
-def run_fmpy(fmu_dir: Path, ctrl: str, stop: float, step: float = 1e-3, order="delayed", time_grid="ns", **params):
+def run_fmpy(fmu_dir: Path, ctrl: str, stop: float, step: float = 1e-3, order="delayed", time_grid="ns", preset=None,
+             **params):
     p = fmu_paths(fmu_dir)
     return simulate_loop(p["trajectory"], p[ctrl], p["plant"], stop_time=stop, step=step, order=order,
-                         time_grid=time_grid, trajectory_params=params.get("trajectory"),
+                         time_grid=time_grid, preset=preset, trajectory_params=params.get("trajectory"),
                          controller_params=params.get("controller"), plant_params=params.get("plant"))
 
 
@@ -85,6 +89,8 @@ CASES = {
     "dafc-nontrivial-start": ("dafc", {"controller": {"yhat0": (np.arange(1, 37).reshape(4, 9) * 0.1).tolist()},
                                        "plant": {"q0": [0.1, 0.2, 0.05, 0.3]}}),
     "mfpic-equilibrium-start": ("mfpic", {"plant": {"start_at_equilibrium": True}}),
+    # the SSP's stable preset (presets.py), read by both masters from the same .ssv
+    "dafc-stable-preset": ("dafc", {"preset": "stable"}),
 }
 
 
