@@ -190,9 +190,7 @@ def simulate_loop_ecos(
     temporary file while ecos runs, and any fmi2Error/fmi2Fatal/fmi2Discard line raises
     CosimError; the captured output, less ecos's debug lines, is written back to stdout. With
     False, nothing is redirected and `log_level` applies.
-
-    preset: a named parameter set of the SSP (presets.py), as in cosim.simulate_loop: its values
-    under controller_params, its step unless `step` is given (default 1 ms).
+    preset: a parameter set of the SSP, as in cosim.simulate_loop.
     """
     from ecospy import EcosLib
 
