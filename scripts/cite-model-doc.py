@@ -64,7 +64,9 @@ RULES: list[tuple[re.Pattern[str], str]] = [
     (re.compile(r"\(SPEC(?:\.md)?\)"), f"({DOC})"),
     (re.compile(r"\bthe SPEC(?:\.md)?\b"), DOC),
     (re.compile(r"\bSPEC\.md\b"), DOC),
-    (re.compile(r"\bSPEC\b"), DOC),  # any other mention; `SPEC_DEFAULTS` (an identifier) does not match
+    # Any other mention. Not matched: the identifier `SPEC_DEFAULTS`, and the quoted word "SPEC"
+    # alone, which is a test's check that a description does not cite it, not a citation.
+    (re.compile(r"(?<![\"'])\bSPEC\b(?![\"'])"), DOC),
 ]
 
 

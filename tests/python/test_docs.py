@@ -31,7 +31,8 @@ HEADING = re.compile(r"^(#{2,6})\s+(\d+(?:\.\d+)*)\.?\s+\S", re.MULTILINE)
 CITATION = re.compile(
     r"docs/MODEL\.md(?:\s|//!|///|//|#)*((?:§\d+(?:\.\d+)*(?:\s*(?:,|/|-|–|and|or)\s*)?)+)")
 SECTION_REF = re.compile(r"§(\d+(?:\.\d+)*)")
-SPEC_WORD = re.compile(r"\bSPEC\b")
+# "SPEC" as a word; the quoted word alone ('"SPEC"') is a check that something does not cite it.
+SPEC_WORD = re.compile(r"(?<![\"'])\bSPEC\b(?![\"'])")
 SHARED_LINK = re.compile(r"(?<![\w-])shared/")
 
 
@@ -151,12 +152,14 @@ def test_rewriting_script_is_idempotent_and_keeps_lines():
         '         Ia(0) = r g(q0)/Km",\n'
         'as fixed by the project\'s SPEC.md\nsection 2. See [`SPEC.md`](../shared/SPEC.md), the SPEC.\n'
         'const SPEC_DEFAULTS: u8 = 0;\n'
+        'assert!(!v.description.contains("SPEC"));\n'
     )
     once = script.rewrite(sample)
     assert script.rewrite(once) == once
     assert once.count("\n") == sample.count("\n")
     assert not SPEC_WORD.search(once) and "shared/" not in once
     assert "SPEC_DEFAULTS" in once
+    assert 'assert!(!v.description.contains("SPEC"));' in once
     assert '"Measured velocity q\'; e\' = dq_ref - dq [docs/MODEL.md §2]"' in once
     assert '"Error scaling s_e, E = e / s_e; positive [docs/MODEL.md §4, interpretation]"' in once
     assert 'Ia(0) = r g(q0)/Km [docs/MODEL.md §1.3]"' in once
