@@ -619,6 +619,14 @@ impl Dafc {
         Ok(())
     }
 
+    /// A controller built from `params` and set to a saved `state` (an FMU state being
+    /// restored): [`Dafc::new`] then [`Dafc::restore`].
+    pub fn restored(params: DafcParams, state: &DafcState) -> Result<Self, Error> {
+        let mut controller = Self::new(params)?;
+        controller.restore(state)?;
+        Ok(controller)
+    }
+
     /// The state to save (`fmi2GetFMUstate`).
     pub fn state(&self) -> &DafcState {
         &self.state

@@ -433,6 +433,14 @@ impl Mfpic {
         Ok(())
     }
 
+    /// A controller built from `params` and set to a saved `state` (an FMU state being
+    /// restored): [`Mfpic::new`] then [`Mfpic::restore`].
+    pub fn restored(params: MfpicParams, state: &MfpicState) -> Result<Self, Error> {
+        let mut controller = Self::new(params)?;
+        controller.restore(state)?;
+        Ok(controller)
+    }
+
     /// The state to save (`fmi2GetFMUstate`).
     pub fn state(&self) -> &MfpicState {
         &self.state

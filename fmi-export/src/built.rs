@@ -22,6 +22,33 @@ pub trait Rebuild {
     fn rebuild(saved: Self::Saved) -> Result<Self::Part, ModelError>;
 }
 
+/// Implements [`Rebuild`] for a model whose part is saved as what it was built from plus its
+/// state, the usual case for a controller: `save` stores `(part.params().clone(),
+/// part.state().clone())` and `rebuild` calls `Part::restored(params, &state)` (which must build
+/// and validate again, then restore the state bit for bit), its error mapped to a
+/// [`ModelError`] by `map_error`.
+///
+/// ```ignore
+/// fmi_export::rebuild_from_params_and_state!(DafcFmu, Dafc, (DafcParams, DafcState), ModelError::model);
+/// ```
+#[macro_export]
+macro_rules! rebuild_from_params_and_state {
+    ($model:ty, $part:ty, ($params:ty, $state:ty), $map_error:expr) => {
+        impl $crate::Rebuild for $model {
+            type Part = $part;
+            type Saved = ($params, $state);
+
+            fn save(part: &$part) -> Self::Saved {
+                (part.params().clone(), part.state().clone())
+            }
+
+            fn rebuild((params, state): Self::Saved) -> Result<$part, $crate::ModelError> {
+                <$part>::restored(params, &state).map_err($map_error)
+            }
+        }
+    };
+}
+
 /// A model's initialized part: none before [`Model::initialize`](crate::Model::initialize).
 /// Serializes as `Option<R::Saved>`.
 pub struct Built<R: Rebuild>(Option<R::Part>);

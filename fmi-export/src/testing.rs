@@ -36,6 +36,34 @@ pub fn variable<'a>(description: &'a ModelDescription, name: &str) -> &'a Scalar
         .unwrap_or_else(|| panic!("no variable {name}"))
 }
 
+/// Checks what a tool's user reads in a model description: every variable has a description,
+/// none cites "SPEC", and every unit is one the unit grammar accepts (Modelica's).
+pub fn assert_descriptions_and_units(description: &ModelDescription) {
+    for v in &description.variables {
+        assert!(
+            !v.description.trim().is_empty(),
+            "{}: no description",
+            v.name
+        );
+        assert!(
+            !v.description.contains("SPEC"),
+            "{}: {}",
+            v.name,
+            v.description
+        );
+        if let Kind::Real {
+            unit: Some(unit), ..
+        } = &v.kind
+        {
+            assert!(
+                model_description::base_unit(unit).is_some(),
+                "{}: unit `{unit}` is not in Modelica's unit grammar",
+                v.name
+            );
+        }
+    }
+}
+
 /// The start value and unit of the Real variable `name` of `M` with configuration `config`.
 pub fn real_start_and_unit<M: Model>(
     config: &M::Config,
@@ -46,6 +74,18 @@ pub fn real_start_and_unit<M: Model>(
         Kind::Real { start, unit, .. } => (*start, unit.clone()),
         _ => panic!("{name} is not a Real variable"),
     }
+}
+
+/// A fresh instance of `M` with its default configuration and the model description it was
+/// checked against, logging to `log`.
+fn instantiate<M: Model>(log: Box<dyn Log>) -> (Instance<M>, ModelDescription) {
+    let config = M::configure(None).expect("default configuration");
+    let description = crate::model_description::<M>(&config);
+    let guid = description.guid().expect("guid");
+    let instance =
+        Instance::<M>::instantiate("test", FmuType::CoSimulation, &guid, None, false, log)
+            .unwrap_or_else(|e| panic!("instantiate: {e}"));
+    (instance, description)
 }
 
 /// An instance of `M` with its default configuration, in initialization mode (experiment set up
@@ -59,19 +99,8 @@ pub struct NamedInstance<M: Model> {
 
 impl<M: Model> NamedInstance<M> {
     pub fn new() -> Self {
-        let config = M::configure(None).expect("default configuration");
-        let description = crate::model_description::<M>(&config);
-        let guid = description.guid().expect("guid");
         let log = LogCollector::default();
-        let mut instance = Instance::<M>::instantiate(
-            "test",
-            FmuType::CoSimulation,
-            &guid,
-            None,
-            false,
-            Box::new(log.clone()),
-        )
-        .unwrap_or_else(|e| panic!("{e}"));
+        let (mut instance, description) = instantiate::<M>(Box::new(log.clone()));
         assert_eq!(instance.setup_experiment(None, 0.0, None), Status::Ok);
         assert_eq!(instance.enter_initialization_mode(), Status::Ok);
         let refs = description
@@ -116,6 +145,13 @@ impl<M: Model> NamedInstance<M> {
     /// Sets `name` (asserting `fmi2OK`).
     pub fn set(&mut self, name: &str, value: f64) {
         assert_eq!(self.try_set(name, value), Status::Ok, "set {name}");
+    }
+
+    /// Sets each `(name, value)`, in order (asserting `fmi2OK`).
+    pub fn set_all(&mut self, values: &[(&str, f64)]) {
+        for &(name, value) in values {
+            self.set(name, value);
+        }
     }
 }
 
@@ -170,9 +206,7 @@ pub struct StepLoop<M: Model> {
 impl<M: Model> StepLoop<M> {
     /// Instantiates and initializes `M` with its defaults.
     pub fn new(step_size: f64) -> Self {
-        let config = M::configure(None).expect("default configuration");
-        let description = crate::model_description::<M>(&config);
-        let guid = description.guid().expect("guid");
+        let (mut instance, description) = instantiate::<M>(Box::new(PanicOnLog));
         let reals = |causality| -> Vec<u32> {
             description
                 .variables
@@ -182,15 +216,6 @@ impl<M: Model> StepLoop<M> {
                 .collect()
         };
         let (inputs, outputs) = (reals(Causality::Input), reals(Causality::Output));
-        let mut instance = Instance::<M>::instantiate(
-            "test",
-            FmuType::CoSimulation,
-            &guid,
-            None,
-            false,
-            Box::new(PanicOnLog),
-        )
-        .expect("instantiate");
         assert_eq!(instance.enter_initialization_mode(), Status::Ok);
         assert_eq!(instance.exit_initialization_mode(), Status::Ok);
         StepLoop {

@@ -278,29 +278,21 @@ impl Layout {
     }
 }
 
-/// The `Dafc` FMU: the variable layout and, once initialized, the controller.
+/// The `Dafc` FMU: the variable layout and, once initialized, the n joint controllers.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct DafcFmu {
     layout: Layout,
     controller: Built<DafcFmu>,
 }
 
-/// An FMU state stores the controller as the parameters it was built with and its state;
-/// restoring rebuilds it (re-validating the parameters) and restores the state bit for bit.
-impl Rebuild for DafcFmu {
-    type Part = Dafc;
-    type Saved = (DafcParams, DafcState);
-
-    fn save(controller: &Dafc) -> Self::Saved {
-        (controller.params().clone(), controller.state().clone())
-    }
-
-    fn rebuild((params, state): Self::Saved) -> Result<Dafc, ModelError> {
-        let mut controller = Dafc::new(params).map_err(ModelError::model)?;
-        controller.restore(&state).map_err(ModelError::model)?;
-        Ok(controller)
-    }
-}
+// An FMU state keeps the gains the DAFC was built with and its ∫e, ŷ and inputs per joint;
+// restoring solves (28) again from the gains (re-validating them) and sets ∫e and ŷ bit for bit.
+fmi_export::rebuild_from_params_and_state!(
+    DafcFmu,
+    Dafc,
+    (DafcParams, DafcState),
+    ModelError::model
+);
 
 impl DafcFmu {
     /// Hands every joint's inputs, as the FMI values stand, to the controller.

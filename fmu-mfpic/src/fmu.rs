@@ -360,29 +360,17 @@ fn fmu_error(error: Error) -> ModelError {
     }
 }
 
-/// The `Mfpic` FMU: the variable layout and, once initialized, the controller.
+/// The `Mfpic` FMU: its variables and, from initialization on, the fuzzy PI with its inner
+/// torque loop.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct MfpicFmu {
     layout: Layout,
     controller: Built<MfpicFmu>,
 }
 
-/// An FMU state stores the controller as the parameters it was built with and its state;
-/// restoring rebuilds it (re-validating the parameters) and restores the state bit for bit.
-impl Rebuild for MfpicFmu {
-    type Part = Mfpic;
-    type Saved = (MfpicParams, MfpicState);
-
-    fn save(controller: &Mfpic) -> Self::Saved {
-        (controller.params().clone(), controller.state().clone())
-    }
-
-    fn rebuild((params, state): Self::Saved) -> Result<Mfpic, ModelError> {
-        let mut controller = Mfpic::new(params).map_err(fmu_error)?;
-        controller.restore(&state).map_err(fmu_error)?;
-        Ok(controller)
-    }
-}
+// An FMU state keeps the MFPIC's constants and, per joint, the torque command tau_d = u_k with
+// the inputs last set; restoring checks the constants again.
+fmi_export::rebuild_from_params_and_state!(MfpicFmu, Mfpic, (MfpicParams, MfpicState), fmu_error);
 
 impl MfpicFmu {
     /// Hands every joint's inputs, as the FMI values stand, to the controller.

@@ -124,14 +124,18 @@ def drive(slave: Slave, q_ref, dq_ref, q, dq):
     vr = slave.vr
     in_vrs = [vr[n] for b in ("q_ref", "dq_ref", "q", "dq") for n in names(b)]
     out_vrs = [vr[n] for n in names("v") + names("e") + YHAT]
+    state_vrs = [vr[n] for n in names("int_e") + names("de")]
     n = q_ref.shape[0]
     v, e, yhat = np.zeros((n, N_J)), np.zeros((n, N_J)), np.zeros((n, N_J, 9))
+    int_e, de = np.zeros((n, N_J)), np.zeros((n, N_J))
     for k in range(n):
         slave.s.setReal(in_vrs, list(np.concatenate([q_ref[k], dq_ref[k], q[k], dq[k]])))
         o = np.array(slave.s.getReal(out_vrs))
         v[k], e[k], yhat[k] = o[:N_J], o[N_J : 2 * N_J], o[2 * N_J :].reshape(N_J, 9)
+        o = np.array(slave.s.getReal(state_vrs))
+        int_e[k], de[k] = o[:N_J], o[N_J:]
         slave.s.doStep(currentCommunicationPoint=k * H, communicationStepSize=H)
-    return {"v": v, "e": e, "yhat": yhat}
+    return {"v": v, "e": e, "yhat": yhat, "int_e": int_e, "de": de}
 
 
 def assert_within(actual, expected, name, tol=TOL):
@@ -198,6 +202,12 @@ def test_recorded_inputs_match_transcription(fmu, params):
     assert_within(got["yhat"], ref["yhat"], "yhat")
     # yhat did adapt, by volts, so the comparison is not trivially about zeros.
     assert np.abs(got["yhat"]).max() > 10.0
+    # de = dq_ref - dq at t_k; int_e = the forward-Euler integral of e as it stands at t_k
+    # (0 at t_0, h e_0 + ... + h e_(k-1) at t_k).
+    assert_within(got["de"], dq_ref - dq, "de")
+    int_e = np.vstack([np.zeros(N_J), np.cumsum(H * ref["e"][:-1], axis=0)])
+    assert_within(got["int_e"], int_e, "int_e")
+    assert np.abs(int_e).max() > 1e-2
 
 
 def test_one_step_delay_is_a_different_sequence(fmu):
@@ -333,11 +343,13 @@ def test_declared_dependencies_are_decentralized(fmu):
         attr = u.get("dependencies")
         assert attr is not None, f"{name_of[int(u.get('index'))]}: no dependencies attribute (= all inputs)"
         deps[name_of[int(u.get("index"))]] = {name_of[int(d)] for d in attr.split()}
-    expected_outputs = set(names("v") + names("e") + YHAT)
+    expected_outputs = set(names("v") + names("e") + YHAT + names("int_e") + names("de"))
     assert set(deps) == expected_outputs
     for i in range(1, N_J + 1):
         assert deps[f"v[{i}]"] == {f"q_ref[{i}]", f"dq_ref[{i}]", f"q[{i}]", f"dq[{i}]"}
         assert deps[f"e[{i}]"] == {f"q_ref[{i}]", f"q[{i}]"}
+        assert deps[f"de[{i}]"] == {f"dq_ref[{i}]", f"dq[{i}]"}
+        assert deps[f"int_e[{i}]"] == set()
         for l in range(1, 10):
             assert deps[f"yhat[{i},{l}]"] == set()
     initial = {name_of[int(u.get("index"))] for u in root.find("ModelStructure").find("InitialUnknowns")}

@@ -101,7 +101,9 @@ def accumulated_clock(n: int, h: float) -> np.ndarray:
 
 
 def e_keys(res) -> list[str]:
-    return [k for k in res.values if k.startswith("controller.e[")]
+    """The recorded controller outputs with direct feedthrough that no connection reads (the
+    DAFC's e and de), which ecos reads after setting the inputs."""
+    return [k for k in res.values if k.startswith(("controller.e[", "controller.de["))]
 
 
 # ---------------------------------------------------------------------------------------------

@@ -297,10 +297,13 @@ def test_torque_command_is_rate_limited(fmu):
         for k in range(15000):
             slave.s.doStep(k * H, H)
         tau_d = slave.get(names("tau_d"))
+        rate_max = slave.get(names("tau_d_rate_max"))
     finally:
         slave.close()
     bound = np.array(tr.PAPER_KP) + np.array(tr.PAPER_KI)  # G0 = s_e = s_r = 1
     np.testing.assert_allclose(tau_d, 15.0 * bound, rtol=1e-9)
+    # The FMU states the bound itself, as the calculated parameter tau_d_rate_max[i].
+    np.testing.assert_allclose(rate_max, bound, rtol=1e-15)
     gravity_load_3 = (2.35 + 0.38) * 9.81
     assert tau_d[2] == pytest.approx(6.3, rel=1e-9) and tau_d[2] < 0.25 * gravity_load_3
 

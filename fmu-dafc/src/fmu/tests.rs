@@ -4,7 +4,9 @@
 use controllers::dafc::{FALLBACK_ALPHA, solve_lyapunov};
 use fmi_export::Status;
 use fmi_export::description::{Causality, Initial};
-use fmi_export::testing::{NamedInstance, assert_rejected, real_start_and_unit, variable};
+use fmi_export::testing::{
+    NamedInstance, assert_descriptions_and_units, assert_rejected, real_start_and_unit, variable,
+};
 
 use super::*;
 
@@ -34,28 +36,27 @@ fn interface_is_decentralized_with_the_declared_dependencies() {
             assert!(list[index(&format!("yhat[{i},{l}]"))].depends_on.is_empty());
         }
     }
-    let unit = |name: &str| real_start_and_unit::<DafcFmu>(&kinds, name).1;
-    assert_eq!(unit("q[3]").as_deref(), Some("m"));
-    assert_eq!(unit("dq[3]").as_deref(), Some("m/s"));
-    assert_eq!(unit("e[1]").as_deref(), Some("rad"));
-    assert_eq!(unit("int_e[1]").as_deref(), Some("rad.s"));
-    assert_eq!(unit("int_e[3]").as_deref(), Some("m.s"));
-    assert_eq!(unit("de[2]").as_deref(), Some("rad/s"));
-    assert_eq!(unit("de[3]").as_deref(), Some("m/s"));
+    // Joint 3 of the SCARA is prismatic.
+    let units = [
+        ("q[3]", "m"),
+        ("dq[3]", "m/s"),
+        ("e[1]", "rad"),
+        ("int_e[1]", "rad.s"),
+        ("int_e[3]", "m.s"),
+        ("de[2]", "rad/s"),
+        ("de[3]", "m/s"),
+    ];
+    for (name, unit) in units {
+        let declared = real_start_and_unit::<DafcFmu>(&kinds, name).1;
+        assert_eq!(declared.as_deref(), Some(unit), "{name}");
+    }
     for name in ["P[1,1]", "P[1,2]", "P[2,2]"] {
         let p = variable(&description, name);
         assert_eq!(p.causality, Causality::CalculatedParameter);
         assert_eq!(p.effective_initial(), Some(Initial::Calculated));
         assert!(description.initial_unknowns().any(|k| k == index(name)));
     }
-    for v in list {
-        assert!(
-            !v.description.contains("SPEC"),
-            "{}: {}",
-            v.name,
-            v.description
-        );
-    }
+    assert_descriptions_and_units(&description);
     assert!(
         variable(&description, "alpha[2]")
             .description
@@ -97,11 +98,13 @@ fn default_alpha_is_the_papers_for_four_joints_and_200_otherwise() {
 #[test]
 fn p_is_readable_in_initialization_mode_and_solves_eq_28() {
     let mut fmu = NamedInstance::<DafcFmu>::new();
-    fmu.set("kp", 2.5);
-    fmu.set("kd", 0.7);
-    fmu.set("Q[1,1]", 3.0);
-    fmu.set("Q[1,2]", 0.4);
-    fmu.set("Q[2,2]", 0.5);
+    fmu.set_all(&[
+        ("kp", 2.5),
+        ("kd", 0.7),
+        ("Q[1,1]", 3.0),
+        ("Q[1,2]", 0.4),
+        ("Q[2,2]", 0.5),
+    ]);
     let p = solve_lyapunov(2.5, 0.7, Symmetric2::new(3.0, 0.4, 0.5)).unwrap();
     assert_eq!(fmu.get("P[1,1]"), p.m11);
     assert_eq!(fmu.get("P[1,2]"), p.m12);

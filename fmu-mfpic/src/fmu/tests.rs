@@ -5,7 +5,9 @@
 use controllers::mfpic::FALLBACK_GAINS;
 use fmi_export::Status;
 use fmi_export::description::{Causality, Initial};
-use fmi_export::testing::{NamedInstance, assert_rejected, real_start_and_unit, variable};
+use fmi_export::testing::{
+    NamedInstance, assert_descriptions_and_units, assert_rejected, real_start_and_unit, variable,
+};
 
 use super::*;
 
@@ -38,21 +40,7 @@ fn interface_declares_direct_dependencies_of_v_only() {
         assert_eq!(bound.causality, Causality::CalculatedParameter);
         assert_eq!(bound.effective_initial(), Some(Initial::Calculated));
     }
-    for v in list {
-        assert!(
-            !v.description.contains("SPEC"),
-            "{}: {}",
-            v.name,
-            v.description
-        );
-        fmi_export::description::base_unit(match &v.kind {
-            fmi_export::description::Kind::Real {
-                unit: Some(unit), ..
-            } => unit,
-            _ => continue,
-        })
-        .unwrap_or_else(|| panic!("{}: unit is not Modelica grammar", v.name));
-    }
+    assert_descriptions_and_units(&description);
     // 6·4 inputs, 2·4 outputs, 10·4 + 3 parameters, 4 calculated parameters.
     assert_eq!(list.len(), 24 + 8 + 43 + 4);
 }
@@ -77,16 +65,20 @@ fn defaults_are_table_4_and_the_robots_motors_with_honest_units() {
     assert_eq!(start_and_unit(&robot, "G0").0, Some(1.0));
     assert_eq!(start_and_unit(&robot, "beta").0, Some(0.5));
     assert_eq!(start_and_unit(&robot, "k_tau").0, Some(1.0));
-    let unit = |name: &str| start_and_unit(&robot, name).1;
-    assert_eq!(unit("tau_s[3]").as_deref(), Some("N"));
-    assert_eq!(unit("tau_d[1]").as_deref(), Some("N.m"));
-    assert_eq!(unit("k_i[1]").as_deref(), Some("N.m/(rad.s)"));
-    assert_eq!(unit("k_i[3]").as_deref(), Some("N/(m.s)"));
-    assert_eq!(unit("tau_d_rate_max[1]").as_deref(), Some("N.m/s"));
-    assert_eq!(unit("tau_d_rate_max[3]").as_deref(), Some("N/s"));
-    assert_eq!(unit("k_p[3]").as_deref(), Some("N/m"));
-    assert_eq!(unit("r[3]").as_deref(), Some("m/rad"));
-    assert_eq!(unit("r[1]"), None);
+    // Revolute joint 1 and prismatic joint 3, in Modelica's unit grammar.
+    for (name, unit) in [
+        ("tau_s[3]", Some("N")),
+        ("tau_d[1]", Some("N.m")),
+        ("k_i[1]", Some("N.m/(rad.s)")),
+        ("k_i[3]", Some("N/(m.s)")),
+        ("tau_d_rate_max[1]", Some("N.m/s")),
+        ("tau_d_rate_max[3]", Some("N/s")),
+        ("k_p[3]", Some("N/m")),
+        ("r[3]", Some("m/rad")),
+        ("r[1]", None),
+    ] {
+        assert_eq!(start_and_unit(&robot, name).1.as_deref(), unit, "{name}");
+    }
 
     // Another robot: its motors' constants, joint-1 gains of Table 4 everywhere.
     let mut two = robot.clone();
@@ -122,9 +114,7 @@ fn bad_parameters_fail_initialization_naming_them() {
 #[test]
 fn the_torque_rate_bound_is_g0_k_p_s_r_plus_k_i_s_e_and_holds() {
     let mut fmu = NamedInstance::<MfpicFmu>::new();
-    fmu.set("G0", 2.0);
-    fmu.set("s_e[2]", 0.5);
-    fmu.set("s_r[2]", 3.0);
+    fmu.set_all(&[("G0", 2.0), ("s_e[2]", 0.5), ("s_r[2]", 3.0)]);
     // Readable in initialization mode, from the parameters as they stand.
     assert_eq!(fmu.get("tau_d_rate_max[2]"), 2.0 * (0.25 * 3.0 + 1.5 * 0.5));
     assert_eq!(fmu.instance.exit_initialization_mode(), Status::Ok);
