@@ -13,8 +13,8 @@ use controllers::dafc::{
 };
 use flexible_robot::{JointKind, RobotDescription};
 use fmi_export::{
-    Built, DefaultExperiment, Interface, Model, ModelError, RealRef, RealVector, Rebuild, Role,
-    Values, Variables,
+    Built, DefaultExperiment, Interface, Model, ModelError, RealRef, RealVector, Role, Values,
+    Variables,
 };
 use serde::{Deserialize, Serialize};
 

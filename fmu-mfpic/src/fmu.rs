@@ -13,8 +13,8 @@ use controllers::mfpic::{
 };
 use flexible_robot::{JointKind, Robot, RobotDescription, gravity_vector};
 use fmi_export::{
-    Built, DefaultExperiment, Interface, Model, ModelError, RealRef, RealVector, Rebuild, Role,
-    Values, Variables,
+    Built, DefaultExperiment, Interface, Model, ModelError, RealRef, RealVector, Role, Values,
+    Variables,
 };
 use serde::{Deserialize, Serialize};
 
