@@ -2,10 +2,12 @@
 
 use std::path::PathBuf;
 
+use crate::description::{FieldPath, Problem};
+
 /// Everything that can go wrong in this crate.
 ///
-/// Description errors name the offending field with its TOML path, e.g.
-/// `joints[2].link.mass must not be negative (got -1)`.
+/// Description errors ([`Error::Field`]) carry the offending field as a [`FieldPath`] (joint
+/// counted from 1, TOML key), e.g. `joint 3 link.mass must not be negative (got -1)`.
 #[non_exhaustive]
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
@@ -15,63 +17,21 @@ pub enum Error {
         /// The TOML parser's message.
         message: String,
     },
-    /// A required field is absent.
-    #[error("{field} is missing")]
-    MissingField {
-        /// TOML path of the missing field, e.g. `joints[0].motor.K`.
-        field: String,
-    },
-    /// A field that the schema does not know.
-    #[error("{field} is not a known field (expected one of: {expected})")]
-    UnknownField {
-        /// TOML path of the unknown field.
-        field: String,
-        /// The fields allowed at that place.
-        expected: String,
-    },
-    /// A field has the wrong type or shape (e.g. a string where a number belongs).
-    #[error("{field} has the wrong type or shape: {message}")]
-    InvalidType {
-        /// TOML path of the field (or section) that failed to decode.
-        field: String,
-        /// The decoder's message.
-        message: String,
-    },
-    /// A value that must be strictly positive is not.
-    #[error("{field} must be positive (got {value})")]
-    NotPositive {
-        /// TOML path of the field.
-        field: String,
-        /// The offending value.
-        value: f64,
-    },
-    /// A value that must be non-negative is negative.
-    #[error("{field} must not be negative (got {value})")]
-    Negative {
-        /// TOML path of the field.
-        field: String,
-        /// The offending value.
-        value: f64,
+    /// A field of a robot description is missing, unknown, mistyped or out of its rule.
+    #[error("{field} {problem}")]
+    Field {
+        /// Where: the joint (from 1) and the TOML key.
+        field: FieldPath,
+        /// What is wrong.
+        problem: Problem,
     },
     /// A value is NaN or infinite.
     #[error("{field} must be finite (got {value})")]
     NotFinite {
-        /// TOML path of the field.
+        /// Name of the argument, e.g. `v[2]`.
         field: String,
         /// The offending value.
         value: f64,
-    },
-    /// A link's inertia tensor about its centre of mass is not positive semi-definite.
-    #[error(
-        "{field} is not positive semi-definite (smallest eigenvalue {min_eigenvalue} kg m^2 < -{tolerance})"
-    )]
-    InertiaNotPositiveSemiDefinite {
-        /// TOML path of the inertia table, e.g. `joints[1].link.inertia`.
-        field: String,
-        /// Smallest eigenvalue of the tensor.
-        min_eigenvalue: f64,
-        /// Tolerance used (relative to the tensor's largest entry, with an absolute floor).
-        tolerance: f64,
     },
     /// The description has an empty `joints` array.
     #[error("joints must hold at least one joint")]
@@ -134,4 +94,14 @@ pub enum Error {
         /// Simulation time at the end of the internal step where it happened.
         time: f64,
     },
+}
+
+impl Error {
+    /// The description field an error is about, if it is about one.
+    pub fn field(&self) -> Option<&FieldPath> {
+        match self {
+            Error::Field { field, .. } => Some(field),
+            _ => None,
+        }
+    }
 }

@@ -29,8 +29,8 @@ mod robot;
 mod test_robots;
 
 pub use description::{
-    InertiaDescription, JointDescription, JointKind, LinkDescription, MotorDescription,
-    RobotDescription,
+    FieldPath, InertiaDescription, JOINT_PARAMETERS, JointDescription, JointKind, JointParameter,
+    LinkDescription, MotorDescription, Problem, RobotDescription, Rule,
 };
 pub use dynamics::{
     Workspace, coriolis_vector, crba, forward_dynamics, gravity_vector, kinetic_energy,

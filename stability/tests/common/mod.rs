@@ -14,7 +14,7 @@ alpha = 0.0
 [joints.link]
 mass = 1.0
 com = [0.0, 0.0, 0.0]
-inertia = { xx = 0.02, yy = 0.02, zz = 0.05, xy = 0.0, xz = 0.0, yz = 0.0 }
+inertia = { xx = 0.025, yy = 0.025, zz = 0.05, xy = 0.0, xz = 0.0, yz = 0.0 }  # a disc: Ixx + Iyy = Izz
 [joints.motor]
 J = 0.0002
 B = 0.001
