@@ -2,7 +2,7 @@
 
 Schema (fixed, see the project's robots/scara.toml):
 
-    name = "..."                       # optional
+    name = "..."
     gravity = [gx, gy, gz]             # m/s^2, in base frame 0
     [[joints]]
     kind = "revolute" | "prismatic"
@@ -20,13 +20,19 @@ Schema (fixed, see the project's robots/scara.toml):
 Standard DH: A_i = Rz(theta_i) . Tz(d_i) . Tx(a_i) . Rx(alpha_i).
 
 The loader is strict: missing keys, unknown keys (typos would silently change the physics),
-wrong types and non-physical values raise RobotDescriptionError.
+wrong types, non-finite values and non-PSD inertia tensors raise RobotDescriptionError.
+
+The physical rules of each parameter (mass >= 0, K > 0, ...) are not repeated here: the Rust
+parameter table declares them as `min` in the Plant FMU's model description, and
+`parameter_minima` reads them from there; pass the result as `minima` to apply them.
 """
 
 from __future__ import annotations
 
 import math
 import tomllib
+import xml.etree.ElementTree as ET
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -41,6 +47,8 @@ __all__ = [
     "Robot",
     "parse_robot",
     "load_robot",
+    "parameter_minima",
+    "FMI_SYMBOLS",
     "dh_transform",
     "forward_kinematics",
 ]
@@ -48,6 +56,19 @@ __all__ = [
 JOINT_KINDS = ("revolute", "prismatic")
 MOTOR_KEYS = ("J", "B", "r", "K", "R", "L", "Kb", "Km", "u_max")
 INERTIA_KEYS = ("xx", "yy", "zz", "xy", "xz", "yz")
+
+# The Plant FMU's name of each per-joint parameter (`K` is `K[i]`; `com[i,k]` is link.com[k-1])
+# and where it sits in a [[joints]] entry.
+FMI_SYMBOLS: dict[str, tuple[str, ...]] = {
+    "dh_theta": ("theta",),
+    "dh_d": ("d",),
+    "dh_a": ("a",),
+    "dh_alpha": ("alpha",),
+    "m": ("link", "mass"),
+    "com": ("link", "com"),
+    **{f"I_{a}": ("link", "inertia", a) for a in INERTIA_KEYS},
+    **{k: ("motor", k) for k in MOTOR_KEYS},
+}
 
 
 class RobotDescriptionError(ValueError):
@@ -157,8 +178,6 @@ def _vec3(value: Any, where: str) -> np.ndarray:
 def _parse_link(t: Any, where: str) -> Link:
     _check_keys(t, where, ("mass", "com", "inertia"))
     mass = _num(t["mass"], f"{where}.mass")
-    if mass < 0.0:
-        raise _err(f"{where}.mass", f"negative mass {mass}")
     com = _vec3(t["com"], f"{where}.com")
     it = t["inertia"]
     _check_keys(it, f"{where}.inertia", INERTIA_KEYS)
@@ -180,12 +199,6 @@ def _parse_link(t: Any, where: str) -> Link:
 def _parse_motor(t: Any, where: str) -> Motor:
     _check_keys(t, where, MOTOR_KEYS)
     vals = {k: _num(t[k], f"{where}.{k}") for k in MOTOR_KEYS}
-    for k in ("J", "r", "K", "R", "L", "Km", "u_max"):
-        if vals[k] <= 0.0:
-            raise _err(f"{where}.{k}", f"must be > 0, got {vals[k]}")
-    for k in ("B", "Kb"):
-        if vals[k] < 0.0:
-            raise _err(f"{where}.{k}", f"must be >= 0, got {vals[k]}")
     return Motor(**vals)
 
 
@@ -193,48 +206,88 @@ def _parse_joint(t: Any, where: str) -> Joint:
     _check_keys(t, where, ("kind", "theta", "d", "a", "alpha", "link", "motor"))
     kind = t["kind"]
     if kind not in JOINT_KINDS:
-        raise _err(f"{where}.kind", f"expected one of {JOINT_KINDS}, got {kind!r}")
+        raise _err(f"{where} kind", f"expected one of {JOINT_KINDS}, got {kind!r}")
     return Joint(
         kind=kind,
-        theta=_num(t["theta"], f"{where}.theta"),
-        d=_num(t["d"], f"{where}.d"),
-        a=_num(t["a"], f"{where}.a"),
-        alpha=_num(t["alpha"], f"{where}.alpha"),
-        link=_parse_link(t["link"], f"{where}.link"),
-        motor=_parse_motor(t["motor"], f"{where}.motor"),
+        theta=_num(t["theta"], f"{where} theta"),
+        d=_num(t["d"], f"{where} d"),
+        a=_num(t["a"], f"{where} a"),
+        alpha=_num(t["alpha"], f"{where} alpha"),
+        link=_parse_link(t["link"], f"{where} link"),
+        motor=_parse_motor(t["motor"], f"{where} motor"),
     )
 
 
-def parse_robot(doc: dict[str, Any] | str, source: str = "<robot>") -> Robot:
-    """Build a Robot from a parsed TOML document (dict) or TOML text."""
+def parameter_minima(model_description: str | Path) -> dict[str, float]:
+    """The declared `min` of every Real parameter of a Plant FMU, by FMI name (`K[2]`): from a
+    `.fmu` file, a `modelDescription.xml` file or the XML text."""
+    text = str(model_description)
+    if not text.lstrip().startswith("<"):
+        path = Path(model_description)
+        if zipfile.is_zipfile(path):
+            with zipfile.ZipFile(path) as z:
+                text = z.read("modelDescription.xml").decode()
+        else:
+            text = path.read_text()
+    minima = {}
+    for sv in ET.fromstring(text).iter("ScalarVariable"):
+        real = sv.find("Real")
+        if sv.get("causality") == "parameter" and real is not None and real.get("min") is not None:
+            minima[sv.get("name")] = float(real.get("min"))
+    return minima
+
+
+_INERTIA_INDEX = {"xx": (0, 0), "yy": (1, 1), "zz": (2, 2), "xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}
+
+
+def check_minima(robot: Robot, minima: dict[str, float], source: str = "<robot>") -> None:
+    """Every per-joint parameter of `robot` is at least its declared minimum (`parameter_minima`)."""
+    for i, joint in enumerate(robot.joints, start=1):
+        for symbol, path in FMI_SYMBOLS.items():
+            name = f"{symbol}[{i}]"
+            if name not in minima:
+                continue
+            value = joint
+            for key in path:
+                value = value[_INERTIA_INDEX[key]] if key in _INERTIA_INDEX else getattr(value, key)
+            if value < minima[name]:
+                raise _err(f"{source} joint {i} {'.'.join(path)}", f"{value} is below its minimum {minima[name]:g} (FMI {name})")
+
+
+def parse_robot(doc: dict[str, Any] | str, source: str = "<robot>", minima: dict[str, float] | None = None) -> Robot:
+    """Build a Robot from a parsed TOML document (dict) or TOML text; with `minima` (see
+    `parameter_minima`), also check each parameter's physical rule."""
     if isinstance(doc, str):
         try:
             doc = tomllib.loads(doc)
         except tomllib.TOMLDecodeError as exc:
             raise RobotDescriptionError(f"{source}: invalid TOML: {exc}") from exc
-    _check_keys(doc, source, ("gravity", "joints"), ("name", "max_internal_step"))
+    _check_keys(doc, source, ("name", "gravity", "joints"), ("max_internal_step",))
     step = doc.get("max_internal_step")
     if step is not None and not (isinstance(step, (int, float)) and not isinstance(step, bool) and math.isfinite(step) and step > 0):
         raise _err(f"{source}.max_internal_step", f"must be a positive number of seconds (got {step!r})")
-    name = doc.get("name", "")
+    name = doc["name"]
     if not isinstance(name, str):
         raise _err(f"{source}.name", "expected a string")
     joints_t = doc["joints"]
     if not isinstance(joints_t, list) or not joints_t:
         raise _err(f"{source}.joints", "expected a non-empty array of tables ([[joints]])")
-    joints = tuple(_parse_joint(j, f"{source}.joints[{k}]") for k, j in enumerate(joints_t))
-    return Robot(name=name, gravity=_vec3(doc["gravity"], f"{source}.gravity"), joints=joints)
+    joints = tuple(_parse_joint(j, f"{source} joint {k + 1}") for k, j in enumerate(joints_t))
+    robot = Robot(name=name, gravity=_vec3(doc["gravity"], f"{source}.gravity"), joints=joints)
+    if minima is not None:
+        check_minima(robot, minima, source)
+    return robot
 
 
-def load_robot(path: str | Path) -> Robot:
-    """Load a robot description TOML file."""
+def load_robot(path: str | Path, minima: dict[str, float] | None = None) -> Robot:
+    """Load a robot description TOML file (`minima`: as for `parse_robot`)."""
     path = Path(path)
     with path.open("rb") as f:
         try:
             doc = tomllib.load(f)
         except tomllib.TOMLDecodeError as exc:
             raise RobotDescriptionError(f"{path}: invalid TOML: {exc}") from exc
-    return parse_robot(doc, str(path))
+    return parse_robot(doc, str(path), minima)
 
 
 # ---- plain numpy DH kinematics (independent of Pinocchio; used to check its placements) ----

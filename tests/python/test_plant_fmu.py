@@ -35,7 +35,7 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
 from fjrobot.refdyn import RigidBodyReference
-from fjrobot.robot import RobotDescriptionError, load_robot, parse_robot
+from fjrobot.robot import FMI_SYMBOLS, RobotDescriptionError, load_robot, parameter_minima, parse_robot
 from plant_fixtures import (  # noqa: F401  (fixtures)
     CHAIN12_TOML,
     PUMA_TOML,
@@ -205,15 +205,7 @@ def integrate(ref, x0, v, phi, t_end, t_eval=None, method="DOP853"):
 # -- robot descriptions as TOML documents, edited by FMI parameter name -----------------------
 
 _NAME = re.compile(r"^(\w+)\[(\d+)(?:,(\d+))?\]$")
-_JOINT_PATH = {
-    "dh_theta": ("theta",),
-    "dh_d": ("d",),
-    "dh_a": ("a",),
-    "dh_alpha": ("alpha",),
-    "m": ("link", "mass"),
-    **{f"I_{a}": ("link", "inertia", a) for a in ("xx", "yy", "zz", "xy", "xz", "yz")},
-    **{k: ("motor", k) for k in ("J", "B", "r", "K", "R", "L", "Kb", "Km", "u_max")},
-}
+_JOINT_PATH = {symbol: path for symbol, path in FMI_SYMBOLS.items() if symbol != "com"}
 
 
 def toml_doc(path: Path) -> dict:
@@ -254,19 +246,38 @@ def parameter_names(n: int) -> list[str]:
     return names + ["g[1]", "g[2]", "g[3]"]
 
 
+def _rigid_body(inertia: dict) -> bool:
+    """PSD with principal moments I1 + I2 >= I3 (as the plant checks, relative tolerance 1e-9)."""
+    I = np.array(
+        [
+            [inertia["xx"], inertia["xy"], inertia["xz"]],
+            [inertia["xy"], inertia["yy"], inertia["yz"]],
+            [inertia["xz"], inertia["yz"], inertia["zz"]],
+        ]
+    )
+    p = np.sort(np.linalg.eigvalsh(I))
+    tol = 1e-6 * np.abs(I).max()
+    return p[0] >= tol and p[0] + p[1] >= p[2] + tol
+
+
 def perturbed(doc: dict, name: str) -> float:
     """A changed, still valid, value for parameter `name` (inertia products within PSD)."""
     base = _NAME.match(name).group(1)
     x = doc_get(doc, name)
     if base in ("m",):
         return 1.3 * x + 0.1
-    if base in ("I_xx", "I_yy", "I_zz"):
-        return 1.3 * x + 1e-4
-    if base in ("I_xy", "I_xz", "I_yz"):
+    if base.startswith("I_"):
+        # The plant refuses tensors no rigid body has (not PSD, or principal moments breaking
+        # the triangle inequality): shrink the change until the edited tensor is physical.
         a, b = base[2], base[3]
         i = int(_NAME.match(name).group(2))
         inertia = doc["joints"][i - 1]["link"]["inertia"]
-        return x + 0.2 * math.sqrt(inertia[a + a] * inertia[b + b])
+        step = 0.3 * x + 1e-4 if a == b else 0.2 * math.sqrt(inertia[a + a] * inertia[b + b])
+        for scale in (1.0, -1.0, 0.5, -0.5, 0.25, -0.25, 0.1, -0.1, 0.03, -0.03, 0.01, -0.01):
+            edited = {**inertia, base[2:]: x + scale * step}
+            if _rigid_body(edited):
+                return x + scale * step
+        raise AssertionError(f"no physical perturbation of {name}")
     if base == "com":
         return x + 0.03
     if base in ("dh_theta", "dh_alpha"):
@@ -416,38 +427,37 @@ def test_every_parameter_takes_effect(which, request):
     assert effective >= len(names) // 3
 
 
-# Invalid values by parameter: (value, TOML field the error must name). The DH constants, the
-# centres of mass and gravity can be anything finite, and the FMI layer already refuses
-# non-finite values in fmi2SetReal, so they cannot be probed this way (the ddq tests cover them).
-_INVALID = {
-    "m": (-1.0, "link.mass"),
-    **{f"I_{a}{a}": (-1.0, "link.inertia") for a in "xyz"},
-    **{f"I_{p}": (10.0, "link.inertia") for p in ("xy", "xz", "yz")},  # far outside PSD
-    **{k: (0.0, f"motor.{k}") for k in ("J", "r", "K", "R", "L", "u_max")},
-    **{k: (-1.0, f"motor.{k}") for k in ("B", "Kb", "Km")},
-}
+# The inertia products have no bounds of their own: the tensor they form is checked at
+# initialization. A value far outside PSD must be refused naming the tensor and the variable.
+_PRODUCTS = re.compile(r"^I_(xy|xz|yz)\[(\d+)\]$")
 
 
 @pytest.mark.parametrize("which", ["scara", "puma"])
 def test_every_parameter_is_read(which, request):
-    """An invalid value of any validated parameter is refused at initialization with a message
-    naming its TOML field and FMI variable: each of them reaches the robot description the plant
-    is built from (also those that cannot change ddq on this robot)."""
+    """Every parameter's rule is declared as `min` in the model description, and a value below
+    it is refused naming the FMI variable; the inertia products, which only a whole tensor can
+    judge, reach the robot description the plant is built from and are refused there, naming
+    the variable and the tensor."""
     plant: PlantFmu = request.getfixturevalue(f"{which}_plant")
+    minima = parameter_minima(plant.path)
+    bounded = {m.group(1) for name in minima if (m := _NAME.match(name)) and int(m.group(2)) == 1}
+    assert bounded == {"m", "I_xx", "I_yy", "I_zz", "J", "B", "r", "K", "R", "L", "Kb", "Km", "u_max"}
     problems, probed = [], 0
     for name in parameter_names(plant.n):
-        m = _NAME.match(name)
-        if m.group(1) not in _INVALID:
+        if name in minima:
+            low = minima[name]
+            value, expect = (-1.0 if low == 0.0 else 0.0), [name]
+        elif m := _PRODUCTS.match(name):
+            value, expect = 10.0, [name, f"joint {m.group(2)} link.inertia"]
+        else:
             continue
-        value, field = _INVALID[m.group(1)]
-        path = f"joints[{int(m.group(2)) - 1}].{field}"
         probed += 1
         try:
             plant.instance({name: value}).close()
         except FMICallException as exc:
             text = " ".join(msg[2] for msg in exc.fmu_messages)
-            if path not in text or name not in text:
-                problems.append(f"{name} = {value}: message does not name {path} and {name}: {text!r}")
+            if not all(e in text for e in expect):
+                problems.append(f"{name} = {value}: message does not name {expect}: {text!r}")
         else:
             problems.append(f"{name} = {value} accepted")
     assert probed == 16 * plant.n
@@ -770,18 +780,18 @@ def _edit_joint(text: str, joint: int, old: str, new: str) -> str:
 @pytest.mark.parametrize(
     "case,joint,old,new,field",
     [
-        ("negative-mass", 1, "mass = 19.1", "mass = -19.1", "joints[1].link.mass"),
-        ("missing-K", 2, "K = 750.0", "", "joints[2].motor.K"),
+        ("negative-mass", 1, "mass = 19.1", "mass = -19.1", "joint 2 link.mass"),
+        ("missing-K", 2, "K = 750.0", "", "joint 3 motor.K"),
     ],
 )
-def test_bad_description_fails_build_naming_the_field(case, joint, old, new, field, tmp_path):
+def test_bad_description_fails_build_naming_the_field(case, joint, old, new, field, tmp_path, scara_plant):
     bad = tmp_path / f"{case}.toml"
     bad.write_text(_edit_joint(SCARA_TOML.read_text(), joint, old, new))
-    # The Python loader rejects it too, naming the same place (its own wording: "joints[2].motor:
-    # missing key(s) ['K']").
+    # The Python loader rejects it too (with the plant's declared minima), naming the same place
+    # (its own wording: "joint 3 motor: missing key(s) ['K']").
     parent, key = field.rsplit(".", 1)
     with pytest.raises(RobotDescriptionError, match=re.escape(parent) + ".*" + key):
-        load_robot(bad)
+        load_robot(bad, minima=parameter_minima(scara_plant.path))
     out = tmp_path / "out"
     proc = run_build_fmu(out, bad)
     assert proc.returncode != 0, f"build-fmu accepted {case}:\n{proc.stdout}\n{proc.stderr}"

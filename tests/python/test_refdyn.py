@@ -25,7 +25,7 @@ def joint_toml(kind, theta, d, a, alpha, mass, com, I):
 
 def robot_toml(gravity, joints):
     gravity = [float(x) for x in gravity]
-    return f"gravity = [{gravity[0]!r}, {gravity[1]!r}, {gravity[2]!r}]\n" + "".join(joints)
+    return f'name = "test robot"\ngravity = [{gravity[0]!r}, {gravity[1]!r}, {gravity[2]!r}]\n' + "".join(joints)
 
 
 def random_inertia(rng):

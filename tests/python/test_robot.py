@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from fjrobot.robot import RobotDescriptionError, dh_transform, forward_kinematics, load_robot, parse_robot
+from plant_fixtures import scara_plant  # noqa: F401  (fixture)
 from scara_toml import SCARA_TOML
 
 SHIPPED_SCARA = Path(__file__).resolve().parents[2] / "flexible-robot" / "robots" / "scara.toml"
@@ -74,21 +75,41 @@ def _mutate(text, old, new):
     "old,new,match",
     [
         ('kind = "prismatic"', 'kind = "helical"', "kind"),
-        ("mass = 2.35", "mass = -2.35", "negative mass"),
         ("mass = 2.35", "mas = 2.35", "missing key|unknown key"),
         ("Km = 0.26\n", "", "missing key"),
         ("Kb = 0.26", "Kb = 0.26\nKt = 0.26", "unknown key"),
         ("com = [0.0, 0.0, -0.298]", "com = [0.0, -0.298]", "3 numbers"),
         ("K = 750.0", 'K = "750"', "number"),
-        ("R = 1.6", "R = 0.0", "> 0"),
         ("xx = 0.0695, yy = 0.0695", "xx = -0.0695, yy = 0.0695", "semi-definite"),
         ("gravity = [0.0, 0.0, -9.81]", "gravity = [0.0, 0.0]", "gravity"),
         ("gravity = [0.0, 0.0, -9.81]", "gravity = [0.0, 0.0, -9.81]\ncolour = 1", "unknown key"),
+        ('name = "SCARA of the paper (Tables 1-3)"\n', "", "missing key"),
     ],
 )
 def test_strict_parsing_rejects(old, new, match):
     with pytest.raises(RobotDescriptionError, match=match):
         parse_robot(_mutate(SCARA_TOML, old, new))
+
+
+@pytest.mark.parametrize(
+    "old,new,match",
+    [
+        ("mass = 2.35", "mass = -2.35", r"joint 3 link\.mass: -2\.35 is below its minimum 0 \(FMI m\[3\]\)"),
+        ("R = 1.6", "R = 0.0", r"joint 1 motor\.R: 0\.0 is below its minimum 2\.2\d*e-308 \(FMI R\[1\]\)"),
+    ],
+)
+def test_physical_rules_come_from_the_plant_model_description(old, new, match, scara_plant):
+    """The rules are the Plant FMU's declared minima (one table on the Rust side), not a copy."""
+    from fjrobot.robot import parameter_minima
+
+    minima = parameter_minima(scara_plant.path)
+    assert minima["K[1]"] > 0.0 and minima["Km[1]"] == 0.0 and minima["m[1]"] == 0.0
+    text = _mutate(SCARA_TOML, old, new)
+    parse_robot(text)  # structurally fine
+    with pytest.raises(RobotDescriptionError, match=match):
+        parse_robot(text, minima=minima)
+    # Km = 0 (no electro-mechanical coupling) is allowed, as the plant allows it.
+    parse_robot(_mutate(SCARA_TOML, "Km = 0.26", "Km = 0.0"), minima=minima)
 
 
 def test_invalid_toml_and_empty_joints(tmp_path):
