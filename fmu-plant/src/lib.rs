@@ -1,232 +1,87 @@
-//! The plant FMU (SPEC.md §1, §7): an electrically driven flexible-joint serial robot, eqs. (1)–(6),
-//! with motor voltages `v[i]` and voltage disturbances `phi[i]` as inputs.
+//! The plant FMU (docs/MODEL.md §1, §7): an electrically driven flexible-joint serial robot,
+//! eqs. (1)–(6), with motor voltages `v[i]` and voltage disturbances `phi[i]` as inputs.
 //!
 //! The robot (joint count, joint kinds, default parameters) comes from `resources/robot.toml`
-//! (the paper's SCARA when there is none). Every physical constant of the description is a
-//! parameter; at initialization the parameters are assembled into a robot description again and
-//! validated, so a bad value is rejected with the name of its FMI variable. The dynamics and the
-//! integrator are those of the `flexible-robot` crate ([`FlexibleJointPlant`]); this crate only
-//! maps them onto FMI variables.
+//! (the paper's SCARA when there is none). Every per-joint constant of the description is a
+//! parameter, declared from `flexible-robot`'s parameter table
+//! ([`JOINT_PARAMETERS`](flexible_robot::JOINT_PARAMETERS)): name, unit, description and the
+//! rule as `min`. At initialization the parameters are assembled into a robot description again
+//! and validated, so what a bound cannot express (an inertia tensor no rigid body has) is
+//! rejected naming its FMI variables. The dynamics and the integrator are those of the
+//! `flexible-robot` crate ([`FlexibleJointPlant`]); this crate only maps them onto FMI variables.
 #![deny(unsafe_code)]
 
 use std::path::Path;
 
+use flexible_robot::description::Unit;
 use flexible_robot::{
-    FlexibleJointPlant, IntegrationMethod, IntegratorSettings, JointDescription, JointKind,
-    PlantState, Robot, RobotDescription, Workspace, gravity_vector,
+    Error as RobotError, FieldPath, FlexibleJointPlant, IntegrationMethod, IntegratorSettings,
+    JOINT_PARAMETERS, JointKind, JointParameter, PlantState, Robot, RobotDescription, Workspace,
+    gravity_vector,
 };
 use fmi_export::{
-    BooleanRef, Built, DefaultExperiment, IntegerRef, Interface, Model, ModelError, RealVector,
-    Rebuild, Role, Values, Variables,
+    BooleanRef, Built, DefaultExperiment, IntegerRef, Interface, Model, ModelError, RealRef,
+    RealVector, Rebuild, Role, Values, Variables,
 };
 use serde::{Deserialize, Serialize};
 
-/// Units of a joint-side quantity, by joint kind: (revolute, prismatic).
-#[derive(Clone, Copy)]
-enum Unit {
-    Same(&'static str),
-    ByKind(&'static str, &'static str),
-}
-
-impl Unit {
-    fn of(self, kind: JointKind) -> &'static str {
-        match (self, kind) {
-            (Unit::Same(u), _) => u,
-            (Unit::ByKind(u, _), JointKind::Revolute) => u,
-            (Unit::ByKind(_, u), JointKind::Prismatic) => u,
-        }
+/// The FMI name of a per-joint parameter of joint `joint` (from 1): `K[2]`, `com[2,3]`.
+pub fn parameter_name(parameter: &JointParameter, joint: usize) -> String {
+    match parameter.key.element {
+        None => format!("{}[{joint}]", parameter.symbol),
+        Some(k) => format!("{}[{joint},{}]", parameter.symbol, k + 1),
     }
 }
 
-/// A per-joint physical constant: its FMI name (`{i}` is the joint index), unit, meaning, and
-/// where it lives in the robot description.
-struct JointParameter {
-    name: &'static str,
-    unit: Unit,
-    description: &'static str,
-    field: fn(&mut JointDescription) -> &mut f64,
-    /// Path of the field in the TOML description (for error messages).
-    path: &'static str,
+/// The description of a per-joint parameter: its physical meaning, then where it enters the
+/// model in brackets.
+fn parameter_description(parameter: &JointParameter, joint: usize) -> String {
+    let meaning = parameter.meaning(joint);
+    match parameter.equation {
+        "" => meaning,
+        equation => format!("{meaning} [{equation}]"),
+    }
 }
 
-macro_rules! parameter {
-    ($name:literal, $unit:expr, $description:literal, $path:literal, |$j:ident| $field:expr) => {
-        JointParameter {
-            name: $name,
-            unit: $unit,
-            description: $description,
-            field: |$j| &mut $field,
-            path: $path,
-        }
+/// The declared (min, max) of a rule; the rules bound from below only, so max is the largest
+/// double (the layer declares both or neither).
+fn bounds(parameter: &JointParameter) -> Option<(f64, f64)> {
+    parameter.rule.min().map(|min| (min, f64::MAX))
+}
+
+/// The FMI variables a description error is about (`K[2]`; every `I_..[2]` for the tensor).
+fn variables_of(field: &FieldPath) -> Vec<String> {
+    let Some(joint) = field.joint else {
+        return match (field.key.as_str(), field.element) {
+            ("gravity", Some(k)) => vec![format!("g[{}]", k + 1)],
+            ("gravity", None) => (1..=3).map(|k| format!("g[{k}]")).collect(),
+            _ => vec![],
+        };
     };
+    JOINT_PARAMETERS
+        .iter()
+        .filter(|p| {
+            let path = p.key.path();
+            let inside = path == field.key || path.starts_with(&format!("{}.", field.key));
+            inside && (field.element.is_none() || field.element == p.key.element)
+        })
+        .map(|p| parameter_name(p, joint))
+        .collect()
 }
 
-/// Every per-joint constant of the description, in declaration order.
-const JOINT_PARAMETERS: &[JointParameter] = &[
-    parameter!(
-        "dh_theta[{i}]",
-        Unit::Same("rad"),
-        "DH theta_i: offset added to q_i (revolute) or constant (prismatic)",
-        "theta",
-        |j| j.theta
-    ),
-    parameter!(
-        "dh_d[{i}]",
-        Unit::Same("m"),
-        "DH d_i: constant (revolute) or offset added to q_i (prismatic)",
-        "d",
-        |j| j.d
-    ),
-    parameter!(
-        "dh_a[{i}]",
-        Unit::Same("m"),
-        "DH a_i: link length",
-        "a",
-        |j| j.a
-    ),
-    parameter!(
-        "dh_alpha[{i}]",
-        Unit::Same("rad"),
-        "DH alpha_i: link twist",
-        "alpha",
-        |j| j.alpha
-    ),
-    parameter!(
-        "m[{i}]",
-        Unit::Same("kg"),
-        "Mass of link i",
-        "link.mass",
-        |j| j.link.mass
-    ),
-    parameter!(
-        "com[{i},1]",
-        Unit::Same("m"),
-        "Centre of mass of link i, x in frame i",
-        "link.com",
-        |j| j.link.com[0]
-    ),
-    parameter!(
-        "com[{i},2]",
-        Unit::Same("m"),
-        "Centre of mass of link i, y in frame i",
-        "link.com",
-        |j| j.link.com[1]
-    ),
-    parameter!(
-        "com[{i},3]",
-        Unit::Same("m"),
-        "Centre of mass of link i, z in frame i",
-        "link.com",
-        |j| j.link.com[2]
-    ),
-    parameter!(
-        "I_xx[{i}]",
-        Unit::Same("kg.m2"),
-        "Inertia of link i about its centre of mass, xx (frame i)",
-        "link.inertia",
-        |j| j.link.inertia.xx
-    ),
-    parameter!(
-        "I_yy[{i}]",
-        Unit::Same("kg.m2"),
-        "Inertia of link i about its centre of mass, yy (frame i)",
-        "link.inertia",
-        |j| j.link.inertia.yy
-    ),
-    parameter!(
-        "I_zz[{i}]",
-        Unit::Same("kg.m2"),
-        "Inertia of link i about its centre of mass, zz (frame i)",
-        "link.inertia",
-        |j| j.link.inertia.zz
-    ),
-    parameter!(
-        "I_xy[{i}]",
-        Unit::Same("kg.m2"),
-        "Inertia of link i about its centre of mass, xy (frame i)",
-        "link.inertia",
-        |j| j.link.inertia.xy
-    ),
-    parameter!(
-        "I_xz[{i}]",
-        Unit::Same("kg.m2"),
-        "Inertia of link i about its centre of mass, xz (frame i)",
-        "link.inertia",
-        |j| j.link.inertia.xz
-    ),
-    parameter!(
-        "I_yz[{i}]",
-        Unit::Same("kg.m2"),
-        "Inertia of link i about its centre of mass, yz (frame i)",
-        "link.inertia",
-        |j| j.link.inertia.yz
-    ),
-    parameter!(
-        "J[{i}]",
-        Unit::Same("kg.m2"),
-        "Rotor inertia J of motor i, eq. (2)",
-        "motor.J",
-        |j| j.motor.rotor_inertia
-    ),
-    parameter!(
-        "B[{i}]",
-        Unit::Same("N.m.s/rad"),
-        "Rotor damping B of motor i, eq. (2)",
-        "motor.B",
-        |j| j.motor.rotor_damping
-    ),
-    parameter!(
-        "r[{i}]",
-        Unit::ByKind("1", "m/rad"),
-        "Gear reduction r of joint i, eqs. (1)-(2)",
-        "motor.r",
-        |j| j.motor.gear_ratio
-    ),
-    parameter!(
-        "K[{i}]",
-        Unit::ByKind("N.m/rad", "N/m"),
-        "Joint stiffness K of joint i, eqs. (1)-(2)",
-        "motor.K",
-        |j| j.motor.joint_stiffness
-    ),
-    parameter!(
-        "R[{i}]",
-        Unit::Same("Ohm"),
-        "Armature resistance R of motor i, eq. (3)",
-        "motor.R",
-        |j| j.motor.armature_resistance
-    ),
-    parameter!(
-        "L[{i}]",
-        Unit::Same("H"),
-        "Armature inductance L of motor i, eq. (3)",
-        "motor.L",
-        |j| j.motor.armature_inductance
-    ),
-    parameter!(
-        "Kb[{i}]",
-        Unit::Same("V.s/rad"),
-        "Back-emf constant Kb of motor i, eq. (3)",
-        "motor.Kb",
-        |j| j.motor.back_emf_constant
-    ),
-    parameter!(
-        "Km[{i}]",
-        Unit::Same("N.m/A"),
-        "Torque constant Km of motor i, eq. (4)",
-        "motor.Km",
-        |j| j.motor.torque_constant
-    ),
-    parameter!(
-        "u_max[{i}]",
-        Unit::Same("V"),
-        "Voltage limit of motor i (informational: the plant applies the voltage it is given)",
-        "motor.u_max",
-        |j| j.motor.u_max
-    ),
-];
+/// A robot-description error in FMI terms: `K[2] (joint 2 motor.K) must be positive (got -1)`.
+fn fmi_error(error: &RobotError) -> String {
+    match error {
+        RobotError::Field { field, problem } => match variables_of(field).as_slice() {
+            [] => error.to_string(),
+            names => format!("{} ({field}) {problem}", names.join(", ")),
+        },
+        other => other.to_string(),
+    }
+}
 
-/// A per-joint vector variable of the state or the outputs.
+/// A per-joint vector variable of the inputs, the state or the outputs: name, unit and
+/// description (`{i}` is the joint number).
 struct JointVector {
     name: &'static str,
     unit: Unit,
@@ -241,41 +96,54 @@ const STATE_UNITS: [Unit; 5] = [
     Unit::Same("A"),
 ];
 
+const INPUTS: [JointVector; 2] = [
+    JointVector {
+        name: "v",
+        unit: Unit::Same("V"),
+        description: "Motor voltage v of joint {i} [eq. 3]",
+    },
+    JointVector {
+        name: "phi",
+        unit: Unit::Same("V"),
+        description: "Voltage disturbance phi of joint {i} [eq. 3]",
+    },
+];
+
 const OUTPUTS: [JointVector; 7] = [
     JointVector {
         name: "q",
         unit: STATE_UNITS[0],
-        description: "Joint position q (link side)",
+        description: "Joint position q of joint {i}, link side [eq. 1]",
     },
     JointVector {
         name: "dq",
         unit: STATE_UNITS[1],
-        description: "Joint velocity q'",
+        description: "Joint velocity q' of joint {i} [eq. 1]",
     },
     JointVector {
         name: "theta_m",
         unit: STATE_UNITS[2],
-        description: "Rotor angle theta_m (motor side)",
+        description: "Rotor angle theta_m of motor {i}, motor side [eq. 2]",
     },
     JointVector {
         name: "dtheta_m",
         unit: STATE_UNITS[3],
-        description: "Rotor velocity theta_m'",
+        description: "Rotor velocity theta_m' of motor {i} [eq. 2]",
     },
     JointVector {
         name: "i_a",
         unit: STATE_UNITS[4],
-        description: "Armature current Ia",
+        description: "Armature current Ia of motor {i} [eq. 3]",
     },
     JointVector {
         name: "tau_s",
         unit: Unit::ByKind("N.m", "N"),
-        description: "Spring torque K (r theta_m - q)",
+        description: "Spring torque K (r theta_m - q) of joint {i} [eq. 1]",
     },
     JointVector {
         name: "ddq",
         unit: Unit::ByKind("rad/s2", "m/s2"),
-        description: "Joint acceleration q'' from eq. (1)",
+        description: "Joint acceleration q'' of joint {i} [eq. 1]",
     },
 ];
 
@@ -283,114 +151,104 @@ const INITIAL_STATE: [JointVector; 5] = [
     JointVector {
         name: "q0",
         unit: STATE_UNITS[0],
-        description: "Initial joint position",
+        description: "Initial joint position of joint {i}",
     },
     JointVector {
         name: "dq0",
         unit: STATE_UNITS[1],
-        description: "Initial joint velocity (ignored at an equilibrium start)",
+        description: "Initial joint velocity of joint {i} (ignored at an equilibrium start)",
     },
     JointVector {
         name: "theta_m0",
         unit: STATE_UNITS[2],
-        description: "Initial rotor angle (ignored at an equilibrium start)",
+        description: "Initial rotor angle of motor {i} (ignored at an equilibrium start)",
     },
     JointVector {
         name: "dtheta_m0",
         unit: STATE_UNITS[3],
-        description: "Initial rotor velocity (ignored at an equilibrium start)",
+        description: "Initial rotor velocity of motor {i} (ignored at an equilibrium start)",
     },
     JointVector {
         name: "i_a0",
         unit: STATE_UNITS[4],
-        description: "Initial armature current (ignored at an equilibrium start)",
+        description: "Initial armature current of motor {i} (ignored at an equilibrium start)",
     },
 ];
 
-/// Value references of the variables (the first of each per-joint vector; joint i at +i).
+/// The variables' handles.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct Layout {
-    joints: usize,
-    v: RealVector,
-    phi: RealVector,
+    /// v, phi.
+    inputs: [RealVector; 2],
     /// q, dq, theta_m, dtheta_m, i_a, tau_s, ddq.
     outputs: [RealVector; 7],
-    /// One vector per entry of [`JOINT_PARAMETERS`].
-    joint_parameters: Vec<RealVector>,
+    /// Per entry of [`JOINT_PARAMETERS`], its variable of each joint.
+    joint_parameters: Vec<Vec<RealRef>>,
     gravity: RealVector,
     /// q0, dq0, theta_m0, dtheta_m0, i_a0.
     initial_state: [RealVector; 5],
     start_at_equilibrium: BooleanRef,
-    max_internal_step: fmi_export::RealRef,
+    max_internal_step: RealRef,
     integration_method: IntegerRef,
     /// The holding voltage at q0 (calculated parameter).
     v_hold: RealVector,
-}
-
-fn index(name: &str, i: usize) -> String {
-    name.replace("{i}", &(i + 1).to_string())
 }
 
 /// Declares every variable (the one table both the model description and the model use).
 fn declare(robot: &RobotDescription) -> (Layout, Variables) {
     let mut v = Variables::new();
     let kinds: Vec<JointKind> = robot.joints.iter().map(|j| j.kind).collect();
-    let n = kinds.len();
-    let vector = |v: &mut Variables, spec: &JointVector, role: &dyn Fn(usize) -> Role| {
+    let vector = |v: &mut Variables, spec: &JointVector, role: Role| {
         v.per_joint(
             spec.name,
             &kinds,
             |kind| Some(spec.unit.of(kind)),
-            role,
-            &format!("{} of joint {{i}}", spec.description),
+            |_| role,
+            spec.description,
         )
     };
-    let voltage = JointVector {
-        name: "v",
-        unit: Unit::Same("V"),
-        description: "Motor voltage v, eq. (3)",
-    };
-    let disturbance = JointVector {
-        name: "phi",
-        unit: Unit::Same("V"),
-        description: "Voltage disturbance phi, eq. (3)",
-    };
-    let v_in = vector(&mut v, &voltage, &|_| Role::Input(0.0));
-    let phi = vector(&mut v, &disturbance, &|_| Role::Input(0.0));
+    let inputs = INPUTS
+        .each_ref()
+        .map(|spec| vector(&mut v, spec, Role::Input(0.0)));
     let outputs = OUTPUTS
         .each_ref()
-        .map(|spec| vector(&mut v, spec, &|_| Role::Output));
-    let mut joint_parameters = Vec::with_capacity(JOINT_PARAMETERS.len());
-    for parameter in JOINT_PARAMETERS {
-        let first = (0..n)
-            .map(|i| {
-                let mut joint = robot.joints[i].clone();
-                v.real(
-                    &index(parameter.name, i),
-                    Some(parameter.unit.of(kinds[i])),
-                    Role::Parameter(*(parameter.field)(&mut joint)),
-                    &format!("{} (joint {})", parameter.description, i + 1),
-                )
-            })
-            .collect::<Vec<_>>()[0];
-        joint_parameters.push(RealVector { first, len: n });
-    }
+        .map(|spec| vector(&mut v, spec, Role::Output));
+    let joint_parameters = JOINT_PARAMETERS
+        .iter()
+        .map(|parameter| {
+            robot
+                .joints
+                .iter()
+                .enumerate()
+                .map(|(i, joint)| {
+                    v.real_bounded(
+                        &parameter_name(parameter, i + 1),
+                        Some(parameter.unit.of(joint.kind)),
+                        Role::Parameter((parameter.get)(joint)),
+                        bounds(parameter),
+                        &parameter_description(parameter, i + 1),
+                    )
+                })
+                .collect()
+        })
+        .collect();
     let gravity = v.real_vector(
         "g",
         3,
         |_| Some("m/s2"),
         |k| Role::Parameter(robot.gravity[k]),
         None,
-        "Gravitational acceleration, component {i} (1 = x, 2 = y, 3 = z) in the base frame 0",
+        "Gravitational acceleration, component {i} (1 = x, 2 = y, 3 = z) in the base frame 0 \
+         [eq. 1]",
     );
     let initial_state = INITIAL_STATE
         .each_ref()
-        .map(|spec| vector(&mut v, spec, &|_| Role::Parameter(0.0)));
+        .map(|spec| vector(&mut v, spec, Role::Parameter(0.0)));
     let start_at_equilibrium = v.boolean_parameter(
         "start_at_equilibrium",
         false,
-        "Start at the static equilibrium at q0 (SPEC §1): theta_m(0) = (q0 + g(q0)/K)/r, \
-         Ia(0) = r g(q0)/Km, velocities zero; the holding voltage is R Ia(0)",
+        "Start at the static equilibrium at q0: theta_m(0) = (q0 + g(q0)/K)/r, \
+         Ia(0) = r g(q0)/Km, velocities zero; the holding voltage is R Ia(0) [docs/MODEL.md §1]",
     );
     let max_internal_step = v.real_bounded(
         "max_internal_step",
@@ -416,13 +274,11 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
         &kinds,
         |_| Some("V"),
         |_| Role::CalculatedParameter,
-        "Voltage that holds the static equilibrium at q0 (SPEC 1): R Ia(0) = R r g(q0)/Km, \
-         with phi = 0; 0 where Km = 0 (joint {i})",
+        "Voltage that holds joint {i} in the static equilibrium at q0 with phi = 0: \
+         R Ia(0) = R r g(q0)/Km; 0 where Km = 0 [eq. 3]",
     );
     let layout = Layout {
-        joints: n,
-        v: v_in,
-        phi,
+        inputs,
         outputs,
         joint_parameters,
         gravity,
@@ -433,40 +289,6 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
         v_hold,
     };
     (layout, v)
-}
-
-/// Translates a TOML path in a description error (`joints[1].motor.K`) into FMI names (`K[2]`).
-fn fmi_message(message: &str) -> String {
-    let mut out = message.to_owned();
-    for (k, _) in message.match_indices("joints[") {
-        let rest = &message[k + "joints[".len()..];
-        let Some(close) = rest.find(']') else {
-            continue;
-        };
-        let Ok(joint) = rest[..close].parse::<usize>() else {
-            continue;
-        };
-        let path_start = &rest[close + 1..];
-        let path = path_start.trim_start_matches('.');
-        let path: String = path
-            .chars()
-            .take_while(|c| c.is_alphanumeric() || *c == '_' || *c == '.')
-            .collect();
-        let names: Vec<String> = JOINT_PARAMETERS
-            .iter()
-            .filter(|p| p.path == path)
-            .map(|p| index(p.name, joint))
-            .collect();
-        if !names.is_empty() {
-            let original = format!("joints[{joint}].{path}");
-            out = out.replacen(
-                &original,
-                &format!("{original} (FMI {})", names.join(", ")),
-                1,
-            );
-        }
-    }
-    out
 }
 
 /// The plant FMU's model.
@@ -505,19 +327,18 @@ impl Plant {
     /// The robot description the parameters stand for.
     fn robot_from(&self, values: &Values) -> RobotDescription {
         let mut robot = self.robot.clone();
-        for (parameter, &vector) in JOINT_PARAMETERS.iter().zip(&self.layout.joint_parameters) {
-            for (i, joint) in robot.joints.iter_mut().enumerate() {
-                *(parameter.field)(joint) = values.real(vector.at(i));
+        for (parameter, refs) in JOINT_PARAMETERS.iter().zip(&self.layout.joint_parameters) {
+            for (joint, &r) in robot.joints.iter_mut().zip(refs) {
+                (parameter.set)(joint, values.real(r));
             }
         }
-        for k in 0..3 {
-            robot.gravity[k] = values.real(self.layout.gravity.at(k));
-        }
+        robot
+            .gravity
+            .copy_from_slice(values.vector(self.layout.gravity));
         robot
     }
 
     fn write_outputs(&mut self, values: &mut Values) -> Result<(), ModelError> {
-        let n = self.layout.joints;
         let plant = self.plant.get_mut()?;
         let [q, dq, theta_m, dtheta_m, i_a, tau_s, ddq] = self.layout.outputs;
         values.vector_mut(q).copy_from_slice(plant.q());
@@ -529,8 +350,8 @@ impl Plant {
         values
             .vector_mut(i_a)
             .copy_from_slice(plant.armature_current());
-        for i in 0..n {
-            values.set_real(tau_s.at(i), plant.spring_torque(i));
+        for (i, tau) in values.vector_mut(tau_s).iter_mut().enumerate() {
+            *tau = plant.spring_torque(i);
         }
         let acceleration = plant.ddq().map_err(ModelError::model)?;
         values.vector_mut(ddq).copy_from_slice(acceleration);
@@ -577,10 +398,10 @@ impl Model for Plant {
     fn initialize(&mut self, values: &mut Values, start_time: f64) -> Result<(), ModelError> {
         let description = self.robot_from(values);
         let robot = Robot::new(description.clone()).map_err(|e| {
-            format!(
+            ModelError::invalid(format!(
                 "the parameters describe an invalid robot: {}",
-                fmi_message(&e.to_string())
-            )
+                fmi_error(&e)
+            ))
         })?;
         let method = match values.integer(self.layout.integration_method) {
             1 => IntegrationMethod::ExponentialRk4,
@@ -617,14 +438,13 @@ impl Model for Plant {
         let mut workspace = Workspace::new(plant.robot());
         let gravity = gravity_vector(plant.robot(), &mut workspace, values.vector(q0));
         let motors = plant.robot().motors();
-        for i in 0..self.layout.joints {
+        for (i, hold) in values.vector_mut(self.layout.v_hold).iter_mut().enumerate() {
             let km = motors.torque_constant[i];
-            let hold = if km > 0.0 {
+            *hold = if km > 0.0 {
                 motors.armature_resistance[i] * motors.gear_ratio[i] * gravity[i] / km
             } else {
                 0.0
             };
-            values.set_real(self.layout.v_hold.at(i), hold);
         }
         self.robot = description;
         self.plant.set(plant);
@@ -641,8 +461,8 @@ impl Model for Plant {
             .get_mut()?
             .advance(
                 step,
-                values.vector(self.layout.v),
-                values.vector(self.layout.phi),
+                values.vector(self.layout.inputs[0]),
+                values.vector(self.layout.inputs[1]),
             )
             .map_err(ModelError::model)?;
         self.write_outputs(values)
@@ -672,6 +492,7 @@ fmi_export::export_fmu!(Plant);
 #[cfg(test)]
 mod tests {
     use super::*;
+    use fmi_export::description::{Causality, Kind};
 
     #[test]
     fn every_description_constant_is_a_parameter() {
@@ -719,13 +540,13 @@ mod tests {
         let robot = RobotDescription::scara();
         let (layout, variables) = declare(&robot);
         let mut values = variables.start_values();
-        values.set_real(layout.initial_state[0].at(1), 0.7);
+        values.vector_mut(layout.initial_state[0])[1] = 0.7;
         let mut plant = Plant::new(&robot);
         plant.initialize(&mut values, 0.0).unwrap();
         let hold = values.vector(layout.v_hold).to_vec();
         let (m3, m4) = (robot.joints[2].link.mass, robot.joints[3].link.mass);
         let motor = &robot.joints[2].motor;
-        // SPEC 1: g3 = -(m3 + m4) 9.81, Ia = r g3 / Km, v = R Ia.
+        // docs/MODEL.md §1: g3 = -(m3 + m4) 9.81, Ia = r g3 / Km, v = R Ia.
         let expected = motor.armature_resistance * motor.gear_ratio * (-(m3 + m4) * 9.81)
             / motor.torque_constant;
         assert!((hold[2] - expected).abs() < 1e-12, "{hold:?} vs {expected}");
@@ -736,11 +557,103 @@ mod tests {
         );
     }
 
+    /// The model description is the table's: every per-joint parameter of every joint, with
+    /// the table's name, unit, start value, rule (as min) and meaning; nothing else per joint.
+    #[test]
+    fn the_parameters_are_declared_from_the_table() {
+        for robot in [RobotDescription::scara(), RobotDescription::puma560()] {
+            let description = fmi_export::model_description::<Plant>(&robot);
+            let by_name: std::collections::HashMap<_, _> = description
+                .variables
+                .iter()
+                .map(|v| (v.name.as_str(), v))
+                .collect();
+            let n = robot.joint_count();
+            for parameter in JOINT_PARAMETERS {
+                for (i, joint) in robot.joints.iter().enumerate() {
+                    let name = parameter_name(parameter, i + 1);
+                    let variable = by_name[name.as_str()];
+                    assert_eq!(variable.causality, Causality::Parameter, "{name}");
+                    let Kind::Real {
+                        unit,
+                        start,
+                        min,
+                        max,
+                    } = &variable.kind
+                    else {
+                        panic!("{name} is not Real");
+                    };
+                    assert_eq!(
+                        unit.as_deref(),
+                        Some(parameter.unit.of(joint.kind)),
+                        "{name}"
+                    );
+                    assert_eq!(*start, Some((parameter.get)(joint)), "{name}");
+                    assert_eq!(*min, parameter.rule.min(), "{name}");
+                    assert_eq!(max.is_some(), min.is_some(), "{name}");
+                    assert!(
+                        variable.description.starts_with(&parameter.meaning(i + 1)),
+                        "{name}: {}",
+                        variable.description
+                    );
+                    assert!(!variable.description.contains("SPEC"), "{name}");
+                }
+            }
+            let parameters = description
+                .variables
+                .iter()
+                .filter(|v| v.causality == Causality::Parameter && v.name.contains('['))
+                .count();
+            // Per joint: the table and the initial state q0, dq0, theta_m0, dtheta_m0, i_a0;
+            // plus g[1..3].
+            assert_eq!(parameters, n * (JOINT_PARAMETERS.len() + 5) + 3);
+        }
+    }
+
     #[test]
     fn description_errors_name_the_fmi_variable() {
-        let message = fmi_message("joints[1].motor.K must be positive (got -1)");
-        assert!(message.contains("K[2]"), "{message}");
-        let message = fmi_message("joints[0].link.inertia is not positive semi-definite");
-        assert!(message.contains("I_xx[1]"), "{message}");
+        let robot = RobotDescription::scara();
+        let error = |edit: &dyn Fn(&mut RobotDescription)| {
+            let mut d = robot.clone();
+            edit(&mut d);
+            fmi_error(&d.validate().unwrap_err())
+        };
+        assert_eq!(
+            error(&|d| d.joints[1].motor.joint_stiffness = -1.0),
+            "K[2] (joint 2 motor.K) must be positive (got -1)"
+        );
+        let message = error(&|d| d.joints[0].link.inertia.xy = 10.0);
+        assert!(
+            message.starts_with(
+                "I_xx[1], I_yy[1], I_zz[1], I_xy[1], I_xz[1], I_yz[1] (joint 1 link.inertia) is not \
+                 positive semi-definite"
+            ),
+            "{message}"
+        );
+        let message = error(&|d| d.joints[3].link.com[2] = f64::NAN);
+        assert_eq!(
+            message,
+            "com[4,3] (joint 4 link.com[3]) must be finite (got NaN)"
+        );
+        let message = error(&|d| d.gravity[1] = f64::INFINITY);
+        assert_eq!(message, "g[2] (gravity[2]) must be finite (got inf)");
+
+        // Through initialization: a tensor no bound can judge is refused naming its variables.
+        let (layout, variables) = declare(&robot);
+        let mut values = variables.start_values();
+        let products = JOINT_PARAMETERS
+            .iter()
+            .position(|p| p.symbol == "I_xy")
+            .unwrap();
+        values.set_real(layout.joint_parameters[products][1], 10.0);
+        let error = Plant::new(&robot)
+            .initialize(&mut values, 0.0)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            error.contains("I_xy[2]") && error.contains("joint 2 link.inertia"),
+            "{error}"
+        );
     }
 }
