@@ -273,7 +273,7 @@ def perturbed(doc: dict, name: str) -> float:
         i = int(_NAME.match(name).group(2))
         inertia = doc["joints"][i - 1]["link"]["inertia"]
         step = 0.3 * x + 1e-4 if a == b else 0.2 * math.sqrt(inertia[a + a] * inertia[b + b])
-        for scale in (1.0, -1.0, 0.5, -0.5, 0.25, -0.25, 0.1, -0.1, 0.03, -0.03, 0.01, -0.01):
+        for scale in (sign * 0.5**k for k in range(16) for sign in (1.0, -1.0)):
             edited = {**inertia, base[2:]: x + scale * step}
             if _rigid_body(edited):
                 return x + scale * step

@@ -118,7 +118,7 @@ def test_invalid_toml_and_empty_joints(tmp_path):
     with pytest.raises(RobotDescriptionError, match="invalid TOML"):
         load_robot(p)
     with pytest.raises(RobotDescriptionError, match="non-empty"):
-        parse_robot("gravity = [0.0, 0.0, -9.81]\njoints = []\n")
+        parse_robot('name = "empty"\ngravity = [0.0, 0.0, -9.81]\njoints = []\n')
 
 
 def test_integer_values_accepted():
