@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use model_description::xml::number;
 use model_description::{Causality, Kind, ScalarVariable};
 
 use crate::fsm::{self, Mask, State};
@@ -495,10 +496,11 @@ impl<M: Model> Instance<M> {
                     && (min.is_some_and(|min| value < min) || max.is_some_and(|max| value > max))
                 {
                     return Err(error(format!(
-                        "variable `{}`: the value {value} is outside [{}, {}]",
+                        "variable `{}`: the value {} is outside [{}, {}]",
                         variable.name,
-                        min.unwrap_or(f64::NEG_INFINITY),
-                        max.unwrap_or(f64::INFINITY)
+                        number(value),
+                        min.map_or("-inf".into(), number),
+                        max.map_or("inf".into(), number)
                     )));
                 }
             }
