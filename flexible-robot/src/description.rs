@@ -486,7 +486,7 @@ pub enum Problem {
     },
     /// An inertia tensor about the centre of mass that is not positive semi-definite.
     #[error(
-        "is not positive semi-definite (smallest eigenvalue {min_eigenvalue} kg.m2 < -{tolerance})"
+        "is not positive semi-definite (smallest eigenvalue {min_eigenvalue:e} kg.m2 < -{tolerance:e})"
     )]
     InertiaNotPositiveSemiDefinite {
         /// Smallest eigenvalue of the tensor.
