@@ -18,6 +18,31 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use crate::Robot;
 use crate::description::JointKind;
 
+/// Link-frame kinematics of joint/link i at the current q (written by [`update_kinematics`]).
+#[derive(Debug, Clone, Copy)]
+struct Frame {
+    /// R_i: orientation of frame i in frame i−1.
+    rot: Matrix3<f64>,
+    /// p*_i: O_{i−1} → O_i, in frame i.
+    pstar: Vector3<f64>,
+    /// O_{i−1} → O_i in frame i−1: R_i p*_i = (a cos θ, a sin θ, d).
+    offset: Vector3<f64>,
+    /// Motion subspace S_i of joint i at O_i, frame i: angular part (z or 0) ...
+    s_w: Vector3<f64>,
+    /// ... and linear part (z × p*_i for a revolute joint, z for a prismatic one).
+    s_v: Vector3<f64>,
+}
+
+/// Composite body of links i..n about O_i, frame i (CRBA).
+#[derive(Debug, Clone, Copy)]
+struct Composite {
+    mass: f64,
+    /// First moment Σ m r_c about O_i.
+    first_moment: Vector3<f64>,
+    /// Rotational inertia about O_i.
+    inertia: Matrix3<f64>,
+}
+
 /// Every buffer the algorithms write (Pinocchio's "data"). Build one per robot with
 /// [`Workspace::new`] or [`Robot::workspace`]; it is reused without allocation.
 ///
@@ -27,28 +52,16 @@ use crate::description::JointKind;
 #[derive(Debug, Clone)]
 pub struct Workspace {
     pub(crate) n: usize,
-    /// R_i: orientation of frame i in frame i−1.
-    rot: Vec<Matrix3<f64>>,
-    /// p*_i: O_{i−1} → O_i, in frame i.
-    pstar: Vec<Vector3<f64>>,
-    /// O_{i−1} → O_i in frame i−1: R_i p*_i = (a cos θ, a sin θ, d).
-    offset: Vec<Vector3<f64>>,
-    /// Net force m a_c on link i (frame i).
-    link_force: Vec<Vector3<f64>>,
-    /// Net moment about the centre of mass on link i (frame i).
-    link_moment: Vec<Vector3<f64>>,
-    /// Composite mass of links i..n.
-    comp_mass: Vec<f64>,
-    /// Composite first moment about O_i, frame i.
-    comp_first_moment: Vec<Vector3<f64>>,
-    /// Composite rotational inertia about O_i, frame i.
-    comp_inertia: Vec<Matrix3<f64>>,
+    frames: Vec<Frame>,
+    /// Net force m a_c on link i and net moment about O_i (frame i), from the forward pass.
+    link_wrench: Vec<(Vector3<f64>, Vector3<f64>)>,
+    composite: Vec<Composite>,
     /// Joint forces from [`rnea`] and friends.
     pub(crate) tau: DVector<f64>,
     /// D(q) from [`crba`].
     pub(crate) mass_matrix: DMatrix<f64>,
-    /// Cholesky factor of D (lower triangle).
-    chol: DMatrix<f64>,
+    /// Cholesky factor L of D, row-major lower triangle (n × n, upper part unused).
+    chol: Vec<f64>,
     /// q'' from [`forward_dynamics`].
     pub(crate) ddq: DVector<f64>,
 }
@@ -57,19 +70,26 @@ impl Workspace {
     /// Allocates the buffers for `robot`.
     pub fn new(robot: &Robot) -> Self {
         let n = robot.joint_count();
+        let frame = Frame {
+            rot: Matrix3::identity(),
+            pstar: Vector3::zeros(),
+            offset: Vector3::zeros(),
+            s_w: Vector3::zeros(),
+            s_v: Vector3::zeros(),
+        };
+        let composite = Composite {
+            mass: 0.0,
+            first_moment: Vector3::zeros(),
+            inertia: Matrix3::zeros(),
+        };
         Self {
             n,
-            rot: vec![Matrix3::identity(); n],
-            pstar: vec![Vector3::zeros(); n],
-            offset: vec![Vector3::zeros(); n],
-            link_force: vec![Vector3::zeros(); n],
-            link_moment: vec![Vector3::zeros(); n],
-            comp_mass: vec![0.0; n],
-            comp_first_moment: vec![Vector3::zeros(); n],
-            comp_inertia: vec![Matrix3::zeros(); n],
+            frames: vec![frame; n],
+            link_wrench: vec![(Vector3::zeros(), Vector3::zeros()); n],
+            composite: vec![composite; n],
             tau: DVector::zeros(n),
             mass_matrix: DMatrix::zeros(n, n),
-            chol: DMatrix::zeros(n, n),
+            chol: vec![0.0; n * n],
             ddq: DVector::zeros(n),
         }
     }
@@ -85,16 +105,17 @@ impl Workspace {
     }
 }
 
-/// Link-frame kinematics at q: R_i = Rz(θ_i) Rx(α_i) and p*_i = (a_i, d_i sin α_i, d_i cos α_i).
+/// Link-frame kinematics at q: R_i = Rz(θ_i) Rx(α_i), p*_i = (a_i, d_i sin α_i, d_i cos α_i)
+/// and the motion subspaces S_i. sin/cos from `libm` (the same bits on every platform).
 pub(crate) fn update_kinematics(robot: &Robot, ws: &mut Workspace, q: &[f64]) {
     debug_assert_eq!(q.len(), ws.n);
-    for (i, link) in robot.links.iter().enumerate() {
+    for ((link, frame), &qi) in robot.links.iter().zip(ws.frames.iter_mut()).zip(q) {
         let (st, ct, d) = match link.kind {
             JointKind::Revolute => {
-                let (st, ct) = (q[i] + link.theta).sin_cos();
+                let (st, ct) = libm::sincos(qi + link.theta);
                 (st, ct, link.d)
             }
-            JointKind::Prismatic => (link.sin_theta, link.cos_theta, q[i] + link.d),
+            JointKind::Prismatic => (link.sin_theta, link.cos_theta, qi + link.d),
         };
         let (sa, ca) = (link.sin_alpha, link.cos_alpha);
         #[rustfmt::skip]
@@ -103,9 +124,21 @@ pub(crate) fn update_kinematics(robot: &Robot, ws: &mut Workspace, q: &[f64]) {
             st, ct * ca, -ct * sa,
             0.0, sa, ca,
         );
-        ws.rot[i] = r;
-        ws.pstar[i] = Vector3::new(link.a, d * sa, d * ca);
-        ws.offset[i] = Vector3::new(link.a * ct, link.a * st, d);
+        frame.rot = r;
+        frame.pstar = Vector3::new(link.a, d * sa, d * ca);
+        frame.offset = Vector3::new(link.a * ct, link.a * st, d);
+        let z = link.axis;
+        match link.kind {
+            // Rotation about the axis through O_{i−1}: the velocity of O_i is z × p*_i.
+            JointKind::Revolute => {
+                frame.s_w = z;
+                frame.s_v = z.cross(&frame.pstar);
+            }
+            JointKind::Prismatic => {
+                frame.s_w = Vector3::zeros();
+                frame.s_v = z;
+            }
+        }
     }
 }
 
@@ -127,11 +160,19 @@ fn rnea_from_kinematics(
     } else {
         Vector3::zeros()
     };
-    // Forward recursion: velocities and accelerations of each link, frame i.
-    for (i, link) in robot.links.iter().enumerate() {
-        let r = &ws.rot[i];
+    // Forward recursion: velocities and accelerations of each link (frame i, O_i), and the
+    // link's net force m a_c and net moment about O_i:
+    // f = m a + dω × h + ω × (ω × h), n = I_O dω + ω × (I_O ω) + h × a (h = m r_c).
+    for (i, ((link, frame), wrench)) in robot
+        .links
+        .iter()
+        .zip(&ws.frames)
+        .zip(ws.link_wrench.iter_mut())
+        .enumerate()
+    {
+        let r = &frame.rot;
         let z = link.axis;
-        let ps = ws.pstar[i];
+        let ps = frame.pstar;
         let qd = dq.map_or(0.0, |v| v[i]);
         let qdd = ddq.map_or(0.0, |a| a[i]);
         let w_par = r.tr_mul(&w);
@@ -153,9 +194,10 @@ fn rnea_from_kinematics(
                     + w.cross(&w.cross(&ps));
             }
         }
-        let acc_com = acc + dw.cross(&link.com) + w.cross(&w.cross(&link.com));
-        ws.link_force[i] = acc_com * link.mass;
-        ws.link_moment[i] = link.inertia_com * dw + w.cross(&(link.inertia_com * w));
+        let h = link.first_moment;
+        let force = acc * link.mass + dw.cross(&h) + w.cross(&w.cross(&h));
+        let moment = link.inertia_origin * dw + w.cross(&(link.inertia_origin * w)) + h.cross(&acc);
+        *wrench = (force, moment);
     }
     // Backward recursion: force f_i and moment n_i (about O_{i−1}) that link i−1 exerts on
     // link i, frame i; the joint force is their component along the joint axis.
@@ -163,21 +205,18 @@ fn rnea_from_kinematics(
     let mut m = Vector3::zeros();
     for i in (0..n).rev() {
         let link = &robot.links[i];
-        let (f_child, m_child) = if i + 1 < n {
-            (ws.rot[i + 1] * f, ws.rot[i + 1] * m)
-        } else {
-            (Vector3::zeros(), Vector3::zeros())
-        };
-        let ps = ws.pstar[i];
-        m = m_child
-            + ps.cross(&f_child)
-            + (ps + link.com).cross(&ws.link_force[i])
-            + ws.link_moment[i];
-        f = f_child + ws.link_force[i];
-        let z = link.axis;
+        let frame = &ws.frames[i];
+        let (force, moment) = ws.link_wrench[i];
+        if i + 1 < n {
+            let child = &ws.frames[i + 1].rot;
+            f = child * f;
+            m = child * m;
+        }
+        f += force;
+        m += frame.pstar.cross(&f) + moment;
         ws.tau[i] = match link.kind {
-            JointKind::Revolute => m.dot(&z),
-            JointKind::Prismatic => f.dot(&z),
+            JointKind::Revolute => m.dot(&link.axis),
+            JointKind::Prismatic => f.dot(&link.axis),
         };
     }
 }
@@ -188,16 +227,18 @@ fn crba_from_kinematics(robot: &Robot, ws: &mut Workspace) {
     // Composite inertia of links i..n about O_i in frame i, tip to base.
     for i in (0..n).rev() {
         let link = &robot.links[i];
-        let mut mass = link.mass;
-        let mut h = link.first_moment;
-        let mut inertia = link.inertia_origin;
+        let mut c = Composite {
+            mass: link.mass,
+            first_moment: link.first_moment,
+            inertia: link.inertia_origin,
+        };
         if i + 1 < n {
-            let r = &ws.rot[i + 1];
-            let p = ws.offset[i + 1];
-            let mc = ws.comp_mass[i + 1];
-            let rh = r * ws.comp_first_moment[i + 1];
-            mass += mc;
-            h += rh + p * mc;
+            let frame = &ws.frames[i + 1];
+            let child = &ws.composite[i + 1];
+            let (r, p, mc) = (&frame.rot, frame.offset, child.mass);
+            let rh = r * child.first_moment;
+            c.mass += mc;
+            c.first_moment += rh + p * mc;
             // Parallel-axis shift of a rotated inertia about a new origin:
             // Ī_A = R Ī_B Rᵀ − m [p]×² − [p]×[u]× − [u]×[p]× with u = R h, i.e. (using
             // [a]×[b]× = b aᵀ − (a·b) I)
@@ -208,86 +249,77 @@ fn crba_from_kinematics(robot: &Robot, ws: &mut Workspace) {
             for d in 0..3 {
                 shift[(d, d)] += diagonal;
             }
-            inertia += r * ws.comp_inertia[i + 1] * r.transpose() + shift;
+            c.inertia += r * child.inertia * r.transpose() + shift;
         }
-        ws.comp_mass[i] = mass;
-        ws.comp_first_moment[i] = h;
-        ws.comp_inertia[i] = inertia;
+        ws.composite[i] = c;
     }
     // Column i: spatial force F = I_c S_i carried to each ancestor j, D_ji = S_jᵀ F.
+    let d = ws.mass_matrix.as_mut_slice();
     for i in 0..n {
-        let (ws_i, vs_i) = motion_subspace(robot, ws, i);
-        let mass = ws.comp_mass[i];
-        let h = ws.comp_first_moment[i];
-        let mut torque = ws.comp_inertia[i] * ws_i + h.cross(&vs_i);
-        let mut force = vs_i * mass - h.cross(&ws_i);
-        ws.mass_matrix[(i, i)] = ws_i.dot(&torque) + vs_i.dot(&force);
+        let Frame { s_w, s_v, .. } = ws.frames[i];
+        let c = &ws.composite[i];
+        let h = c.first_moment;
+        let mut torque = c.inertia * s_w + h.cross(&s_v);
+        let mut force = s_v * c.mass - h.cross(&s_w);
+        d[i * n + i] = s_w.dot(&torque) + s_v.dot(&force);
         for j in (0..i).rev() {
-            let r = &ws.rot[j + 1];
-            let p = ws.offset[j + 1];
-            force = r * force;
-            torque = r * torque + p.cross(&force);
-            let (ws_j, vs_j) = motion_subspace(robot, ws, j);
-            let dji = ws_j.dot(&torque) + vs_j.dot(&force);
-            ws.mass_matrix[(j, i)] = dji;
-            ws.mass_matrix[(i, j)] = dji;
+            let child = &ws.frames[j + 1];
+            force = child.rot * force;
+            torque = child.rot * torque + child.offset.cross(&force);
+            let frame = &ws.frames[j];
+            let dji = frame.s_w.dot(&torque) + frame.s_v.dot(&force);
+            d[i * n + j] = dji;
+            d[j * n + i] = dji;
         }
-    }
-}
-
-/// Motion subspace S_i of joint i in frame i at O_i: (angular, linear) parts.
-#[inline]
-fn motion_subspace(robot: &Robot, ws: &Workspace, i: usize) -> (Vector3<f64>, Vector3<f64>) {
-    let link = &robot.links[i];
-    let z = link.axis;
-    match link.kind {
-        // Rotation about the axis through O_{i−1}: the velocity of O_i is z × p*_i.
-        JointKind::Revolute => (z, z.cross(&ws.pstar[i])),
-        JointKind::Prismatic => (Vector3::zeros(), z),
     }
 }
 
 /// In-place Cholesky D = L Lᵀ into `ws.chol`; Err(pivot index) if D is not positive definite.
 fn cholesky_factor(ws: &mut Workspace) -> Result<(), usize> {
     let n = ws.n;
-    let (a, l) = (&ws.mass_matrix, &mut ws.chol);
+    // D is symmetric: its column-major storage read row-major is D itself.
+    let (a, l) = (ws.mass_matrix.as_slice(), &mut ws.chol[..]);
     for j in 0..n {
-        let mut s = a[(j, j)];
+        let (done, rest) = l.split_at_mut(j * n);
+        let row_j = &mut rest[..n];
+        // Row j of L: L_jk = (D_jk − Σ_{m<k} L_jm L_km) / L_kk for k < j, then the pivot.
         for k in 0..j {
-            s -= l[(j, k)] * l[(j, k)];
+            let row_k = &done[k * n..k * n + k + 1];
+            let mut s = a[j * n + k];
+            for m in 0..k {
+                s -= row_j[m] * row_k[m];
+            }
+            row_j[k] = s / row_k[k];
+        }
+        let mut s = a[j * n + j];
+        for &v in &row_j[..j] {
+            s -= v * v;
         }
         if s.is_nan() || s <= 0.0 {
             return Err(j);
         }
-        let ljj = s.sqrt();
-        l[(j, j)] = ljj;
-        for i in j + 1..n {
-            let mut s = a[(i, j)];
-            for k in 0..j {
-                s -= l[(i, k)] * l[(j, k)];
-            }
-            l[(i, j)] = s / ljj;
-        }
+        row_j[j] = libm::sqrt(s);
     }
     Ok(())
 }
 
-/// Solves L Lᵀ x = b in place (`x` holds b on entry).
-fn cholesky_solve(chol: &DMatrix<f64>, x: &mut DVector<f64>) {
+/// Solves L Lᵀ x = b in place (`x` holds b on entry; L row-major, n × n).
+fn cholesky_solve(chol: &[f64], x: &mut [f64]) {
     let n = x.len();
     for i in 0..n {
+        let row = &chol[i * n..i * n + i + 1];
         let mut s = x[i];
         for k in 0..i {
-            s -= chol[(i, k)] * x[k];
+            s -= row[k] * x[k];
         }
-        x[i] = s / chol[(i, i)];
+        x[i] = s / row[i];
     }
     for i in (0..n).rev() {
         let mut s = x[i];
         for k in i + 1..n {
-            s -= chol[(k, i)] * x[k];
+            s -= chol[k * n + i] * x[k];
         }
-        x[i] = s / chol[(i, i)];
+        x[i] = s / chol[i * n + i];
     }
 }
 
@@ -373,7 +405,7 @@ pub(crate) fn forward_dynamics_from_kinematics(
         ws.ddq[i] = tau[i] - ws.tau[i];
     }
     cholesky_factor(ws)?;
-    cholesky_solve(&ws.chol, &mut ws.ddq);
+    cholesky_solve(&ws.chol, ws.ddq.as_mut_slice());
     Ok(())
 }
 
@@ -397,41 +429,34 @@ pub fn potential_energy(robot: &Robot, ws: &mut Workspace, q: &[f64]) -> f64 {
     let mut u = 0.0;
     for (i, link) in robot.links.iter().enumerate() {
         // O_i in frame 0: o_{i−1} + R_{0,i−1} R_i p*_i.
-        orientation *= ws.rot[i];
-        origin += orientation * ws.pstar[i];
+        let frame = &ws.frames[i];
+        orientation *= frame.rot;
+        origin += orientation * frame.pstar;
         let com = origin + orientation * link.com;
         u -= link.mass * robot.gravity.dot(&com);
     }
     u
 }
 
-/// Diagonal of D(q)⁻¹ into `out` (Cholesky of D, then ‖L⁻¹ e_i‖²). Err(pivot) if D(q) is not
-/// positive definite.
-pub(crate) fn inverse_mass_matrix_diagonal(
-    robot: &Robot,
-    ws: &mut Workspace,
-    q: &[f64],
-    out: &mut [f64],
-) -> Result<(), usize> {
-    update_kinematics(robot, ws, q);
-    crba_from_kinematics(robot, ws);
-    cholesky_factor(ws)?;
+/// Diagonal of D⁻¹ into `out` from the Cholesky factor of the last
+/// [`forward_dynamics_from_kinematics`] (‖L⁻¹ e_i‖²).
+pub(crate) fn inverse_mass_matrix_diagonal_from_factor(ws: &mut Workspace, out: &mut [f64]) {
     let n = ws.n;
-    let (l, y) = (&ws.chol, &mut ws.ddq);
+    let (l, y) = (&ws.chol, ws.ddq.as_mut_slice());
     for (i, o) in out.iter_mut().enumerate() {
         // Forward substitution of L y = e_i (y_k = 0 for k < i).
         let mut sum = 0.0;
         for k in i..n {
+            let row = &l[k * n..k * n + k + 1];
             let mut s = if k == i { 1.0 } else { 0.0 };
             for j in i..k {
-                s -= l[(k, j)] * y[j];
+                s -= row[j] * y[j];
             }
-            y[k] = s / l[(k, k)];
+            y[k] = s / row[k];
             sum += y[k] * y[k];
         }
         *o = sum;
     }
-    Ok(())
 }
 
 #[cfg(test)]
@@ -598,6 +623,78 @@ mod tests {
             assert_relative_eq!(d[(0, 0)], d11, epsilon = 1e-13);
             assert_relative_eq!(d[(0, 1)], d12, epsilon = 1e-13);
             assert_relative_eq!(d[(1, 1)], d22, epsilon = 1e-13);
+        }
+    }
+
+    /// A non-planar closed form: joint 1 about the vertical z0 (α1 = π/2), joint 2 about the
+    /// horizontal z1, both axes through O_0; link 2 has distinct principal inertias
+    /// (Ixx, Iyy, Izz in frame 2) and its centre of mass on the joint-2 axis at distance c.
+    /// Link 2's angular velocity in frame 2 is ω = (q1' sin q2, q1' cos q2, q2'), so
+    /// D11 = I1 + Ixx sin² q2 + Iyy cos² q2 + m c², D12 = 0, D22 = Izz and (Lagrange)
+    /// τ1 = D11 q1'' + 2 (Ixx − Iyy) sin q2 cos q2 q1' q2',
+    /// τ2 = Izz q2'' − (Ixx − Iyy) sin q2 cos q2 q1'²,
+    /// no gravity torque. The q1'², q1' q2' terms are the gyroscopic ω × (I ω) of link 2
+    /// (no parallel-axis or centripetal part), which the planar robots cannot see.
+    #[test]
+    fn gimbal_matches_closed_form_with_gyroscopic_terms() {
+        use crate::description::{InertiaDescription, JointDescription, LinkDescription};
+        let (i1, ixx, iyy, izz, m, c) = (0.08, 0.3, 0.1, 0.35, 1.7, 0.25);
+        let joint = |alpha: f64, link: LinkDescription| JointDescription {
+            kind: JointKind::Revolute,
+            theta: 0.0,
+            d: 0.0,
+            a: 0.0,
+            alpha,
+            link,
+            motor: crate::test_robots::spec_motor(750.0),
+        };
+        let inertia = |xx, yy, zz| InertiaDescription {
+            xx,
+            yy,
+            zz,
+            xy: 0.0,
+            xz: 0.0,
+            yz: 0.0,
+        };
+        let link1 = LinkDescription {
+            mass: 0.9,
+            com: [0.0; 3],
+            inertia: inertia(0.05, i1, 0.05),
+        };
+        let link2 = LinkDescription {
+            mass: m,
+            com: [0.0, 0.0, c],
+            inertia: inertia(ixx, iyy, izz),
+        };
+        let mut description = planar_arm(
+            vec![joint(std::f64::consts::FRAC_PI_2, link1), joint(0.0, link2)],
+            0.0,
+        );
+        description.gravity = [0.0, 0.0, -9.81];
+        let robot = Robot::new(description).unwrap();
+        let mut ws = robot.workspace();
+        let mut seed = 5;
+        for _ in 0..20 {
+            let q = sample(&mut seed, 2, 3.0);
+            let dq = sample(&mut seed, 2, 2.0);
+            let ddq = sample(&mut seed, 2, 4.0);
+            let (s2, c2) = q[1].sin_cos();
+            let d11 = i1 + ixx * s2 * s2 + iyy * c2 * c2 + m * c * c;
+            let gyro = (ixx - iyy) * s2 * c2;
+            let tau1 = d11 * ddq[0] + 2.0 * gyro * dq[0] * dq[1];
+            let tau2 = izz * ddq[1] - gyro * dq[0] * dq[0];
+            let tau = rnea(&robot, &mut ws, &q, &dq, &ddq).clone();
+            assert_relative_eq!(tau[0], tau1, epsilon = 1e-12);
+            assert_relative_eq!(tau[1], tau2, epsilon = 1e-12);
+            let d = crba(&robot, &mut ws, &q).clone();
+            assert_relative_eq!(d[(0, 0)], d11, epsilon = 1e-13);
+            assert_relative_eq!(d[(0, 1)], 0.0, epsilon = 1e-13);
+            assert_relative_eq!(d[(1, 1)], izz, epsilon = 1e-13);
+            let c_dq = coriolis_vector(&robot, &mut ws, &q, &dq).clone();
+            assert_relative_eq!(c_dq[0], 2.0 * gyro * dq[0] * dq[1], epsilon = 1e-12);
+            assert_relative_eq!(c_dq[1], -gyro * dq[0] * dq[0], epsilon = 1e-12);
+            let g = gravity_vector(&robot, &mut ws, &q);
+            assert!(g.amax() < 1e-12, "{g}");
         }
     }
 

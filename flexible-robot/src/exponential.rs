@@ -273,26 +273,39 @@ impl ExponentialRk4 {
         }
     }
 
-    /// out = F x (F = function `which` of every block), x and out 5n long.
-    fn apply_full(&self, which: usize, x: &[f64], out: &mut [f64]) {
+    /// out = F_base x + Σ_t F_t N_t (F = a function of every block, x and out 5n long), for
+    /// sparse N_t given by their q' entries `nq` and Ia entries `ni_scale` · `ni`: one pass
+    /// over the joints.
+    fn combine(
+        &self,
+        base: usize,
+        x: &[f64],
+        terms: &[(usize, &[f64], f64)],
+        ni: &[f64],
+        out: &mut [f64],
+    ) {
         let n = self.n;
-        for i in 0..n {
-            let y = Vector5::new(x[i], x[n + i], x[2 * n + i], x[3 * n + i], x[4 * n + i]);
-            let r = self.coefficients[i].functions[which] * y;
-            for (k, value) in r.iter().enumerate() {
-                out[k * n + i] = *value;
+        let (x0, rest) = x.split_at(n);
+        let (x1, rest) = rest.split_at(n);
+        let (x2, rest) = rest.split_at(n);
+        let (x3, x4) = rest.split_at(n);
+        let (o0, rest) = out.split_at_mut(n);
+        let (o1, rest) = rest.split_at_mut(n);
+        let (o2, rest) = rest.split_at_mut(n);
+        let (o3, o4) = rest.split_at_mut(n);
+        for (i, coefficients) in self.coefficients.iter().enumerate() {
+            let functions = &coefficients.functions;
+            let y = Vector5::new(x0[i], x1[i], x2[i], x3[i], x4[i]);
+            let mut r = functions[base] * y;
+            for &(which, nq, ni_scale) in terms {
+                let f = &functions[which];
+                r += f.column(1) * nq[i] + f.column(4) * (ni_scale * ni[i]);
             }
-        }
-    }
-
-    /// out += F N for a sparse N given by its q' entries `nq` and Ia entries `ni`.
-    fn apply_sparse(&self, which: usize, nq: &[f64], ni: &[f64], out: &mut [f64]) {
-        let n = self.n;
-        for i in 0..n {
-            let f = &self.coefficients[i].functions[which];
-            for k in 0..5 {
-                out[k * n + i] += f[(k, 1)] * nq[i] + f[(k, 4)] * ni[i];
-            }
+            o0[i] = r[0];
+            o1[i] = r[1];
+            o2[i] = r[2];
+            o3[i] = r[3];
+            o4[i] = r[4];
         }
     }
 
@@ -308,12 +321,13 @@ impl ExponentialRk4 {
 
     /// One ETDRK4 step (Cox & Matthews 2002, eqs. (26)–(29)) from x in place, with the dt
     /// given to [`prepare`](Self::prepare). `ddq(x, out)` writes q'' of eq. (1) at x; v and φ
-    /// are the held inputs.
+    /// are the held inputs; `first` is q'' at x if already known.
     pub(crate) fn step<E>(
         &mut self,
         x: &mut [f64],
         v: &[f64],
         phi: &[f64],
+        first: Option<&[f64]>,
         mut ddq: impl FnMut(&[f64], &mut [f64]) -> Result<(), E>,
     ) -> Result<(), E> {
         let n = self.n;
@@ -339,16 +353,17 @@ impl ExponentialRk4 {
             let combo = combo.as_mut_slice();
             let ni = ni.as_slice();
             // N(x_n). `combo` receives q'' first.
-            ddq(x, combo)?;
+            match first {
+                Some(known) => combo.copy_from_slice(known),
+                None => ddq(x, combo)?,
+            }
             self.remainder(x, combo, n0);
-            // a = e^{hA/2} x + h/2 φ1(hA/2) N(x_n); b starts from the same e^{hA/2} x.
-            self.apply_full(E_HALF, x, a);
-            b.copy_from_slice(a);
-            self.apply_sparse(PHI1_HALF, n0, ni, a);
+            // a = e^{hA/2} x + h/2 φ1(hA/2) N(x_n).
+            self.combine(E_HALF, x, &[(PHI1_HALF, n0, 1.0)], ni, a);
             ddq(a, combo)?;
             self.remainder(a, combo, na);
             // b = e^{hA/2} x + h/2 φ1(hA/2) N(a).
-            self.apply_sparse(PHI1_HALF, na, ni, b);
+            self.combine(E_HALF, x, &[(PHI1_HALF, na, 1.0)], ni, b);
             ddq(b, combo)?;
             self.remainder(b, combo, nb);
             // c = e^{hA/2} a + h/2 φ1(hA/2) (2 N(b) − N(x_n)); N_Ia is constant, so its
@@ -356,20 +371,22 @@ impl ExponentialRk4 {
             for i in 0..n {
                 combo[i] = 2.0 * nb[i] - n0[i];
             }
-            self.apply_full(E_HALF, a, c);
-            self.apply_sparse(PHI1_HALF, combo, ni, c);
+            self.combine(E_HALF, a, &[(PHI1_HALF, combo, 1.0)], ni, c);
             ddq(c, combo)?;
             self.remainder(c, combo, nc);
             // x_{n+1} = e^{hA} x + h[(φ1 − 3φ2 + 4φ3) N0 + 2(φ2 − 2φ3)(Na + Nb) + (4φ3 − φ2) Nc]
-            // (for the constant N_Ia the weights sum to h φ1(hA), as they must).
-            self.apply_full(E_FULL, x, a);
-            self.apply_sparse(W_N0, n0, ni, a);
+            // (for the constant N_Ia the weights sum to h φ1(hA), as they must; 2 (N_a + N_b)
+            // in the Ia entries is 4 N_Ia).
             for i in 0..n {
                 combo[i] = 2.0 * (na[i] + nb[i]);
             }
-            // 2 (N_a + N_b) in the Ia entries is 4 N_Ia.
-            self.apply_sparse_scaled(W_NAB, combo, ni, 4.0, a);
-            self.apply_sparse(W_NC, nc, ni, a);
+            self.combine(
+                E_FULL,
+                x,
+                &[(W_N0, n0, 1.0), (W_NAB, combo, 4.0), (W_NC, nc, 1.0)],
+                ni,
+                a,
+            );
             x.copy_from_slice(a);
             Ok(())
         })();
@@ -380,24 +397,5 @@ impl ExponentialRk4 {
         self.combo = combo;
         self.ni = ni;
         result
-    }
-
-    /// out += F N with N's Ia entries scaled by `ni_scale`.
-    fn apply_sparse_scaled(
-        &self,
-        which: usize,
-        nq: &[f64],
-        ni: &[f64],
-        ni_scale: f64,
-        out: &mut [f64],
-    ) {
-        let n = self.n;
-        for i in 0..n {
-            let f = &self.coefficients[i].functions[which];
-            let nii = ni_scale * ni[i];
-            for k in 0..5 {
-                out[k * n + i] += f[(k, 1)] * nq[i] + f[(k, 4)] * nii;
-            }
-        }
     }
 }

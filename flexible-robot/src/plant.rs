@@ -113,13 +113,16 @@ pub struct FlexibleJointPlant {
     ws: Workspace,
     buffers: IntegratorBuffers,
     exponential: ExponentialRk4,
-    /// (D⁻¹)_ii at the start of the communication step (ETDRK4 link blocks).
+    /// (D⁻¹)_ii at the current state (ETDRK4 link blocks), valid with `ddq`.
     inverse_mass_diagonal: DVector<f64>,
     /// τs = K (r θm − q), scratch of the right-hand side.
     spring: DVector<f64>,
     /// Copy of x at the start of an advance, to undo a failed one.
     backup: DVector<f64>,
-    /// q'' at the current state, valid when `ddq_valid`.
+    /// q'' at the current state, valid when `ddq_valid`. One evaluation of the dynamics at
+    /// the current state gives the `ddq` output, c_i of the next step and its first ETDRK4
+    /// stage; every value is a function of x alone, so using it or recomputing it gives the
+    /// same bits.
     ddq: DVector<f64>,
     ddq_valid: bool,
 }
@@ -157,6 +160,21 @@ fn link_acceleration(
             None => RhsFailure::Singular(pivot),
         }
     })
+}
+
+/// q'' and (D⁻¹)_ii at the plant's state x (one kinematics, RNEA, CRBA and Cholesky).
+fn evaluate_at_state(
+    robot: &Robot,
+    ws: &mut Workspace,
+    spring: &mut DVector<f64>,
+    x: &DVector<f64>,
+    ddq: &mut DVector<f64>,
+    inverse_mass_diagonal: &mut DVector<f64>,
+) -> Result<(), RhsFailure> {
+    link_acceleration(robot, ws, spring, x.as_slice())?;
+    ddq.copy_from(&ws.ddq);
+    dynamics::inverse_mass_matrix_diagonal_from_factor(ws, inverse_mass_diagonal.as_mut_slice());
+    Ok(())
 }
 
 /// Right-hand side of eq. (5)/(6): dx = f(x) + b (v − φ). Err(pivot) if D(q) is singular.
@@ -416,18 +434,19 @@ impl FlexibleJointPlant {
             state,
             settings,
             backup,
+            ddq,
+            ddq_valid,
             ..
         } = self;
-        if settings.method == IntegrationMethod::ExponentialRk4 {
-            // Link inertias of the exact blocks: c_i = (D⁻¹)_ii(q_k), frozen over this step.
-            let q = &state.x.as_slice()[..n];
-            dynamics::inverse_mass_matrix_diagonal(
-                robot,
-                ws,
-                q,
-                inverse_mass_diagonal.as_mut_slice(),
-            )
-            .map_err(|pivot| singular(t0, pivot, n))?;
+        let exponential_method = settings.method == IntegrationMethod::ExponentialRk4;
+        if exponential_method {
+            // Link inertias of the exact blocks: c_i = (D⁻¹)_ii(q_k), frozen over this step,
+            // from the evaluation at the current state (which also gives the first stage).
+            if !*ddq_valid {
+                evaluate_at_state(robot, ws, spring, &state.x, ddq, inverse_mass_diagonal)
+                    .map_err(|failure| rhs_error(failure, t0, n))?;
+                *ddq_valid = true;
+            }
             exponential.prepare(inverse_mass_diagonal.as_slice(), h, dt);
         }
         backup.copy_from(&state.x);
@@ -435,11 +454,14 @@ impl FlexibleJointPlant {
         for k in 0..steps {
             let t_end = t0 + (k + 1) as f64 * dt;
             let stepped = match settings.method {
-                IntegrationMethod::ExponentialRk4 => exponential.step(x, v, phi, |x, ddq| {
-                    link_acceleration(robot, ws, spring, x)?;
-                    ddq.copy_from_slice(ws.ddq.as_slice());
-                    Ok(())
-                }),
+                IntegrationMethod::ExponentialRk4 => {
+                    let first = (k == 0).then_some(ddq.as_slice());
+                    exponential.step(x, v, phi, first, |x, ddq| {
+                        link_acceleration(robot, ws, spring, x)?;
+                        ddq.copy_from_slice(ws.ddq.as_slice());
+                        Ok(())
+                    })
+                }
                 method => integrator::step(method, buffers, x, dt, |x, dx| {
                     plant_rhs(robot, ws, spring, x, v, phi, dx)
                 }),
@@ -505,21 +527,15 @@ impl FlexibleJointPlant {
     /// depend on the inputs. Computed on first use after a state change, then cached.
     pub fn ddq(&mut self) -> Result<&[f64], Error> {
         if !self.ddq_valid {
-            let n = self.joint_count();
-            for i in 0..n {
-                self.spring[i] = self.spring_torque(i);
-            }
-            let (q, rest) = self.state.x.as_slice().split_at(n);
-            let dq = &rest[..n];
-            dynamics::update_kinematics(&self.robot, &mut self.ws, q);
-            dynamics::forward_dynamics_from_kinematics(
+            evaluate_at_state(
                 &self.robot,
                 &mut self.ws,
-                dq,
-                self.spring.as_slice(),
+                &mut self.spring,
+                &self.state.x,
+                &mut self.ddq,
+                &mut self.inverse_mass_diagonal,
             )
-            .map_err(|pivot| singular(self.state.time, pivot, n))?;
-            self.ddq.copy_from(&self.ws.ddq);
+            .map_err(|failure| rhs_error(failure, self.state.time, self.joint_count()))?;
             self.ddq_valid = true;
         }
         Ok(self.ddq.as_slice())

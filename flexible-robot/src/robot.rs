@@ -28,8 +28,6 @@ pub(crate) struct Link {
     pub(crate) com: Vector3<f64>,
     /// First moment h_i = m_i r_ci.
     pub(crate) first_moment: Vector3<f64>,
-    /// Inertia tensor about the centre of mass, frame i.
-    pub(crate) inertia_com: Matrix3<f64>,
     /// Inertia tensor about the origin O_i of frame i: I_c − m [r_c]×².
     pub(crate) inertia_origin: Matrix3<f64>,
 }
@@ -91,7 +89,6 @@ impl Robot {
                     mass: j.link.mass,
                     com,
                     first_moment: com * j.link.mass,
-                    inertia_com,
                     inertia_origin: inertia_com - skew * skew * j.link.mass,
                 }
             })
