@@ -8,9 +8,9 @@ use crate::criterion::{Criterion, Resonance, SplitSpectrum};
 use crate::eigen::Eigensystem;
 use crate::mode::Mode;
 use crate::report::{
-    DesignReport, GainsReport, JointWindow, LinearisedGainsReport, LoopReport, Margin,
-    OpenLoopReport, OperatingPointReport, Report, ResonanceReport, ResonanceWindow, StepPoint,
-    UniformWindow,
+    DesignReport, GainsReport, JointWindow, K1Point, LinearisedGainsReport, LoopReport, Margin,
+    OpenLoopReport, OperatingPointReport, Report, ResonanceReport, ResonanceWindow, StepEdge,
+    StepPoint, UniformWindow,
 };
 use crate::windows::{ScanSettings, StableInterval, stable_intervals};
 use crate::{Error, OperatingPoint};
@@ -55,6 +55,9 @@ pub struct AnalysisConfig {
     /// Communication steps at which the strict uniform-scale window is also reported
     /// (sensitivity of the result to h); empty: none.
     pub step_sensitivity: Vec<f64>,
+    /// Values of k1 at which the window of the resonance's joint is also reported; empty:
+    /// none.
+    pub k1_sensitivity: Vec<f64>,
 }
 
 impl AnalysisConfig {
@@ -75,6 +78,7 @@ impl AnalysisConfig {
             horizon: 15.0,
             max_amplification: 2.0,
             step_sensitivity: (2..=40).map(|k| k as f64 * 5e-5).collect(),
+            k1_sensitivity: vec![0.025, 0.05, 0.1, 0.2, 0.4],
         }
     }
 }
@@ -121,6 +125,17 @@ impl StabilityAnalysis {
                 setting: "max-amplification",
                 value: config.max_amplification,
                 reason: "must be finite and above 1",
+            });
+        }
+        if let Some(&k1) = config
+            .k1_sensitivity
+            .iter()
+            .find(|k| !(k.is_finite() && **k > 0.0))
+        {
+            return Err(Error::Setting {
+                setting: "k1-sensitivity",
+                value: k1,
+                reason: "must be positive and finite",
             });
         }
         if let Some(&h) = config
@@ -401,6 +416,110 @@ impl StabilityAnalysis {
             .collect()
     }
 
+    /// The edge of the strictly stable range in h: the step-sensitivity points give the
+    /// bracket (the largest h with a strictly stable uniform scale and the next one without),
+    /// bisection in h refines it to 1e-4 relative. None when no such bracket exists.
+    pub fn strict_step_edge(&self, points: &[StepPoint]) -> Result<Option<StepEdge>, Error> {
+        let mut sorted: Vec<&StepPoint> = points.iter().collect();
+        sorted.sort_by(|a, b| a.step.total_cmp(&b.step));
+        let Some(k) = sorted
+            .windows(2)
+            .position(|w| !w[0].intervals.is_empty() && w[1].intervals.is_empty())
+        else {
+            return Ok(None);
+        };
+        let (mut s, mut u) = (sorted[k].step, sorted[k + 1].step);
+        let mut at_s = sorted[k].intervals.clone();
+        // The relative bracket halves each time: 20 halvings of a 10 % bracket give 1e-7;
+        // the loop is bounded by the count.
+        for _ in 0..60 {
+            if u / s <= 1.0 + 1e-4 {
+                break;
+            }
+            let mid = (s * u).sqrt();
+            let intervals = self.strict_uniform_intervals_at(mid)?;
+            if intervals.is_empty() {
+                u = mid;
+            } else {
+                s = mid;
+                at_s = intervals;
+            }
+        }
+        Ok(Some(StepEdge {
+            step: (s * u).sqrt(),
+            stable_step: s,
+            unstable_step: u,
+            intervals_at_stable_step: at_s,
+        }))
+    }
+
+    fn strict_uniform_intervals_at(&self, h: f64) -> Result<Vec<StableInterval>, Error> {
+        let cl = SampledLoop::new(&self.operating_point, h, *self.closed_loop.gains())?;
+        Ok(uniform_window(
+            &cl,
+            &self.config.alpha,
+            &Criterion::Strict,
+            &self.config.scan,
+        )?
+        .intervals)
+    }
+
+    /// The windows of the resonance's joint (the first unresolved resonance, else the last
+    /// joint) at each k1 of the configuration, the other joints at `alpha`.
+    pub fn k1_sensitivity(&self, alpha: &[f64]) -> Result<Vec<K1Point>, Error> {
+        let n = alpha.len();
+        let joint = self.resonances.first().map_or(n, |r| r.joint) - 1;
+        let g = *self.closed_loop.gains();
+        self.config
+            .k1_sensitivity
+            .iter()
+            .map(|&k1| {
+                let gains = DafcGains::new(g.kp, g.kd, k1, g.q, alpha)?;
+                let cl = SampledLoop::new(&self.operating_point, self.config.step, gains)?;
+                let scan_with = |value: &mut dyn FnMut(&[f64]) -> Result<f64, Error>| {
+                    let mut trial = alpha.to_vec();
+                    stable_intervals(
+                        |a| {
+                            trial[joint] = a;
+                            value(&trial)
+                        },
+                        &self.config.scan,
+                    )
+                };
+                let strict_intervals =
+                    scan_with(&mut |t| cl.criterion_value(t, &Criterion::Strict))?;
+                let (resolved_intervals, resonance_intervals) = if self.resonances.is_empty() {
+                    (Vec::new(), Vec::new())
+                } else {
+                    let own = self
+                        .resonances
+                        .iter()
+                        .find(|r| r.joint == joint + 1)
+                        .copied();
+                    let resolved = scan_with(&mut |t| {
+                        Ok(SplitSpectrum::new(&cl, t, &self.resonances)?.resolved_spectral_radius)
+                    })?;
+                    let resonance = match own {
+                        Some(r) => scan_with(&mut |t| {
+                            Ok(SplitSpectrum::new(&cl, t, std::slice::from_ref(&r))?
+                                .resonance_moduli[0])
+                        })?,
+                        None => Vec::new(),
+                    };
+                    (resolved, resonance)
+                };
+                Ok(K1Point {
+                    k1,
+                    joint: joint + 1,
+                    alpha_others: alpha.to_vec(),
+                    strict_intervals,
+                    resolved_intervals,
+                    resonance_intervals,
+                })
+            })
+            .collect()
+    }
+
     /// Everything: open loop, nominal (paper) gains, windows, uniform scale, design.
     pub fn run(&self) -> Result<Report, Error> {
         let c = &self.config;
@@ -466,6 +585,10 @@ impl StabilityAnalysis {
             Err(e) => return Err(e),
         };
 
+        let step_sensitivity = self.step_sensitivity()?;
+        let strict_step_edge = self.strict_step_edge(&step_sensitivity)?;
+        let others = design.as_ref().map_or(&c.alpha, |d| &d.alpha);
+        let k1_sensitivity = self.k1_sensitivity(others)?;
         Ok(Report {
             schema: "stability-report/1",
             model: MODEL_STATEMENT,
@@ -511,7 +634,9 @@ impl StabilityAnalysis {
             windows_others_at_nominal: windows,
             uniform_scale: uniform,
             uniform_scale_resolved_band: uniform_resolved,
-            step_sensitivity: self.step_sensitivity()?,
+            step_sensitivity,
+            strict_step_edge,
+            k1_sensitivity,
             design,
             design_error,
         })

@@ -35,9 +35,9 @@ pub use error::Error;
 pub use mode::{ComplexValue, Mode};
 pub use operating_point::OperatingPoint;
 pub use report::{
-    DesignReport, GainsReport, JointWindow, LinearisedGainsReport, LoopReport, Margin,
-    OpenLoopReport, OperatingPointReport, Report, ResonanceReport, ResonanceWindow, StepPoint,
-    UniformWindow,
+    DesignReport, GainsReport, JointWindow, K1Point, LinearisedGainsReport, LoopReport, Margin,
+    OpenLoopReport, OperatingPointReport, Report, ResonanceReport, ResonanceWindow, StepEdge,
+    StepPoint, UniformWindow,
 };
-pub use windows::{Boundary, ScanSettings, StableInterval, round_sig, stable_intervals};
+pub use windows::{Boundary, ScanSettings, StableInterval, bisect, round_sig, stable_intervals};
 pub use zoh::ZohDiscretisation;

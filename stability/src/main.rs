@@ -64,6 +64,13 @@ struct Cli {
     /// Skip the sensitivity of the strict uniform window to the step (h = 0.1 … 2 ms).
     #[arg(long)]
     no_step_sensitivity: bool,
+    /// k1 values at which the window of the resonance's joint is also reported
+    /// (default 0.025,0.05,0.1,0.2,0.4).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    k1_sensitivity: Option<Vec<f64>>,
+    /// Skip the k1 sensitivity.
+    #[arg(long)]
+    no_k1_sensitivity: bool,
     /// Write every number as JSON to FILE.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
@@ -85,6 +92,12 @@ fn run(cli: Cli) -> Result<(), Error> {
     config.max_amplification = cli.max_amplification;
     if cli.no_step_sensitivity {
         config.step_sensitivity.clear();
+    }
+    if let Some(k1s) = cli.k1_sensitivity {
+        config.k1_sensitivity = k1s;
+    }
+    if cli.no_k1_sensitivity {
+        config.k1_sensitivity.clear();
     }
     match cli.alpha {
         Some(a) => config.alpha = a,

@@ -50,6 +50,15 @@ pub struct Report {
     pub uniform_scale_resolved_band: Option<UniformWindow>,
     /// The strict uniform window of the nominal α at other communication steps.
     pub step_sensitivity: Vec<StepPoint>,
+    /// The upper edge of the strictly stable range in h that starts at the smallest h of the
+    /// step sensitivity (the first h at which no uniform scale of the nominal α is strictly
+    /// stable any more), by bisection in h between the step-sensitivity points that bracket it
+    /// (None: no bracket among them). Added in stability-report/1 (optional field).
+    pub strict_step_edge: Option<StepEdge>,
+    /// How the window of the unresolved resonance's joint (joint 4 on the SCARA) depends on
+    /// k1 at this h, the other joints at the design α (or the nominal α if there is no
+    /// design). Added in stability-report/1 (optional field).
+    pub k1_sensitivity: Vec<K1Point>,
     /// The stable design, if the uniform scale has a stable window.
     pub design: Option<DesignReport>,
     /// Why there is no design, if there is none.
@@ -179,6 +188,38 @@ pub struct StepPoint {
     pub unresolved_resonances: usize,
     /// Stable intervals of the common scale s of the nominal α (empty: none).
     pub intervals: Vec<StableInterval>,
+}
+
+/// The edge of the strictly stable range in h: some uniform scale of the nominal α is
+/// strictly stable at `stable_step`, none at `unstable_step`.
+#[derive(Debug, Clone, Serialize)]
+pub struct StepEdge {
+    /// The edge, geometric mean of the bracket (s).
+    pub step: f64,
+    /// The bracket's end at which a strictly stable scale exists (s).
+    pub stable_step: f64,
+    /// The bracket's end at which none exists (s).
+    pub unstable_step: f64,
+    /// The strict uniform window at `stable_step`.
+    pub intervals_at_stable_step: Vec<StableInterval>,
+}
+
+/// The windows of one joint's α at one k1.
+#[derive(Debug, Clone, Serialize)]
+pub struct K1Point {
+    /// k1 of (14)–(15).
+    pub k1: f64,
+    /// 1-based joint whose α is scanned.
+    pub joint: usize,
+    /// The other joints' α (the scanned joint's entry is where the scan starts from).
+    pub alpha_others: Vec<f64>,
+    /// Intervals of α_joint on which the whole loop is strictly stable (empty: none).
+    pub strict_intervals: Vec<StableInterval>,
+    /// Intervals of α_joint on which every mode but the unresolved resonances decays (the
+    /// joint's own loop: its lower bound).
+    pub resolved_intervals: Vec<StableInterval>,
+    /// Intervals of α_joint on which the resonance itself decays (its upper bound).
+    pub resonance_intervals: Vec<StableInterval>,
 }
 
 /// The window of a common scale s: α = s · alpha_reference.
@@ -384,6 +425,56 @@ impl Report {
                     p.step * 1e3,
                     p.unresolved_resonances,
                     iv
+                )?;
+            }
+        }
+        if let Some(e) = &self.strict_step_edge {
+            writeln!(
+                w,
+                "  edge of the strictly stable range (bisection in h): h = {:.4} ms (a stable scale at {:.6}, none at {:.6})",
+                e.step * 1e3,
+                e.stable_step * 1e3,
+                e.unstable_step * 1e3
+            )?;
+        }
+        if !self.k1_sensitivity.is_empty() {
+            writeln!(w)?;
+            writeln!(
+                w,
+                "Sensitivity to k1 at h = {} ms: window of alpha_j of the resonance's joint, others at the design alpha",
+                sig(self.step * 1e3)
+            )?;
+            writeln!(
+                w,
+                "  k1      joint  strict window          own loop (resolved modes)  resonance decays"
+            )?;
+            // 4 significant figures: these windows can be a few per cent wide.
+            let list = |v: &[StableInterval]| {
+                if v.is_empty() {
+                    "none".to_string()
+                } else {
+                    v.iter()
+                        .map(|iv| {
+                            let end = |b: Option<Boundary>| {
+                                b.map_or("(none in scan)".to_string(), |b| {
+                                    format!("{}", round_sig(b.value, 4))
+                                })
+                            };
+                            format!("[{}, {}]", end(iv.lower), end(iv.upper))
+                        })
+                        .collect::<Vec<_>>()
+                        .join(" U ")
+                }
+            };
+            for p in &self.k1_sensitivity {
+                writeln!(
+                    w,
+                    "  {:<7} {:>5}  {:<22} {:<26} {}",
+                    sig(p.k1),
+                    p.joint,
+                    list(&p.strict_intervals),
+                    list(&p.resolved_intervals),
+                    list(&p.resonance_intervals)
                 )?;
             }
         }

@@ -101,39 +101,54 @@ impl StableInterval {
 
 /// The intervals of [min, max] on which `spectral_radius(x) < 1`, in increasing order.
 ///
-/// The grid finds every change of stability between neighbouring grid points (a stable
-/// interval narrower than a grid spacing can be missed: the grid is the resolution), and
-/// bisection in log x refines each change to the scan's relative tolerance.
+/// The grid finds every change of stability between neighbouring grid points; a stable
+/// interval narrower than a grid spacing is found from the grid's local minima of ρ: where an
+/// unstable grid point is lower than its neighbours, ρ is minimised over the two cells around
+/// it (golden section in log x, stopping at the first stable point). Bisection in log x then
+/// refines every change to the scan's relative tolerance. (A window that leaves no trace in
+/// the grid's values, a dip between two points that are not a local minimum, can still be
+/// missed.)
 pub fn stable_intervals(
     mut spectral_radius: impl FnMut(f64) -> Result<f64, Error>,
     scan: &ScanSettings,
 ) -> Result<Vec<StableInterval>, Error> {
     let grid = scan.grid();
-    let mut stable = Vec::with_capacity(grid.len());
+    let mut rho = Vec::with_capacity(grid.len());
     for &x in &grid {
-        stable.push(spectral_radius(x)? < 1.0);
+        rho.push(spectral_radius(x)?);
     }
-    let mut intervals = Vec::new();
-    let mut lower: Option<Option<Boundary>> = stable[0].then_some(None);
+    // Points (x, stable) in increasing x: the grid plus a stable point inside each dip.
+    let mut points: Vec<(f64, bool)> = Vec::with_capacity(grid.len() + 4);
+    points.push((grid[0], rho[0] < 1.0));
     for i in 1..grid.len() {
-        if stable[i] == stable[i - 1] {
-            continue;
-        }
-        let (mut s, mut u) = if stable[i] {
-            (grid[i], grid[i - 1])
-        } else {
-            (grid[i - 1], grid[i])
-        };
-        while (s / u).max(u / s) > 1.0 + scan.relative_tolerance {
-            let mid = (s * u).sqrt();
-            if spectral_radius(mid)? < 1.0 {
-                s = mid;
-            } else {
-                u = mid;
+        let dip =
+            i + 1 < grid.len() && rho[i] >= 1.0 && rho[i] < rho[i - 1] && rho[i] <= rho[i + 1];
+        if dip {
+            if let Some((x, _)) =
+                stable_point_in(&mut spectral_radius, grid[i - 1], grid[i + 1], scan)?
+            {
+                if x < grid[i] {
+                    points.push((x, true));
+                    points.push((grid[i], false));
+                } else {
+                    points.push((grid[i], false));
+                    points.push((x, true));
+                }
+                continue;
             }
         }
-        let b = Boundary::new(s, u);
-        if stable[i] {
+        points.push((grid[i], rho[i] < 1.0));
+    }
+    let mut intervals = Vec::new();
+    let mut lower: Option<Option<Boundary>> = points[0].1.then_some(None);
+    for w in points.windows(2) {
+        let ((x0, stable0), (x1, stable1)) = (w[0], w[1]);
+        if stable0 == stable1 {
+            continue;
+        }
+        let (s, u) = if stable1 { (x1, x0) } else { (x0, x1) };
+        let b = bisect(&mut spectral_radius, s, u, scan.relative_tolerance)?;
+        if stable1 {
             lower = Some(Some(b));
         } else {
             intervals.push(StableInterval {
@@ -149,6 +164,74 @@ pub fn stable_intervals(
         });
     }
     Ok(intervals)
+}
+
+/// Bisection in log x of a stability change: stable at `s`, unstable at `u`, to `tolerance`
+/// relative.
+pub fn bisect(
+    mut spectral_radius: impl FnMut(f64) -> Result<f64, Error>,
+    mut s: f64,
+    mut u: f64,
+    tolerance: f64,
+) -> Result<Boundary, Error> {
+    // At most ~60 halvings of a log bracket at f64 resolution: bounded however small the
+    // tolerance.
+    for _ in 0..200 {
+        if (s / u).max(u / s) <= 1.0 + tolerance {
+            break;
+        }
+        let mid = (s * u).sqrt();
+        if mid == s || mid == u {
+            break;
+        }
+        if spectral_radius(mid)? < 1.0 {
+            s = mid;
+        } else {
+            u = mid;
+        }
+    }
+    Ok(Boundary::new(s, u))
+}
+
+/// Golden-section minimisation of ρ over [a, b] in log x; returns the first point found with
+/// ρ < 1 and its ρ, or None once the bracket is below the scan's tolerance.
+fn stable_point_in(
+    spectral_radius: &mut impl FnMut(f64) -> Result<f64, Error>,
+    a: f64,
+    b: f64,
+    scan: &ScanSettings,
+) -> Result<Option<(f64, f64)>, Error> {
+    const INVERSE_GOLDEN: f64 = 0.618_033_988_749_894_9;
+    let (mut lo, mut hi) = (a.ln(), b.ln());
+    let mut x1 = hi - INVERSE_GOLDEN * (hi - lo);
+    let mut x2 = lo + INVERSE_GOLDEN * (hi - lo);
+    let mut f1 = spectral_radius(x1.exp())?;
+    let mut f2 = spectral_radius(x2.exp())?;
+    for _ in 0..200 {
+        if f1 < 1.0 {
+            return Ok(Some((x1.exp(), f1)));
+        }
+        if f2 < 1.0 {
+            return Ok(Some((x2.exp(), f2)));
+        }
+        if hi - lo <= scan.relative_tolerance {
+            break;
+        }
+        if f1 <= f2 {
+            hi = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = hi - INVERSE_GOLDEN * (hi - lo);
+            f1 = spectral_radius(x1.exp())?;
+        } else {
+            lo = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = lo + INVERSE_GOLDEN * (hi - lo);
+            f2 = spectral_radius(x2.exp())?;
+        }
+    }
+    Ok(None)
 }
 
 /// `x` rounded to `digits` significant figures.
@@ -193,6 +276,37 @@ mod tests {
             (0.06f64).sqrt(),
             max_relative = 1e-6
         );
+    }
+
+    /// A window of ratio 1.02, well inside one grid cell (ratio 1.12): found from the dip of
+    /// ρ and refined at both edges.
+    #[test]
+    fn finds_a_window_narrower_than_the_grid() {
+        let centre: f64 = 1.245;
+        let rho = |x: f64| -> Result<f64, Error> {
+            let l = (x / centre).ln();
+            Ok(1.0 - 1e-3 + 10.0 * l * l)
+        };
+        let half_width = (1e-3f64 / 10.0).sqrt();
+        let scan = ScanSettings::default();
+        let iv = stable_intervals(rho, &scan).unwrap();
+        assert_eq!(iv.len(), 1, "{iv:?}");
+        assert_relative_eq!(
+            iv[0].lower.unwrap().value,
+            centre * (-half_width).exp(),
+            max_relative = 2e-6
+        );
+        assert_relative_eq!(
+            iv[0].upper.unwrap().value,
+            centre * half_width.exp(),
+            max_relative = 2e-6
+        );
+        // Without the dip (ρ ≥ 1 everywhere) nothing is reported.
+        let above = |x: f64| -> Result<f64, Error> {
+            let l = (x / centre).ln();
+            Ok(1.0 + 1e-3 + 10.0 * l * l)
+        };
+        assert!(stable_intervals(above, &scan).unwrap().is_empty());
     }
 
     #[test]

@@ -17,6 +17,7 @@ fn config(step: f64) -> AnalysisConfig {
     let mut c = AnalysisConfig::paper();
     c.step = step;
     c.step_sensitivity.clear();
+    c.k1_sensitivity.clear();
     c.scan = ScanSettings {
         points_per_decade: 4,
         relative_tolerance: 1e-5,
@@ -211,4 +212,52 @@ fn design_at_the_paper_step_leaves_only_the_joint4_resonance_growing() {
         resonance_limit < joint4_lower,
         "{resonance_limit} vs {joint4_lower}"
     );
+}
+
+/// The edge of the strictly stable range in h, by bisection between two step points that
+/// bracket it (an independent eigenvalue scan puts it at 0.485 ms).
+#[test]
+fn strict_step_edge_is_found_by_bisection() {
+    let mut c = config(1e-3);
+    c.step_sensitivity = vec![4.5e-4, 5e-4];
+    let analysis = StabilityAnalysis::new(c).unwrap();
+    let points = analysis.step_sensitivity().unwrap();
+    assert!(!points[0].intervals.is_empty() && points[1].intervals.is_empty());
+    let edge = analysis.strict_step_edge(&points).unwrap().unwrap();
+    assert!(edge.stable_step < edge.unstable_step);
+    assert!(edge.unstable_step / edge.stable_step <= 1.0 + 1e-4 + 1e-12);
+    assert!(
+        (4.83e-4..4.87e-4).contains(&edge.step),
+        "edge at {} ms",
+        edge.step * 1e3
+    );
+    assert!(!edge.intervals_at_stable_step.is_empty());
+    // No bracket among the points: no edge.
+    assert!(analysis.strict_step_edge(&points[..1]).unwrap().is_none());
+}
+
+/// At 1 ms the joint-4 resonance decays only for α4 below ≈ 1.28 whatever k1, while the lower
+/// bound of joint 4's own loop rises with k1: with the other joints at the 1 ms design, a
+/// narrow strictly stable α4 window exists at k1 = 0.05 (independent check: [1.214, 1.276])
+/// and none at the paper's k1 = 0.4.
+#[test]
+fn joint4_window_depends_on_k1() {
+    let mut c = config(1e-3);
+    c.k1_sensitivity = vec![0.05, 0.4];
+    let analysis = StabilityAnalysis::new(c).unwrap();
+    let points = analysis.k1_sensitivity(&[16.8, 16.9, 16.6, 31.5]).unwrap();
+    assert_eq!(points[0].joint, 4);
+    let strict = &points[0].strict_intervals;
+    assert_eq!(strict.len(), 1, "{strict:?}");
+    let (lo, hi) = (
+        strict[0].lower.unwrap().value,
+        strict[0].upper.unwrap().value,
+    );
+    assert!(
+        (1.20..1.23).contains(&lo) && (1.26..1.29).contains(&hi),
+        "[{lo}, {hi}]"
+    );
+    assert!(points[1].strict_intervals.is_empty());
+    let own_lower = |p: &stability::K1Point| p.resolved_intervals[0].lower.unwrap().value;
+    assert!(own_lower(&points[1]) > 4.0 * own_lower(&points[0]));
 }

@@ -275,6 +275,7 @@ fn single_joint_window_is_consistent() {
     config.q0 = vec![0.0];
     config.alpha = vec![ALPHA];
     config.step_sensitivity.clear();
+    config.k1_sensitivity.clear();
     config.scan = ScanSettings {
         points_per_decade: 5,
         ..ScanSettings::default()
