@@ -21,8 +21,12 @@ use crate::description::JointKind;
 /// Link-frame kinematics of joint/link i at the current q (written by [`update_kinematics`]).
 #[derive(Debug, Clone, Copy)]
 struct Frame {
-    /// R_i: orientation of frame i in frame i−1.
-    rot: Matrix3<f64>,
+    /// cos θ_i, sin θ_i, cos α_i, sin α_i of R_i = Rz(θ_i) Rx(α_i), the orientation of frame
+    /// i in frame i−1 (applied as two plane rotations, never as a 3 × 3 product).
+    ct: f64,
+    st: f64,
+    ca: f64,
+    sa: f64,
     /// p*_i: O_{i−1} → O_i, in frame i.
     pstar: Vector3<f64>,
     /// O_{i−1} → O_i in frame i−1: R_i p*_i = (a cos θ, a sin θ, d).
@@ -33,6 +37,116 @@ struct Frame {
     s_v: Vector3<f64>,
 }
 
+impl Frame {
+    /// R_i as a matrix.
+    fn rot(&self) -> Matrix3<f64> {
+        let (ct, st, ca, sa) = (self.ct, self.st, self.ca, self.sa);
+        #[rustfmt::skip]
+        let r = Matrix3::new(
+            ct, -st * ca, st * sa,
+            st, ct * ca, -ct * sa,
+            0.0, sa, ca,
+        );
+        r
+    }
+
+    /// R_i v: a vector of frame i in frame i−1 (Rx(α), then Rz(θ)).
+    #[inline(always)]
+    fn to_parent(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        let (y, z) = (self.ca * v.y - self.sa * v.z, self.sa * v.y + self.ca * v.z);
+        Vector3::new(self.ct * v.x - self.st * y, self.st * v.x + self.ct * y, z)
+    }
+
+    /// R_iᵀ v: a vector of frame i−1 in frame i (Rz(−θ), then Rx(−α)).
+    #[inline(always)]
+    fn to_child(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        let (x, y) = (self.ct * v.x + self.st * v.y, self.ct * v.y - self.st * v.x);
+        Vector3::new(x, self.ca * y + self.sa * v.z, self.ca * v.z - self.sa * y)
+    }
+
+    /// R_i S R_iᵀ of a symmetric S: two plane rotations of its six entries.
+    #[inline(always)]
+    fn rotate_to_parent(&self, s: &Symmetric3) -> Symmetric3 {
+        let Symmetric3 {
+            xx,
+            yy,
+            zz,
+            xy,
+            xz,
+            yz,
+        } = *s;
+        // Rx(α) S Rx(α)ᵀ.
+        let (c, sn) = (self.ca, self.sa);
+        let (cc, ss, cs) = (c * c, sn * sn, c * sn);
+        let (xy, xz) = (c * xy - sn * xz, sn * xy + c * xz);
+        let (yy, zz, yz) = (
+            cc * yy - 2.0 * cs * yz + ss * zz,
+            ss * yy + 2.0 * cs * yz + cc * zz,
+            cs * (yy - zz) + (cc - ss) * yz,
+        );
+        // Rz(θ) (·) Rz(θ)ᵀ.
+        let (c, sn) = (self.ct, self.st);
+        let (cc, ss, cs) = (c * c, sn * sn, c * sn);
+        let (xz, yz) = (c * xz - sn * yz, sn * xz + c * yz);
+        let (xx, yy, xy) = (
+            cc * xx - 2.0 * cs * xy + ss * yy,
+            ss * xx + 2.0 * cs * xy + cc * yy,
+            cs * (xx - yy) + (cc - ss) * xy,
+        );
+        Symmetric3 {
+            xx,
+            yy,
+            zz,
+            xy,
+            xz,
+            yz,
+        }
+    }
+}
+
+/// A symmetric 3 × 3 matrix (an inertia tensor) by its six entries.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Symmetric3 {
+    pub(crate) xx: f64,
+    pub(crate) yy: f64,
+    pub(crate) zz: f64,
+    pub(crate) xy: f64,
+    pub(crate) xz: f64,
+    pub(crate) yz: f64,
+}
+
+impl Symmetric3 {
+    /// The upper triangle of `m` (assumed symmetric).
+    pub(crate) fn from_matrix(m: &Matrix3<f64>) -> Self {
+        Self {
+            xx: m[(0, 0)],
+            yy: m[(1, 1)],
+            zz: m[(2, 2)],
+            xy: m[(0, 1)],
+            xz: m[(0, 2)],
+            yz: m[(1, 2)],
+        }
+    }
+
+    const ZERO: Self = Self {
+        xx: 0.0,
+        yy: 0.0,
+        zz: 0.0,
+        xy: 0.0,
+        xz: 0.0,
+        yz: 0.0,
+    };
+
+    #[inline(always)]
+    fn mul(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        Vector3::new(
+            self.xx * v.x + self.xy * v.y + self.xz * v.z,
+            self.xy * v.x + self.yy * v.y + self.yz * v.z,
+            self.xz * v.x + self.yz * v.y + self.zz * v.z,
+        )
+    }
+}
+
 /// Composite body of links i..n about O_i, frame i (CRBA).
 #[derive(Debug, Clone, Copy)]
 struct Composite {
@@ -40,7 +154,7 @@ struct Composite {
     /// First moment Σ m r_c about O_i.
     first_moment: Vector3<f64>,
     /// Rotational inertia about O_i.
-    inertia: Matrix3<f64>,
+    inertia: Symmetric3,
 }
 
 /// Every buffer the algorithms write (Pinocchio's "data"). Build one per robot with
@@ -71,7 +185,10 @@ impl Workspace {
     pub fn new(robot: &Robot) -> Self {
         let n = robot.joint_count();
         let frame = Frame {
-            rot: Matrix3::identity(),
+            ct: 1.0,
+            st: 0.0,
+            ca: 1.0,
+            sa: 0.0,
             pstar: Vector3::zeros(),
             offset: Vector3::zeros(),
             s_w: Vector3::zeros(),
@@ -80,7 +197,7 @@ impl Workspace {
         let composite = Composite {
             mass: 0.0,
             first_moment: Vector3::zeros(),
-            inertia: Matrix3::zeros(),
+            inertia: Symmetric3::ZERO,
         };
         Self {
             n,
@@ -118,13 +235,7 @@ pub(crate) fn update_kinematics(robot: &Robot, ws: &mut Workspace, q: &[f64]) {
             JointKind::Prismatic => (link.sin_theta, link.cos_theta, qi + link.d),
         };
         let (sa, ca) = (link.sin_alpha, link.cos_alpha);
-        #[rustfmt::skip]
-        let r = Matrix3::new(
-            ct, -st * ca, st * sa,
-            st, ct * ca, -ct * sa,
-            0.0, sa, ca,
-        );
-        frame.rot = r;
+        (frame.ct, frame.st, frame.ca, frame.sa) = (ct, st, ca, sa);
         frame.pstar = Vector3::new(link.a, d * sa, d * ca);
         frame.offset = Vector3::new(link.a * ct, link.a * st, d);
         let z = link.axis;
@@ -170,14 +281,13 @@ fn rnea_from_kinematics(
         .zip(ws.link_wrench.iter_mut())
         .enumerate()
     {
-        let r = &frame.rot;
         let z = link.axis;
         let ps = frame.pstar;
         let qd = dq.map_or(0.0, |v| v[i]);
         let qdd = ddq.map_or(0.0, |a| a[i]);
-        let w_par = r.tr_mul(&w);
-        let dw_par = r.tr_mul(&dw);
-        let a_par = r.tr_mul(&acc);
+        let w_par = frame.to_child(&w);
+        let dw_par = frame.to_child(&dw);
+        let a_par = frame.to_child(&acc);
         match link.kind {
             JointKind::Revolute => {
                 w = w_par + z * qd;
@@ -196,7 +306,8 @@ fn rnea_from_kinematics(
         }
         let h = link.first_moment;
         let force = acc * link.mass + dw.cross(&h) + w.cross(&w.cross(&h));
-        let moment = link.inertia_origin * dw + w.cross(&(link.inertia_origin * w)) + h.cross(&acc);
+        let inertia = &link.inertia_origin;
+        let moment = inertia.mul(&dw) + w.cross(&inertia.mul(&w)) + h.cross(&acc);
         *wrench = (force, moment);
     }
     // Backward recursion: force f_i and moment n_i (about O_{i−1}) that link i−1 exerts on
@@ -208,9 +319,9 @@ fn rnea_from_kinematics(
         let frame = &ws.frames[i];
         let (force, moment) = ws.link_wrench[i];
         if i + 1 < n {
-            let child = &ws.frames[i + 1].rot;
-            f = child * f;
-            m = child * m;
+            let child = &ws.frames[i + 1];
+            f = child.to_parent(&f);
+            m = child.to_parent(&m);
         }
         f += force;
         m += frame.pstar.cross(&f) + moment;
@@ -235,8 +346,8 @@ fn crba_from_kinematics(robot: &Robot, ws: &mut Workspace) {
         if i + 1 < n {
             let frame = &ws.frames[i + 1];
             let child = &ws.composite[i + 1];
-            let (r, p, mc) = (&frame.rot, frame.offset, child.mass);
-            let rh = r * child.first_moment;
+            let (p, mc) = (frame.offset, child.mass);
+            let rh = frame.to_parent(&child.first_moment);
             c.mass += mc;
             c.first_moment += rh + p * mc;
             // Parallel-axis shift of a rotated inertia about a new origin:
@@ -245,11 +356,16 @@ fn crba_from_kinematics(robot: &Robot, ws: &mut Workspace) {
             // Ī_A = R Ī_B Rᵀ + (m |p|² + 2 p·u) I − m p pᵀ − u pᵀ − p uᵀ.
             let w = p * mc + rh; // m p + u
             let diagonal = mc * p.norm_squared() + 2.0 * p.dot(&rh);
-            let mut shift = -(w * p.transpose()) - p * rh.transpose();
-            for d in 0..3 {
-                shift[(d, d)] += diagonal;
-            }
-            c.inertia += r * child.inertia * r.transpose() + shift;
+            let r = frame.rotate_to_parent(&child.inertia);
+            // −(w pᵀ + p uᵀ) is symmetric: w pᵀ + p uᵀ = m p pᵀ + u pᵀ + p uᵀ.
+            let off = |a: usize, b: usize| -(w[a] * p[b] + p[a] * rh[b]);
+            let ci = &mut c.inertia;
+            ci.xx += r.xx + diagonal + off(0, 0);
+            ci.yy += r.yy + diagonal + off(1, 1);
+            ci.zz += r.zz + diagonal + off(2, 2);
+            ci.xy += r.xy + off(0, 1);
+            ci.xz += r.xz + off(0, 2);
+            ci.yz += r.yz + off(1, 2);
         }
         ws.composite[i] = c;
     }
@@ -259,13 +375,13 @@ fn crba_from_kinematics(robot: &Robot, ws: &mut Workspace) {
         let Frame { s_w, s_v, .. } = ws.frames[i];
         let c = &ws.composite[i];
         let h = c.first_moment;
-        let mut torque = c.inertia * s_w + h.cross(&s_v);
+        let mut torque = c.inertia.mul(&s_w) + h.cross(&s_v);
         let mut force = s_v * c.mass - h.cross(&s_w);
         d[i * n + i] = s_w.dot(&torque) + s_v.dot(&force);
         for j in (0..i).rev() {
             let child = &ws.frames[j + 1];
-            force = child.rot * force;
-            torque = child.rot * torque + child.offset.cross(&force);
+            force = child.to_parent(&force);
+            torque = child.to_parent(&torque) + child.offset.cross(&force);
             let frame = &ws.frames[j];
             let dji = frame.s_w.dot(&torque) + frame.s_v.dot(&force);
             d[i * n + j] = dji;
@@ -430,7 +546,7 @@ pub fn potential_energy(robot: &Robot, ws: &mut Workspace, q: &[f64]) -> f64 {
     for (i, link) in robot.links.iter().enumerate() {
         // O_i in frame 0: o_{i−1} + R_{0,i−1} R_i p*_i.
         let frame = &ws.frames[i];
-        orientation *= frame.rot;
+        orientation *= frame.rot();
         origin += orientation * frame.pstar;
         let com = origin + orientation * link.com;
         u -= link.mass * robot.gravity.dot(&com);

@@ -1,8 +1,9 @@
 //! `Robot`: the validated constants of a flexible-joint serial robot (Pinocchio's "model").
 
-use nalgebra::{DVector, Matrix3, Vector3};
+use nalgebra::{DVector, Vector3};
 
 use crate::description::{JointKind, RobotDescription};
+use crate::dynamics::Symmetric3;
 use crate::{Error, Workspace};
 
 /// Kinematic and inertial constants of joint/link i, precomputed from the DH row.
@@ -29,7 +30,7 @@ pub(crate) struct Link {
     /// First moment h_i = m_i r_ci.
     pub(crate) first_moment: Vector3<f64>,
     /// Inertia tensor about the origin O_i of frame i: I_c − m [r_c]×².
-    pub(crate) inertia_origin: Matrix3<f64>,
+    pub(crate) inertia_origin: Symmetric3,
 }
 
 /// Diagonal motor/transmission matrices of eqs. (1)–(4), one entry per joint.
@@ -89,7 +90,9 @@ impl Robot {
                     mass: j.link.mass,
                     com,
                     first_moment: com * j.link.mass,
-                    inertia_origin: inertia_com - skew * skew * j.link.mass,
+                    inertia_origin: Symmetric3::from_matrix(
+                        &(inertia_com - skew * skew * j.link.mass),
+                    ),
                 }
             })
             .collect();
