@@ -554,24 +554,14 @@ pub fn potential_energy(robot: &Robot, ws: &mut Workspace, q: &[f64]) -> f64 {
     u
 }
 
-/// Diagonal of D⁻¹ into `out` from the Cholesky factor of the last
-/// [`forward_dynamics_from_kinematics`] (‖L⁻¹ e_i‖²).
-pub(crate) fn inverse_mass_matrix_diagonal_from_factor(ws: &mut Workspace, out: &mut [f64]) {
+/// D⁻¹ into `out` (n × n, symmetric) from the Cholesky factor of the last
+/// [`forward_dynamics_from_kinematics`]: column j solves L Lᵀ x = e_j.
+pub(crate) fn inverse_mass_matrix_from_factor(ws: &Workspace, out: &mut [f64]) {
     let n = ws.n;
-    let (l, y) = (&ws.chol, ws.ddq.as_mut_slice());
-    for (i, o) in out.iter_mut().enumerate() {
-        // Forward substitution of L y = e_i (y_k = 0 for k < i).
-        let mut sum = 0.0;
-        for k in i..n {
-            let row = &l[k * n..k * n + k + 1];
-            let mut s = if k == i { 1.0 } else { 0.0 };
-            for j in i..k {
-                s -= row[j] * y[j];
-            }
-            y[k] = s / row[k];
-            sum += y[k] * y[k];
-        }
-        *o = sum;
+    for (j, column) in out.chunks_exact_mut(n).enumerate() {
+        column.fill(0.0);
+        column[j] = 1.0;
+        cholesky_solve(&ws.chol, column);
     }
 }
 

@@ -113,8 +113,8 @@ pub struct FlexibleJointPlant {
     ws: Workspace,
     buffers: IntegratorBuffers,
     exponential: ExponentialRk4,
-    /// (D⁻¹)_ii at the current state (ETDRK4 link blocks), valid with `ddq`.
-    inverse_mass_diagonal: DVector<f64>,
+    /// D⁻¹ at the current state (n × n; the ETDRK4 link blocks), valid with `ddq`.
+    inverse_mass: Vec<f64>,
     /// τs = K (r θm − q), scratch of the right-hand side.
     spring: DVector<f64>,
     /// Copy of x at the start of an advance, to undo a failed one.
@@ -154,26 +154,34 @@ fn link_acceleration(
     }
     dynamics::update_kinematics(robot, ws, q);
     dynamics::forward_dynamics_from_kinematics(robot, ws, dq, spring.as_slice()).map_err(|pivot| {
-        // A NaN anywhere ends up as a failed pivot: say which state it came from.
+        // A NaN anywhere ends up as a failed pivot: say which state it came from. A state so
+        // large that D(q) overflows (a finite but absurd stage state) is reported as the
+        // largest state entry.
         match x.iter().position(|v| !v.is_finite()) {
             Some(index) => RhsFailure::NonFinite(index, x[index]),
+            None if ws.mass_matrix.iter().any(|d| !d.is_finite()) => {
+                let index = (0..x.len())
+                    .max_by(|&a, &b| x[a].abs().total_cmp(&x[b].abs()))
+                    .unwrap_or(0);
+                RhsFailure::NonFinite(index, x[index])
+            }
             None => RhsFailure::Singular(pivot),
         }
     })
 }
 
-/// q'' and (D⁻¹)_ii at the plant's state x (one kinematics, RNEA, CRBA and Cholesky).
+/// q'' and D⁻¹ at the plant's state x (one kinematics, RNEA, CRBA and Cholesky).
 fn evaluate_at_state(
     robot: &Robot,
     ws: &mut Workspace,
     spring: &mut DVector<f64>,
     x: &DVector<f64>,
     ddq: &mut DVector<f64>,
-    inverse_mass_diagonal: &mut DVector<f64>,
+    inverse_mass: &mut [f64],
 ) -> Result<(), RhsFailure> {
     link_acceleration(robot, ws, spring, x.as_slice())?;
     ddq.copy_from(&ws.ddq);
-    dynamics::inverse_mass_matrix_diagonal_from_factor(ws, inverse_mass_diagonal.as_mut_slice());
+    dynamics::inverse_mass_matrix_from_factor(ws, inverse_mass);
     Ok(())
 }
 
@@ -233,7 +241,7 @@ impl FlexibleJointPlant {
             ws,
             buffers: IntegratorBuffers::new(5 * n),
             exponential: ExponentialRk4::new(&robot),
-            inverse_mass_diagonal: DVector::zeros(n),
+            inverse_mass: vec![0.0; n * n],
             spring: DVector::zeros(n),
             backup: DVector::zeros(5 * n),
             ddq: DVector::zeros(n),
@@ -429,7 +437,7 @@ impl FlexibleJointPlant {
             ws,
             buffers,
             exponential,
-            inverse_mass_diagonal,
+            inverse_mass,
             spring,
             state,
             settings,
@@ -440,14 +448,15 @@ impl FlexibleJointPlant {
         } = self;
         let exponential_method = settings.method == IntegrationMethod::ExponentialRk4;
         if exponential_method {
-            // Link inertias of the exact blocks: c_i = (D⁻¹)_ii(q_k), frozen over this step,
-            // from the evaluation at the current state (which also gives the first stage).
+            // Link inertias of the exact blocks: the modes of D⁻¹(q_k) within each group of
+            // equal motors, frozen over this step, from the evaluation at the current state
+            // (which also gives the first stage).
             if !*ddq_valid {
-                evaluate_at_state(robot, ws, spring, &state.x, ddq, inverse_mass_diagonal)
+                evaluate_at_state(robot, ws, spring, &state.x, ddq, inverse_mass)
                     .map_err(|failure| rhs_error(failure, t0, n))?;
                 *ddq_valid = true;
             }
-            exponential.prepare(inverse_mass_diagonal.as_slice(), h, dt);
+            exponential.prepare(inverse_mass, h, dt);
         }
         backup.copy_from(&state.x);
         let x = state.x.as_mut_slice();
@@ -533,7 +542,7 @@ impl FlexibleJointPlant {
                 &mut self.spring,
                 &self.state.x,
                 &mut self.ddq,
-                &mut self.inverse_mass_diagonal,
+                &mut self.inverse_mass,
             )
             .map_err(|failure| rhs_error(failure, self.state.time, self.joint_count()))?;
             self.ddq_valid = true;
@@ -845,8 +854,9 @@ mod tests {
     }
 
     /// Halving the default internal step changes no output (q, q', θm, θm', Ia) of the 15 s
-    /// constant-voltage scenario by more than 1e-6 relative to the signal's largest
-    /// magnitude over the run. Slow in debug builds: run with
+    /// constant-voltage scenario by more than 2e-8 relative to the signal's largest
+    /// magnitude over the run (1/5 of the 1e-7 error budget of INTEGRATOR.md; measured
+    /// 1.4e-8). Slow in debug builds: run with
     /// `cargo test -p flexible-robot --release -- --ignored` there.
     #[test]
     #[cfg_attr(
@@ -874,7 +884,7 @@ mod tests {
                 .step_by(20)
                 .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
             assert!(
-                diff / scale <= 1e-6,
+                diff / scale <= 2e-8,
                 "output {c}: relative change {:e}",
                 diff / scale
             );

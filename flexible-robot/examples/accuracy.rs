@@ -1,0 +1,156 @@
+//! Accuracy and cost of the plant's integrator on every shipped robot (INTEGRATOR.md).
+//!
+//! ```sh
+//! cargo run --release -p flexible-robot --example accuracy -- ROBOT REF_FILE [METHOD:STEPS_PER_MS,...]
+//! ```
+//!
+//! ROBOT: scara | puma560 | chain12. The reference (classic RK4 at 1 µs, 15 s) is computed
+//! once and kept in REF_FILE (raw little-endian f64), then reused. Each METHOD:K (etd or rk4,
+//! K internal steps per 1 ms) is run and compared with it and with its own half step; the
+//! error is INTEGRATOR.md's: the largest over the 5n outputs of max_t |s − s_ref| / max_t |s_ref|.
+//!
+//! Scenarios (1 ms communication steps, 15 s, outputs after every step): the SCARA's is
+//! INTEGRATOR.md's (at rest, v = 2, 2, −1, 0.1 V). The Puma 560 and the chain start in
+//! static equilibrium at q0 = 0.2 rad (or m) under their holding voltage plus ±0.5 V
+//! alternating by joint (a moderate motion about the hold, not a fall under gravity).
+use std::time::Instant;
+
+use flexible_robot::*;
+
+const H: f64 = 1e-3;
+const STEPS: usize = 15_000;
+
+fn plant(name: &str, settings: IntegratorSettings) -> (FlexibleJointPlant, Vec<f64>) {
+    let description = match name {
+        "scara" => RobotDescription::scara(),
+        "puma560" => RobotDescription::puma560(),
+        "chain12" => RobotDescription::chain12(),
+        other => {
+            eprintln!("unknown robot `{other}` (scara, puma560, chain12)");
+            std::process::exit(2);
+        }
+    };
+    let n = description.joint_count();
+    let mut plant =
+        FlexibleJointPlant::new(Robot::new(description).expect("shipped robot"), settings)
+            .expect("valid settings");
+    if name == "scara" {
+        return (plant, vec![2.0, 2.0, -1.0, 0.1]);
+    }
+    let q0 = vec![0.2; n];
+    plant.set_initial_state_at_equilibrium(&q0).unwrap();
+    let hold = plant.holding_voltage(&q0).unwrap();
+    let v = (0..n)
+        .map(|i| hold[i] + if i % 2 == 0 { 0.5 } else { -0.5 })
+        .collect();
+    (plant, v)
+}
+
+fn run(name: &str, method: IntegrationMethod, internal_step: f64) -> (Vec<f64>, f64) {
+    let settings = IntegratorSettings {
+        method,
+        max_internal_step: internal_step,
+    };
+    let (mut plant, v) = plant(name, settings);
+    let n = plant.joint_count();
+    let phi = vec![0.0; n];
+    let mut out = Vec::with_capacity(STEPS * 5 * n);
+    let start = Instant::now();
+    for _ in 0..STEPS {
+        plant.advance(H, &v, &phi).unwrap();
+        out.extend_from_slice(plant.state().x.as_slice());
+    }
+    (out, start.elapsed().as_nanos() as f64 / STEPS as f64)
+}
+
+/// max over outputs of max_t |a − b| / max(max_t |b|, 1e-12), and the output's index.
+fn rel_err(a: &[f64], b: &[f64], width: usize) -> (f64, usize) {
+    let mut worst = (0.0, 0);
+    for c in 0..width {
+        let scale = b
+            .iter()
+            .skip(c)
+            .step_by(width)
+            .fold(0.0f64, |m, v| m.max(v.abs()))
+            .max(1e-12);
+        let diff = a
+            .iter()
+            .zip(b)
+            .skip(c)
+            .step_by(width)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        if diff / scale > worst.0 {
+            worst = (diff / scale, c);
+        }
+    }
+    worst
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if args.len() < 3 {
+        eprintln!("usage: accuracy ROBOT REF_FILE [etd:K,rk4:K,...]");
+        std::process::exit(2);
+    }
+    let name = args[1].as_str();
+    let path = std::path::Path::new(&args[2]);
+    let reference: Vec<f64> = match std::fs::read(path) {
+        Ok(bytes) => bytes
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+            .collect(),
+        Err(_) => {
+            let t = Instant::now();
+            // ACCURACY_REFERENCE=etd:K: a quicker ETDRK4 reference at 1/K ms instead.
+            let (method, step) = match std::env::var("ACCURACY_REFERENCE") {
+                Ok(s) => match s.strip_prefix("etd:").and_then(|k| k.parse::<f64>().ok()) {
+                    Some(k) => (IntegrationMethod::ExponentialRk4, H / k),
+                    None => {
+                        eprintln!("ACCURACY_REFERENCE must be etd:K (got `{s}`)");
+                        std::process::exit(2);
+                    }
+                },
+                Err(_) => (IntegrationMethod::Rk4, 1e-6),
+            };
+            let (r, _) = run(name, method, step);
+            let bytes: Vec<u8> = r.iter().flat_map(|v| v.to_le_bytes()).collect();
+            std::fs::write(path, bytes).expect("write the reference");
+            eprintln!("reference {method:?} at {step:e} s: {:?}", t.elapsed());
+            r
+        }
+    };
+    let width = reference.len() / STEPS;
+    let n = width / 5;
+    let names = ["q", "dq", "theta_m", "dtheta_m", "i_a"];
+    let label = |c: usize| format!("{}[{}]", names[c / n], c % n + 1);
+    for item in args
+        .get(3)
+        .map(|s| s.split(',').collect())
+        .unwrap_or(vec![])
+    {
+        let Some((m, k)) = item.split_once(':') else {
+            eprintln!("`{item}`: expected METHOD:STEPS_PER_MS");
+            std::process::exit(2);
+        };
+        let method = match m {
+            "rk4" => IntegrationMethod::Rk4,
+            "etd" => IntegrationMethod::ExponentialRk4,
+            other => {
+                eprintln!("unknown method `{other}` (etd, rk4)");
+                std::process::exit(2);
+            }
+        };
+        let k: usize = k.parse().expect("steps per ms");
+        let h = H / k as f64;
+        let (out, ns) = run(name, method, h);
+        let (e, c) = rel_err(&out, &reference, width);
+        let (half, _) = run(name, method, h / 2.0);
+        let (e2, c2) = rel_err(&out, &half, width);
+        println!(
+            "{name} {m} h={:.4} ms: error {e:.2e} ({}), halving {e2:.2e} ({}), {ns:.0} ns/step",
+            h * 1e3,
+            label(c),
+            label(c2)
+        );
+    }
+}
