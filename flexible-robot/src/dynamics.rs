@@ -52,14 +52,14 @@ impl Frame {
 
     /// R_i v: a vector of frame i in frame i−1 (Rx(α), then Rz(θ)).
     #[inline(always)]
-    fn to_parent(&self, v: &Vector3<f64>) -> Vector3<f64> {
+    fn in_parent(&self, v: &Vector3<f64>) -> Vector3<f64> {
         let (y, z) = (self.ca * v.y - self.sa * v.z, self.sa * v.y + self.ca * v.z);
         Vector3::new(self.ct * v.x - self.st * y, self.st * v.x + self.ct * y, z)
     }
 
     /// R_iᵀ v: a vector of frame i−1 in frame i (Rz(−θ), then Rx(−α)).
     #[inline(always)]
-    fn to_child(&self, v: &Vector3<f64>) -> Vector3<f64> {
+    fn in_child(&self, v: &Vector3<f64>) -> Vector3<f64> {
         let (x, y) = (self.ct * v.x + self.st * v.y, self.ct * v.y - self.st * v.x);
         Vector3::new(x, self.ca * y + self.sa * v.z, self.ca * v.z - self.sa * y)
     }
@@ -285,9 +285,9 @@ fn rnea_from_kinematics(
         let ps = frame.pstar;
         let qd = dq.map_or(0.0, |v| v[i]);
         let qdd = ddq.map_or(0.0, |a| a[i]);
-        let w_par = frame.to_child(&w);
-        let dw_par = frame.to_child(&dw);
-        let a_par = frame.to_child(&acc);
+        let w_par = frame.in_child(&w);
+        let dw_par = frame.in_child(&dw);
+        let a_par = frame.in_child(&acc);
         match link.kind {
             JointKind::Revolute => {
                 w = w_par + z * qd;
@@ -320,8 +320,8 @@ fn rnea_from_kinematics(
         let (force, moment) = ws.link_wrench[i];
         if i + 1 < n {
             let child = &ws.frames[i + 1];
-            f = child.to_parent(&f);
-            m = child.to_parent(&m);
+            f = child.in_parent(&f);
+            m = child.in_parent(&m);
         }
         f += force;
         m += frame.pstar.cross(&f) + moment;
@@ -347,7 +347,7 @@ fn crba_from_kinematics(robot: &Robot, ws: &mut Workspace) {
             let frame = &ws.frames[i + 1];
             let child = &ws.composite[i + 1];
             let (p, mc) = (frame.offset, child.mass);
-            let rh = frame.to_parent(&child.first_moment);
+            let rh = frame.in_parent(&child.first_moment);
             c.mass += mc;
             c.first_moment += rh + p * mc;
             // Parallel-axis shift of a rotated inertia about a new origin:
@@ -380,8 +380,8 @@ fn crba_from_kinematics(robot: &Robot, ws: &mut Workspace) {
         d[i * n + i] = s_w.dot(&torque) + s_v.dot(&force);
         for j in (0..i).rev() {
             let child = &ws.frames[j + 1];
-            force = child.to_parent(&force);
-            torque = child.to_parent(&torque) + child.offset.cross(&force);
+            force = child.in_parent(&force);
+            torque = child.in_parent(&torque) + child.offset.cross(&force);
             let frame = &ws.frames[j];
             let dji = frame.s_w.dot(&torque) + frame.s_v.dot(&force);
             d[i * n + j] = dji;

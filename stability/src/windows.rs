@@ -123,19 +123,20 @@ pub fn stable_intervals(
     for i in 1..grid.len() {
         let dip =
             i + 1 < grid.len() && rho[i] >= 1.0 && rho[i] < rho[i - 1] && rho[i] <= rho[i + 1];
-        if dip {
-            if let Some((x, _)) =
-                stable_point_in(&mut spectral_radius, grid[i - 1], grid[i + 1], scan)?
-            {
-                if x < grid[i] {
-                    points.push((x, true));
-                    points.push((grid[i], false));
-                } else {
-                    points.push((grid[i], false));
-                    points.push((x, true));
-                }
-                continue;
+        let found = if dip {
+            stable_point_in(&mut spectral_radius, grid[i - 1], grid[i + 1], scan)?
+        } else {
+            None
+        };
+        if let Some((x, _)) = found {
+            if x < grid[i] {
+                points.push((x, true));
+                points.push((grid[i], false));
+            } else {
+                points.push((grid[i], false));
+                points.push((x, true));
             }
+            continue;
         }
         points.push((grid[i], rho[i] < 1.0));
     }
