@@ -172,7 +172,10 @@ fn symmetric_eigen(a: &mut [f64], v: &mut [f64], m: usize) {
         for p in 0..m {
             for q in p + 1..m {
                 let apq = a[p * m + q];
-                if apq == 0.0 {
+                // Below rounding of the diagonal: the rotation would change nothing.
+                if apq.abs() <= 1e-18 * libm::sqrt((a[p * m + p] * a[q * m + q]).abs()) {
+                    a[p * m + q] = 0.0;
+                    a[q * m + p] = 0.0;
                     continue;
                 }
                 // Rotation that zeroes a_pq (Golub & Van Loan, Algorithm 8.5.1).

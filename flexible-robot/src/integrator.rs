@@ -15,8 +15,9 @@ pub enum IntegrationMethod {
     /// must resolve the fastest mode (≈ 4176 rad/s on the SCARA) to be accurate.
     Rk4,
     /// Exponential time-differencing RK4 (ETDRK4, Cox & Matthews 2002; 4 right-hand-side
-    /// evaluations per step) with the stiff linear part of each joint — the link on its
-    /// spring and the motor/armature — integrated exactly (see the `exponential` module and
+    /// evaluations per step) with the stiff linear part — the links on their springs, coupled
+    /// through D(q) within each group of joints with equal motors, and the motors/armatures —
+    /// integrated exactly in modal coordinates (see the `exponential` module and
     /// `INTEGRATOR.md`). The default.
     ExponentialRk4,
 }
