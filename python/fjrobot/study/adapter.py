@@ -1,0 +1,164 @@
+"""The one place where the studies touch the fmpy closed-loop master (`fjrobot.cosim`).
+
+A study runs thousands of closed loops on the same three FMUs. `cosim.simulate_loop` unpacks,
+instantiates and frees every FMU on every call; here a `LoopSession` unpacks each FMU once, keeps
+one instance per role alive, and runs `simulate_loop` itself on those instances, calling
+fmi2Reset (start values restored) instead of fmi2Instantiate from the second run on. The loop,
+its wiring and its recording stay `simulate_loop`'s: a session's run is the same sequence of FMI
+calls as a fresh `simulate_loop` after instantiation (tests/python/test_study.py checks that the
+results are equal bit for bit, also after a run with other parameters).
+
+How: while a session runs, `cosim._Fmu` (simulate_loop's per-FMU helper) is replaced by
+`_ReusedFmu`, which takes the already unpacked directory and the live instance from the session.
+If the master is restructured, this module is what to adapt.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import tempfile
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+from .. import cosim
+from ..wiring import ROLES, ModelDesc
+
+__all__ = ["CosimResult", "LoopSession", "fmu_digest", "scenario_paths"]
+
+CosimResult = cosim.CosimResult
+_PATCH_LOCK = threading.Lock()  # simulate_loop looks _Fmu up as a module global: one run at a time
+
+
+def scenario_paths(controller: str, fmu_dir: str | Path) -> dict[str, Path]:
+    """{"trajectory", "controller", "plant"} -> .fmu path for controller "dafc" or "mfpic"."""
+    traj, ctrl, plant = cosim.scenario_fmus(controller, fmu_dir)
+    return {"trajectory": traj, "controller": ctrl, "plant": plant}
+
+
+def fmu_digest(data: bytes) -> str:
+    """A short content hash of an FMU's bytes (names the unpacked directory)."""
+    return hashlib.sha256(data).hexdigest()[:16]
+
+
+@dataclass
+class _Slot:
+    """One role's FMU: its file, model description, unpacked directory and live instance."""
+
+    desc: ModelDesc
+    unzipdir: str
+    slave: Any = None
+
+    def discard(self) -> None:
+        """Free the instance (after an error: the next run instantiates a fresh one)."""
+        if self.slave is not None:
+            try:
+                self.slave.freeInstance()
+            except Exception:
+                pass
+            self.slave = None
+
+
+class _ReusedFmu(cosim._Fmu):
+    """cosim._Fmu over a session's slot: no unpacking, reset instead of a new instance, and
+    close() keeps the instance and the files."""
+
+    session: "LoopSession | None" = None  # set while a session runs (under _PATCH_LOCK)
+
+    def __init__(self, path: str | Path, role: str, instance_name: str) -> None:  # noqa: D107
+        assert self.session is not None, "_ReusedFmu outside LoopSession.run"
+        slot = self.session.slots[role]
+        self.path, self.role, self.md, self.vars = slot.desc.path, role, slot.desc.md, slot.desc.vars
+        self.instance_name = instance_name
+        self.unzipdir = slot.unzipdir
+        self.slot = slot
+        self.slave = None
+        self.instantiated = False
+        self.initialized = False
+
+    def instantiate(self, logging_on: bool) -> None:
+        if self.slot.slave is None:
+            super().instantiate(logging_on)
+            self.slot.slave = self.slave
+        else:
+            self.slave = self.slot.slave
+            self.slave.reset()
+            self.instantiated = True
+
+    def close(self) -> None:
+        """Terminate; on any failure free the instance so that the next run starts clean."""
+        if self.slave is not None and self.initialized:
+            try:
+                self.slave.terminate()
+            except Exception:
+                self.slot.discard()
+        self.slave = None
+
+
+class LoopSession:
+    """Three FMUs unpacked once into `workdir`, instantiated on the first run and reset for
+    every further one. fmus: role -> .fmu path, or role -> the .fmu's bytes (a worker that has
+    no access to the client's files). Not thread-safe by itself; runs are serialised by a lock."""
+
+    def __init__(self, fmus: Mapping[str, str | Path | bytes], workdir: str | Path | None = None) -> None:
+        self._own_dir = workdir is None
+        self.workdir = Path(tempfile.mkdtemp(prefix="fjr-study-") if workdir is None else workdir)
+        self.slots: dict[str, _Slot] = {}
+        self.runs = 0
+        from fmpy import extract
+
+        try:
+            for role in ROLES:
+                path = self._materialise(role, fmus[role])
+                unzipdir = self.workdir / f"{path.stem}-unzipped"
+                if not unzipdir.is_dir():
+                    extract(str(path), unzipdir=str(unzipdir))
+                self.slots[role] = _Slot(ModelDesc(path, role), str(unzipdir))
+        except BaseException:
+            self.close()
+            raise
+
+    def _materialise(self, role: str, src: str | Path | bytes) -> Path:
+        if not isinstance(src, (bytes, bytearray)):
+            return Path(src)
+        path = self.workdir / f"{role}-{fmu_digest(bytes(src))}.fmu"
+        if not path.is_file():
+            tmp = path.with_suffix(".part")
+            tmp.write_bytes(bytes(src))
+            tmp.replace(path)
+        return path
+
+    def run(self, **kwargs: Any) -> CosimResult:
+        """cosim.simulate_loop(trajectory, controller, plant, **kwargs) on the session's FMUs."""
+        with _PATCH_LOCK:
+            original = cosim._Fmu
+            cosim._Fmu = _ReusedFmu
+            _ReusedFmu.session = self
+            try:
+                paths = [self.slots[r].desc.path for r in ROLES]
+                result = cosim.simulate_loop(*paths, **kwargs)
+            except BaseException:
+                for slot in self.slots.values():  # an instance may be in the error state
+                    slot.discard()
+                raise
+            finally:
+                cosim._Fmu = original
+                _ReusedFmu.session = None
+            self.runs += 1
+            return result
+
+    def close(self) -> None:
+        """Free the instances and delete the unpacked files (if the session made the directory)."""
+        for slot in self.slots.values():
+            slot.discard()
+        self.slots = {}
+        if self._own_dir:
+            shutil.rmtree(self.workdir, ignore_errors=True)
+
+    def __enter__(self) -> "LoopSession":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
