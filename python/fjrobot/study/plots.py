@@ -81,10 +81,13 @@ def _heatmap(plt: Any, study: Study, name: str, sub: pa.Table, path: Path) -> Pa
     if bad:
         ax.plot(_col(sub, cx)[bad], _col(sub, cy)[bad], "rx", label="run failed")
     _linear_contours(ax, sub, cx, cy, xs, ys)
-    if ax_x.relative or len(xs) > 2 and xs[-1] / xs[0] > 20:
-        ax.set_xscale("log")
-    if ax_y.relative or len(ys) > 2 and ys[-1] / ys[0] > 20:
-        ax.set_yscale("log")
+    if ax_x.relative and ax_y.relative and cx != ax_x.column and cy != ax_y.column:
+        x0 = _col(sub, cx)[0] / _col(sub, ax_x.column)[0]
+        y0 = _col(sub, cy)[0] / _col(sub, ax_y.column)[0]
+        ax.plot([x0], [y0], "w*", markersize=12, markeredgecolor="black", label=f"{name} preset")
+    for axis, rel, vals in ((ax.xaxis, ax_x.relative, xs), (ax.yaxis, ax_y.relative, ys)):
+        if rel or len(vals) > 2 and vals[-1] / vals[0] > 20:
+            _log_axis(ax, axis)
     ax.set_xlabel(cx)
     ax.set_ylabel(cy)
     ax.set_title(f"{study.name}: {name}, h = {study.step * 1e3:g} ms, t_f = {study.stop_time:g} s", fontsize=10)
@@ -94,6 +97,18 @@ def _heatmap(plt: Any, study: Study, name: str, sub: pa.Table, path: Path) -> Pa
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def _log_axis(ax: Any, axis: Any) -> None:
+    """A log axis with plain numbers at 1, 2, 5 x 10^k."""
+    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
+
+    (ax.set_xscale if axis is ax.xaxis else ax.set_yscale)("log")
+    axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+    fmt = ScalarFormatter()
+    fmt.set_scientific(False)
+    axis.set_major_formatter(fmt)
+    axis.set_minor_formatter(NullFormatter())
 
 
 def _linear_contours(ax: Any, sub: pa.Table, cx: str, cy: str, xs: np.ndarray, ys: np.ndarray) -> None:

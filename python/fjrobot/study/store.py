@@ -58,10 +58,8 @@ class ResultStore:
         self.buffer: list[dict[str, Any]] = []
         self.last_flush = time.monotonic()
         self.seq = 0
-        if not resume and (self.out.exists() or self.parts.exists()):
+        if not resume and (self.out.exists() or any(self.parts.glob("part-*.parquet"))):
             raise StudyError(f"{self.out} (or its .parts) exists: pass --resume to complete it, or remove it")
-        self.out.parent.mkdir(parents=True, exist_ok=True)
-        self.parts.mkdir(exist_ok=True)
         self.done: set[int] = set()
         for path in self._existing():
             self.done.update(self._read_checked(path, columns=["run"]).column("run").to_pylist())
@@ -100,6 +98,7 @@ class ResultStore:
         if not self.buffer:
             return
         table = pa.Table.from_pylist(self.buffer, schema=self.schema)
+        self.parts.mkdir(parents=True, exist_ok=True)
         self.seq += 1
         name = f"part-{time.time_ns():020d}-{os.getpid()}-{self.seq:06d}.parquet"
         tmp = self.parts / (name + ".tmp")
@@ -114,6 +113,7 @@ class ResultStore:
         table = pa.concat_tables([t.cast(self.schema) for t in tables]) if tables else self.schema.empty_table()
         table = table.sort_by("run")
         table = _first_per_run(table)
+        self.out.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.out.with_name(self.out.name + ".tmp")
         pq.write_table(table.replace_schema_metadata(self.schema.metadata), str(tmp))
         tmp.replace(self.out)
