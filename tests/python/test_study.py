@@ -20,7 +20,7 @@ import pyarrow.parquet as pq  # noqa: E402
 
 from fjrobot import cosim  # noqa: E402
 from fjrobot.study import EXECUTION_COLUMNS, StudyError, main, parse_study, prepare, run_study  # noqa: E402
-from fjrobot.study.adapter import LoopSession, scenario_paths  # noqa: E402
+from fjrobot.study.adapter import LoopSession, RunError, scenario_paths  # noqa: E402
 from fjrobot.study.linear import default_stability_binary, run_stability, spectral_radius  # noqa: E402
 from fjrobot.study.store import ResultStore, table_schema  # noqa: E402
 
@@ -103,7 +103,7 @@ def test_session_run_after_other_parameters_equals_a_fresh_simulate_loop():
 def test_session_recovers_after_an_fmu_error():
     p = scenario_paths("dafc", FMU_DIR)
     with LoopSession(p) as s:
-        with pytest.raises(Exception):
+        with pytest.raises(RunError, match="sigma"):
             s.run(stop_time=0.2, step=1e-3, controller_params={"sigma": -1.0})
         ok = s.run(stop_time=0.2, step=1e-3)
     ref = cosim.simulate_loop(p["trajectory"], p["controller"], p["plant"], stop_time=0.2, step=1e-3)
@@ -274,7 +274,7 @@ def test_a_failing_run_is_a_row_with_the_error_and_the_study_goes_on(tmp_path):
     status = table.column("status").to_pylist()
     assert status == ["ok", "error", "ok"]
     err = table.column("error").to_pylist()[1]
-    assert "sigma" in err or "Error" in err
+    assert "fmi2ExitInitializationMode" in err and "sigma" in err  # the FMU's own log message
     assert table.column("max_e").to_pylist()[1] is None
 
 

@@ -19,14 +19,15 @@ import hashlib
 import shutil
 import tempfile
 import threading
-from dataclasses import dataclass
+from ctypes import byref
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
 from .. import cosim
 from ..wiring import ROLES, ModelDesc
 
-__all__ = ["CosimResult", "LoopSession", "fmu_digest", "scenario_paths"]
+__all__ = ["CosimResult", "LoopSession", "RunError", "fmu_digest", "scenario_paths"]
 
 CosimResult = cosim.CosimResult
 _PATCH_LOCK = threading.Lock()  # simulate_loop looks _Fmu up as a module global: one run at a time
@@ -43,13 +44,44 @@ def fmu_digest(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()[:16]
 
 
+class RunError(RuntimeError):
+    """A run that failed; the message includes what the FMUs logged (warnings and errors)."""
+
+
+LOG_KEEP = 8  # messages of status warning or worse kept per run and role
+
+
 @dataclass
 class _Slot:
-    """One role's FMU: its file, model description, unpacked directory and live instance."""
+    """One role's FMU: its file, model description, unpacked directory and live instance, and
+    the messages its logger callback received during the current run."""
 
     desc: ModelDesc
     unzipdir: str
     slave: Any = None
+    log: list[str] = field(default_factory=list)
+    _callbacks: Any = None
+
+    def callbacks(self) -> Any:
+        """fmi2CallbackFunctions whose logger keeps warnings and errors in self.log (instead of
+        printing them: a study runs thousands of loops)."""
+        if self._callbacks is None:
+            from fmpy import calloc, free
+            from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                                   fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+            from fmpy.logging import addLoggerProxy
+
+            def logger(env: Any, instance: bytes, status: int, category: bytes, message: bytes) -> None:
+                if status >= 1 and len(self.log) < LOG_KEEP:  # fmi2Warning and worse
+                    self.log.append(message.decode("utf-8", "replace"))
+
+            cb = fmi2CallbackFunctions()
+            cb.logger = fmi2CallbackLoggerTYPE(logger)
+            cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            addLoggerProxy(byref(cb))
+            self._callbacks = cb
+        return self._callbacks
 
     def discard(self) -> None:
         """Free the instance (after an error: the next run instantiates a fresh one)."""
@@ -80,7 +112,13 @@ class _ReusedFmu(cosim._Fmu):
 
     def instantiate(self, logging_on: bool) -> None:
         if self.slot.slave is None:
-            super().instantiate(logging_on)
+            from fmpy.fmi2 import FMU2Slave
+
+            self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
+                                   modelIdentifier=self.md.coSimulation.modelIdentifier,
+                                   instanceName=self.instance_name)
+            self.slave.instantiate(visible=False, callbacks=self.slot.callbacks(), loggingOn=logging_on)
+            self.instantiated = True
             self.slot.slave = self.slave
         else:
             self.slave = self.slot.slave
@@ -136,11 +174,18 @@ class LoopSession:
             original = cosim._Fmu
             cosim._Fmu = _ReusedFmu
             _ReusedFmu.session = self
+            for slot in self.slots.values():
+                slot.log.clear()
             try:
                 paths = [self.slots[r].desc.path for r in ROLES]
                 result = cosim.simulate_loop(*paths, **kwargs)
-            except BaseException:
+            except Exception as e:
+                log = "; ".join(f"{role}: {m}" for role, slot in self.slots.items() for m in slot.log)
                 for slot in self.slots.values():  # an instance may be in the error state
+                    slot.discard()
+                raise RunError(f"{e}" + (f" | FMU log: {log}" if log else "")) from e
+            except BaseException:
+                for slot in self.slots.values():
                     slot.discard()
                 raise
             finally:
