@@ -18,7 +18,7 @@ from typing import Sequence
 
 from .runner import prepare
 from .spec import StudyError, parse_study
-from .task import PLUGIN_NAME, StudyPlugin, execute
+from .task import StudyPlugin, execute, plugin_name
 
 
 def bench_study(stop_time: float, samples: int, fmu_dir: str | None) -> dict:
@@ -36,7 +36,7 @@ def rate(prep, workers: int, runs: int) -> tuple[float, float]:
 
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
             Client(cluster) as client:
-        client.register_plugin(StudyPlugin(prep.blobs, prep.study_id), name=PLUGIN_NAME)
+        client.register_plugin(StudyPlugin(prep.blobs, prep.study_id), name=plugin_name(prep.study_id))
         addrs = list(client.scheduler_info()["workers"])
         warm = [client.submit(execute, prep.payloads[k], workers=[a], pure=False) for k, a in enumerate(addrs)]
         wait(warm)

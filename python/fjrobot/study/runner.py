@@ -27,7 +27,7 @@ from .points import RunSpec, expand_runs
 from .progress import Progress
 from .spec import Study, StudyError
 from .store import ResultStore, table_schema
-from .task import PLUGIN_NAME, RunnerState, StudyPlugin, execute, execute_local
+from .task import RunnerState, StudyPlugin, execute, execute_local, plugin_name
 
 __all__ = ["Prepared", "prepare", "run_study"]
 
@@ -141,7 +141,7 @@ def _dask(prep: Prepared, todo: list[int], store: ResultStore, progress: Progres
 
     client, cluster = _client(workers, scheduler)
     try:
-        client.register_plugin(StudyPlugin(prep.blobs, prep.study_id), name=PLUGIN_NAME)
+        client.register_plugin(StudyPlugin(prep.blobs, prep.study_id), name=plugin_name(prep.study_id))
         futures = {client.submit(execute, prep.payloads[i], key=f"fjr-{prep.study_id}-run-{prep.runs[i].run}",
                                  pure=False, retries=2): i for i in todo}
         k = 0

@@ -22,7 +22,7 @@ from .adapter import LoopSession
 from .linear import spectral_radius
 from .metrics import run_metrics
 
-__all__ = ["RunnerState", "StudyPlugin", "PLUGIN_NAME", "execute", "execute_local"]
+__all__ = ["RunnerState", "StudyPlugin", "PLUGIN_NAME", "plugin_name", "execute", "execute_local"]
 
 PLUGIN_NAME = "fjrobot-study"
 ERROR_LIMIT = 2000  # characters of an error message kept in the table
@@ -51,14 +51,18 @@ class RunnerState:
         self.sessions = {}
 
 
+def plugin_name(study_id: str) -> str:
+    """The plugin's name on the cluster: one per study, so studies can share a cluster."""
+    return f"{PLUGIN_NAME}-{study_id}"
+
+
 class StudyPlugin(WorkerPlugin):
     """Dask worker plugin carrying a study's FMUs; sessions are opened on first use."""
-
-    name = PLUGIN_NAME
 
     def __init__(self, blobs: Mapping[str, bytes], study_id: str) -> None:
         self.blobs = dict(blobs)
         self.study_id = study_id
+        self.name = plugin_name(study_id)
         self.state: RunnerState | None = None
 
     def setup(self, worker: Any) -> None:
@@ -108,8 +112,8 @@ def execute(payload: Mapping[str, Any]) -> dict[str, Any]:
     from distributed import get_worker
 
     worker = get_worker()
-    plugin = worker.plugins.get(PLUGIN_NAME)
-    if plugin is None or plugin.state is None or plugin.study_id != payload["study_id"]:
+    plugin = worker.plugins.get(plugin_name(payload["study_id"]))
+    if plugin is None or plugin.state is None:
         raise RuntimeError(f"worker {worker.address} has no FMUs of study {payload['study_id']} (plugin missing)")
     return _run(plugin.state, payload)
 
