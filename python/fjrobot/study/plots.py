@@ -145,23 +145,22 @@ def _line(plt: Any, study: Study, cases: list[tuple[str, pa.Table]], path: Path)
 
 
 def _mc_hist(plt: Any, study: Study, cases: list[tuple[str, pa.Table]], n: int, path: Path) -> Path:
-    fig, axs = plt.subplots(1, n, figsize=(3.0 * n, 3.2), squeeze=False)
-    for j in range(n):
-        ax = axs[0][j]
-        col = f"max_abs_e[{j + 1}]"
-        vals = [_col(sub, col) for _, sub in cases]
-        allv = np.concatenate([v[np.isfinite(v) & (v > 0)] for v in vals])
-        if allv.size == 0:
-            continue
-        bins = np.geomspace(allv.min(), allv.max() * 1.0001, 30) if allv.max() > allv.min() else 10
-        for k, ((name, _), v) in enumerate(zip(cases, vals)):
-            ax.hist(v[np.isfinite(v)], bins=bins, alpha=0.6, color=_COLOURS[k % 5], label=name)
-        ax.set_xscale("log")
-        ax.set_xlabel(f"max |e{j + 1}| ({'m' if j == 2 else 'rad'})" if n == 4 else f"max |e{j + 1}|")
-        if j == 0:
-            ax.set_ylabel("runs")
-            ax.legend(fontsize=7)
-    fig.suptitle(f"{study.name}: {study.samples} samples, seed {study.seed}", fontsize=10)
+    """One row of histograms per case (its own bins: the cases may lie decades apart)."""
+    fig, axs = plt.subplots(len(cases), n, figsize=(2.6 * n, 2.1 * len(cases) + 0.5), squeeze=False)
+    for k, (name, sub) in enumerate(cases):
+        for j in range(n):
+            ax = axs[k][j]
+            v = _col(sub, f"max_abs_e[{j + 1}]")
+            v = v[np.isfinite(v)]
+            if v.size:
+                ax.hist(v, bins=25, color=_COLOURS[k % 5])
+            ax.ticklabel_format(axis="x", style="sci", scilimits=(-2, 3), useOffset=False)
+            ax.tick_params(labelsize=7)
+            if k == len(cases) - 1:
+                ax.set_xlabel(f"max |e{j + 1}| ({'m' if n == 4 and j == 2 else 'rad'})", fontsize=8)
+            if j == 0:
+                ax.set_ylabel(f"{name}\nruns", fontsize=8)
+    fig.suptitle(f"{study.name}: {study.samples} samples, seed {study.seed}", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)
