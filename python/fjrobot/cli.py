@@ -1,4 +1,4 @@
-"""The `fjrobot` command: `fjrobot simulate`, `fjrobot report`, `fjrobot build`.
+"""The `fjrobot` command: `fjrobot simulate`, `fjrobot report`, `fjrobot build`, `fjrobot sweep`.
 
 Only argparse and the standard library are imported here: numpy, fmpy and matplotlib are loaded by
 the subcommand that runs, so `fjrobot --help` and `fjrobot SUBCOMMAND --help` answer at once.
@@ -120,13 +120,28 @@ def _build(a: argparse.Namespace) -> int:
         return 2
 
 
+def _add_sweep(sub: argparse._SubParsersAction) -> None:
+    ap = sub.add_parser("sweep", help="a parameter study (grid or Monte Carlo) on Dask -> Parquet and plots",
+                        description="Run the study of a STUDY.toml on Dask; every option is `fjrobot sweep --help`'s.",
+                        add_help=False)
+    ap.add_argument("args", nargs=argparse.REMAINDER, help="STUDY.toml and the study's options")
+    ap.set_defaults(func=_sweep)
+
+
+def _sweep(a: argparse.Namespace) -> int:
+    from .study.cli import main as study_main
+
+    return study_main(a.args)
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="fjrobot", description="Flexible-joint robot FMUs: simulate the closed loop, "
                                  "write the paper report, build the FMUs.")
-    sub = ap.add_subparsers(dest="command", required=True, metavar="{simulate,report,build}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="{simulate,report,build,sweep}")
     _add_simulate(sub)
     _add_report(sub)
     _add_build(sub)
+    _add_sweep(sub)
     return ap
 
 

@@ -13,8 +13,8 @@ import signal
 import numpy as np
 import pytest
 
-pytest.importorskip("distributed", reason="dask[distributed] not installed (see requirements.txt)")
-pa = pytest.importorskip("pyarrow", reason="pyarrow not installed (see requirements.txt)")
+pytest.importorskip("distributed", reason="dask[distributed] not installed (the study extra of pyproject.toml)")
+pa = pytest.importorskip("pyarrow", reason="pyarrow not installed (the study extra of pyproject.toml)")
 import pyarrow.parquet as pq  # noqa: E402
 
 from fjrobot import cosim  # noqa: E402
