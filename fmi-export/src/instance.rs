@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use model_description::xml::number;
 use model_description::{Causality, Kind, ScalarVariable};
 
 use crate::fsm::{self, Mask, State};
@@ -76,12 +77,6 @@ type Outcome<T = ()> = Result<T, Failure>;
 
 /// Relative tolerance on `currentCommunicationPoint` (masters accumulate steps in floating point).
 const TIME_TOLERANCE: f64 = 1e-9;
-
-/// `x` in the shortest form that reads back exactly: `0.5`, `1e-9`, `2.2250738585072014e-308`,
-/// `inf` (Rust's `Debug` of f64; `Display` writes every digit of a large or tiny bound).
-fn shortest(x: f64) -> String {
-    format!("{x:?}")
-}
 
 pub struct Instance<M: Model> {
     name: String,
@@ -503,9 +498,9 @@ impl<M: Model> Instance<M> {
                     return Err(error(format!(
                         "variable `{}`: the value {} is outside [{}, {}]",
                         variable.name,
-                        shortest(value),
-                        shortest(min.unwrap_or(f64::NEG_INFINITY)),
-                        shortest(max.unwrap_or(f64::INFINITY))
+                        number(value),
+                        min.map_or("-inf".into(), number),
+                        max.map_or("inf".into(), number)
                     )));
                 }
             }
