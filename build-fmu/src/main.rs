@@ -3,8 +3,12 @@
 //! For every FMU: `cargo build --release` of its crate (the shared library and its describe tool),
 //! the robot description staged as `resources/robot.toml`, the model description and
 //! documentation written by the crate's describe tool (the same code the binary runs), and a
-//! deflated zip with `modelDescription.xml`, `binaries/linux64/<modelIdentifier>.so`,
-//! `resources/` and `documentation/`.
+//! deflated zip with `modelDescription.xml`, `binaries/<platform>/<modelIdentifier>.<ext>` for
+//! each platform of `--platforms` (see `platform`: linux64, win64, darwin64, aarch64-darwin, each
+//! cross-built from this machine, or `native`), `resources/` and `documentation/` (FMI 2.0.4 §2.3).
+//!
+//! The workspace is the one around the current directory (`cargo locate-project`), found at run
+//! time: a copied or moved checkout packages its own code.
 //!
 //! Then, for each controller, the closed loop Trajectory -> controller -> Plant as an SSP 1.0
 //! package (`ClosedLoop-Dafc.ssp`, `ClosedLoop-Mfpic.ssp`): the system structure derived from the
@@ -15,6 +19,7 @@
 #![forbid(unsafe_code)]
 
 mod interface;
+mod platform;
 mod ssp;
 
 use std::fs;
@@ -24,10 +29,13 @@ use std::process::{Command, ExitCode};
 
 use clap::Parser;
 use flexible_robot::{RESOURCE_FILE, RobotDescription};
+use platform::{Platform, Tools};
 
 /// One closed loop packaged as SSP: its file and its controller (model identifier).
 struct ClosedLoop {
     file_name: &'static str,
+    /// The SSD's and the system's name: an identifier (see `ssp::is_identifier`).
+    system_name: &'static str,
     controller: &'static str,
 }
 
@@ -37,10 +45,12 @@ const PLANT: &str = "Plant";
 const LOOPS: [ClosedLoop; 2] = [
     ClosedLoop {
         file_name: "ClosedLoop-Dafc.ssp",
+        system_name: "ClosedLoop_Dafc",
         controller: "Dafc",
     },
     ClosedLoop {
         file_name: "ClosedLoop-Mfpic.ssp",
+        system_name: "ClosedLoop_Mfpic",
         controller: "Mfpic",
     },
 ];
@@ -85,6 +95,11 @@ struct Args {
     /// Do not write the closed-loop SSP packages (ClosedLoop-Dafc.ssp, ClosedLoop-Mfpic.ssp).
     #[arg(long)]
     no_ssp: bool,
+    /// Binary platforms, comma-separated: linux64, win64, darwin64, aarch64-darwin, `all`, or
+    /// `native` (the host's own build only: fast, no cross toolchain). Default: every platform
+    /// whose toolchain is present (`scripts/setup-cross.sh` installs them), naming the missing.
+    #[arg(long, value_name = "LIST")]
+    platforms: Option<String>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -93,8 +108,8 @@ enum Failure {
     Robot { path: PathBuf, message: String },
     #[error("unknown FMU `{0}` (known: Trajectory, Plant, Dafc, Mfpic)")]
     UnknownFmu(String),
-    #[error("`cargo build --release` of {crates} failed (exit status {status})")]
-    Build { crates: String, status: String },
+    #[error("`{command}` failed ({status})")]
+    Build { command: String, status: String },
     #[error("could not run {program}: {source}")]
     Spawn {
         program: String,
@@ -122,6 +137,17 @@ enum Failure {
         ssp: String,
         source: Box<ssp::Error>,
     },
+    #[error(transparent)]
+    Platform(#[from] platform::UnknownPlatform),
+    #[error("cannot build {platform}: missing {}; run scripts/setup-cross.sh", .missing.join(", "))]
+    Toolchain {
+        platform: &'static str,
+        missing: Vec<String>,
+    },
+    #[error("no Cargo workspace around {dir}: {message}")]
+    Workspace { dir: PathBuf, message: String },
+    #[error("{program} failed: {message}")]
+    Tool { program: String, message: String },
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Failure + '_ {
@@ -131,12 +157,42 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Failure + '_ {
     }
 }
 
-/// The workspace root (this crate's parent folder).
-fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
+fn cargo() -> String {
+    std::env::var("CARGO").unwrap_or_else(|_| "cargo".into())
+}
+
+/// The root of the Cargo workspace around `dir`, asked of cargo at run time (never the folder
+/// this binary was compiled in: a copied checkout must package its own code).
+fn workspace_root(dir: &Path) -> Result<PathBuf, Failure> {
+    let cargo = cargo();
+    let output = Command::new(&cargo)
+        .current_dir(dir)
+        .args(["locate-project", "--workspace", "--message-format", "plain"])
+        .output()
+        .map_err(|source| Failure::Spawn {
+            program: cargo.clone(),
+            source,
+        })?;
+    let failure = |message: String| Failure::Workspace {
+        dir: dir.to_owned(),
+        message,
+    };
+    if !output.status.success() {
+        return Err(failure(
+            String::from_utf8_lossy(&output.stderr).trim().to_owned(),
+        ));
+    }
+    let manifest = PathBuf::from(String::from_utf8_lossy(&output.stdout).trim());
+    let root = manifest
         .parent()
-        .expect("build-fmu lives inside the workspace")
-        .to_owned()
+        .ok_or_else(|| failure(format!("odd manifest path {}", manifest.display())))?;
+    if !root.join("build-fmu").join("Cargo.toml").is_file() {
+        return Err(failure(format!(
+            "{} is not this project's workspace (no build-fmu/)",
+            root.display()
+        )));
+    }
+    Ok(root.to_owned())
 }
 
 fn target_dir(root: &Path) -> PathBuf {
@@ -146,28 +202,32 @@ fn target_dir(root: &Path) -> PathBuf {
         .unwrap_or_else(|| root.join("target"))
 }
 
+/// `cargo build --release` of the FMU crates for the host (libraries and describe tools).
 fn cargo_build(root: &Path, fmus: &[&Fmu]) -> Result<(), Failure> {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let mut command = Command::new(&cargo);
+    let mut command = Command::new(cargo());
     command
         .current_dir(root)
         .args(["build", "--release", "--quiet"]);
+    run_build(command, fmus)
+}
+
+fn run_build(mut command: Command, fmus: &[&Fmu]) -> Result<(), Failure> {
     for fmu in fmus {
         command.args(["-p", fmu.crate_name]);
     }
+    let program = command.get_program().to_string_lossy().into_owned();
     let status = command.status().map_err(|source| Failure::Spawn {
-        program: cargo.clone(),
+        program: program.clone(),
         source,
     })?;
     if status.success() {
         Ok(())
     } else {
         Err(Failure::Build {
-            crates: fmus
-                .iter()
-                .map(|f| f.crate_name)
+            command: std::iter::once(program)
+                .chain(command.get_args().map(|a| a.to_string_lossy().into_owned()))
                 .collect::<Vec<_>>()
-                .join(", "),
+                .join(" "),
             status: status.to_string(),
         })
     }
@@ -221,7 +281,13 @@ struct Packaged {
     model_description: String,
 }
 
-fn package(fmu: &Fmu, robot_toml: &str, target: &Path, out: &Path) -> Result<Packaged, Failure> {
+fn package(
+    fmu: &Fmu,
+    robot_toml: &str,
+    target: &Path,
+    out: &Path,
+    platforms: &[Platform],
+) -> Result<Packaged, Failure> {
     let release = target.join("release");
     // A staging folder of this run only, so that concurrent runs cannot mix robots.
     let stage =
@@ -252,7 +318,6 @@ fn package(fmu: &Fmu, robot_toml: &str, target: &Path, out: &Path) -> Result<Pac
         });
     }
 
-    let library = release.join(format!("lib{}.so", fmu.crate_name.replace('-', "_")));
     let fmu_path = out.join(format!("{}.fmu", fmu.model_identifier));
     // Written beside the target and renamed at the end: a reader never sees half a zip.
     let partial = out.join(format!(
@@ -272,13 +337,19 @@ fn package(fmu: &Fmu, robot_toml: &str, target: &Path, out: &Path) -> Result<Pac
         options,
         &fmu_path,
     )?;
-    add_file(
-        &mut zip,
-        &library,
-        &format!("binaries/linux64/{}.so", fmu.model_identifier),
-        options.unix_permissions(0o755),
-        &fmu_path,
-    )?;
+    for &platform in platforms {
+        add_file(
+            &mut zip,
+            &built_library(target, platform, fmu.crate_name),
+            &format!(
+                "binaries/{}/{}",
+                platform.folder(),
+                platform.library_file(fmu.model_identifier)
+            ),
+            options.unix_permissions(0o755),
+            &fmu_path,
+        )?;
+    }
     add_folder(&mut zip, &resources, "resources", options, &fmu_path)?;
     let documentation = stage.join("documentation");
     if documentation.is_dir() {
@@ -305,6 +376,271 @@ fn package(fmu: &Fmu, robot_toml: &str, target: &Path, out: &Path) -> Result<Pac
     })
 }
 
+/// Where the build of `platform` leaves the shared library of `crate_name`.
+fn built_library(target: &Path, platform: Platform, crate_name: &str) -> PathBuf {
+    let stem = crate_name.replace('-', "_");
+    match platform {
+        Platform::Native => target.join("release").join(format!(
+            "{}{stem}{}",
+            std::env::consts::DLL_PREFIX,
+            std::env::consts::DLL_SUFFIX
+        )),
+        Platform::Linux64 => target
+            .join(platform::LINUX_TARGET)
+            .join("release")
+            .join(format!("lib{stem}.so")),
+        Platform::Win64 => target
+            .join(platform::WINDOWS_TARGET)
+            .join("release")
+            .join(format!("{stem}.dll")),
+        Platform::Darwin64 => target
+            .join("darwin-universal")
+            .join(format!("lib{stem}.dylib")),
+        Platform::Aarch64Darwin => target
+            .join(platform::DARWIN_ARM64_TARGET)
+            .join("release")
+            .join(format!("lib{stem}.dylib")),
+    }
+}
+
+/// The Rust targets installed for the toolchain that builds in `root`.
+fn installed_targets(root: &Path) -> Vec<String> {
+    let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
+    let Some(sysroot) = rust_sysroot(root, &rustc) else {
+        return Vec::new();
+    };
+    fs::read_dir(sysroot.join("lib").join("rustlib"))
+        .map(|entries| {
+            entries
+                .filter_map(Result::ok)
+                .filter(|e| e.path().join("lib").is_dir())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+fn rust_sysroot(root: &Path, rustc: &str) -> Option<PathBuf> {
+    let output = Command::new(rustc)
+        .current_dir(root)
+        .args(["--print", "sysroot"])
+        .output()
+        .ok()?;
+    output
+        .status
+        .success()
+        .then(|| PathBuf::from(String::from_utf8_lossy(&output.stdout).trim()))
+}
+
+/// The platforms to build: the requested ones (each must have its toolchain), or by default every
+/// cross platform whose toolchain is present, and the host build for linux64 when cargo-zigbuild
+/// is missing.
+fn choose_platforms(
+    requested: Option<&str>,
+    tools: &Tools,
+    targets: &[String],
+) -> Result<Vec<Platform>, Failure> {
+    if let Some(list) = requested {
+        let platforms = Platform::parse_list(list)?;
+        if platforms.contains(&Platform::Native)
+            && platforms
+                .iter()
+                .any(|p| p.folder() == Platform::Native.folder() && *p != Platform::Native)
+        {
+            return Err(Failure::Tool {
+                program: "--platforms".into(),
+                message: format!(
+                    "native and {} both fill binaries/{}: give one",
+                    Platform::Native.folder(),
+                    Platform::Native.folder()
+                ),
+            });
+        }
+        for &platform in &platforms {
+            let missing = tools.missing(platform, targets);
+            if !missing.is_empty() {
+                return Err(Failure::Toolchain {
+                    platform: platform.name(),
+                    missing,
+                });
+            }
+        }
+        return Ok(platforms);
+    }
+    let mut platforms = Vec::new();
+    for platform in platform::CROSS {
+        let missing = tools.missing(platform, targets);
+        if missing.is_empty() {
+            platforms.push(platform);
+        } else {
+            eprintln!(
+                "build-fmu: leaving out {}: missing {} (scripts/setup-cross.sh installs it)",
+                platform.name(),
+                missing.join(", ")
+            );
+        }
+    }
+    if !platforms.contains(&Platform::Linux64) {
+        eprintln!(
+            "build-fmu: packaging the host build as binaries/{} instead (it needs this machine's glibc)",
+            Platform::Native.folder()
+        );
+        platforms.insert(0, Platform::Native);
+    }
+    Ok(platforms)
+}
+
+/// A `--config` value for cargo.
+fn config(key: &str, value: &str) -> [String; 2] {
+    ["--config".to_owned(), format!("{key}={value}")]
+}
+
+/// `-C strip=symbols` plus `extra`, as a target's rustflags: only the FMU libraries are stripped,
+/// and the host's build scripts stay shared with the native build.
+fn rustflags(target: &str, extra: &[&str]) -> [String; 2] {
+    let mut flags = vec!["\"-C\"", "\"strip=symbols\""]
+        .into_iter()
+        .map(str::to_owned)
+        .collect::<Vec<_>>();
+    for flag in extra {
+        flags.push(format!("\"{flag}\""));
+    }
+    config(
+        &format!("target.{target}.rustflags"),
+        &format!("[{}]", flags.join(",")),
+    )
+}
+
+/// Builds the FMU libraries for a cross platform.
+fn cross_build(
+    root: &Path,
+    tools: &Tools,
+    platform: Platform,
+    fmus: &[&Fmu],
+    target_dir: &Path,
+) -> Result<(), Failure> {
+    let cargo_command = |program: &Path, zigbuild: bool, target: &str| {
+        let mut command = Command::new(program);
+        command
+            .current_dir(root)
+            .env("PATH", tools.path_env())
+            .arg(if zigbuild { "zigbuild" } else { "build" })
+            .args(["--release", "--quiet", "--lib", "--target", target]);
+        command
+    };
+    let cargo = PathBuf::from(cargo());
+    match platform {
+        Platform::Native => Ok(()),
+        Platform::Linux64 => {
+            let zigbuild = tools.find("cargo-zigbuild").expect("checked by missing()");
+            let mut command = cargo_command(
+                &zigbuild,
+                true,
+                &format!("{}.{}", platform::LINUX_TARGET, platform::LINUX_GLIBC),
+            );
+            // The ziglang wheel's zig: through the Python of the venv cargo-zigbuild came with.
+            if let Some(python) = zigbuild.parent().map(|d| d.join("python3"))
+                && python.is_file()
+                && std::env::var_os("CARGO_ZIGBUILD_PYTHON_PATH").is_none()
+            {
+                command.env("CARGO_ZIGBUILD_PYTHON_PATH", python);
+            }
+            command.args(rustflags(platform::LINUX_TARGET, &[]));
+            run_build(command, fmus)
+        }
+        Platform::Win64 => {
+            let gcc = tools
+                .find(platform::MINGW_GCC)
+                .expect("checked by missing()");
+            let mut command = cargo_command(&cargo, false, platform::WINDOWS_TARGET);
+            command
+                .args(config(
+                    &format!("target.{}.linker", platform::WINDOWS_TARGET),
+                    &format!("{:?}", gcc.display().to_string()),
+                ))
+                .args(rustflags(platform::WINDOWS_TARGET, &[]));
+            run_build(command, fmus)
+        }
+        Platform::Darwin64 | Platform::Aarch64Darwin => {
+            let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
+            let lld = rust_sysroot(root, &rustc)
+                .and_then(|sysroot| tools.rust_lld(&sysroot))
+                .ok_or_else(|| Failure::Toolchain {
+                    platform: platform.name(),
+                    missing: vec!["rust-lld of the active toolchain".into()],
+                })?;
+            let targets: &[(&str, &str)] = if platform == Platform::Darwin64 {
+                &[
+                    (platform::DARWIN_X86_64_TARGET, "10.12"),
+                    (platform::DARWIN_ARM64_TARGET, "11.0"),
+                ]
+            } else {
+                &[(platform::DARWIN_ARM64_TARGET, "11.0")]
+            };
+            for (target, minimum_os) in targets {
+                // One `cargo rustc` per crate: each dylib gets its own install name
+                // (`@rpath/<modelIdentifier>.dylib`, its name in the FMU, not the build folder), passed to its link only.
+                for fmu in fmus {
+                    let mut command = Command::new(&cargo);
+                    command
+                        .current_dir(root)
+                        .env("PATH", tools.path_env())
+                        .env("SDKROOT", tools.darwin_sdk())
+                        .env("MACOSX_DEPLOYMENT_TARGET", minimum_os)
+                        .args(["rustc", "--release", "--quiet", "--lib", "--target", target])
+                        .args(config(
+                            &format!("target.{target}.linker"),
+                            &format!("{:?}", lld.display().to_string()),
+                        ))
+                        .args(rustflags(target, &["-C", "linker-flavor=ld64.lld"]))
+                        .args(["-p", fmu.crate_name, "--", "-C", "link-arg=-install_name"])
+                        .arg(format!(
+                            "-Clink-arg=@rpath/{}",
+                            Platform::Darwin64.library_file(fmu.model_identifier)
+                        ));
+                    run_build(command, &[])?;
+                }
+            }
+            if platform == Platform::Darwin64 {
+                lipo(tools, fmus, target_dir)?;
+            }
+            Ok(())
+        }
+    }
+}
+
+/// The universal (x86_64 + arm64) dylibs of `darwin64`.
+fn lipo(tools: &Tools, fmus: &[&Fmu], target_dir: &Path) -> Result<(), Failure> {
+    let lipo = tools.find("llvm-lipo").expect("checked by missing()");
+    let universal = target_dir.join("darwin-universal");
+    fs::create_dir_all(&universal).map_err(io(&universal))?;
+    for fmu in fmus {
+        let file = format!("lib{}.dylib", fmu.crate_name.replace('-', "_"));
+        let slices = [
+            platform::DARWIN_X86_64_TARGET,
+            platform::DARWIN_ARM64_TARGET,
+        ]
+        .map(|t| target_dir.join(t).join("release").join(&file));
+        let output = Command::new(&lipo)
+            .arg("-create")
+            .args(&slices)
+            .arg("-output")
+            .arg(universal.join(&file))
+            .output()
+            .map_err(|source| Failure::Spawn {
+                program: lipo.display().to_string(),
+                source,
+            })?;
+        if !output.status.success() {
+            return Err(Failure::Tool {
+                program: lipo.display().to_string(),
+                message: String::from_utf8_lossy(&output.stderr).trim().to_owned(),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// Writes `out/<loop file>` from the three packaged FMUs.
 fn package_ssp(
     closed_loop: &ClosedLoop,
@@ -318,7 +654,7 @@ fn package_ssp(
         })
     });
     let (trajectory, controller, plant) = (trajectory?, controller?, plant?);
-    let name = closed_loop.file_name.trim_end_matches(".ssp");
+    let name = closed_loop.system_name;
     let ssp_failure = |source| Failure::Ssp {
         ssp: closed_loop.file_name.into(),
         source: Box::new(source),
@@ -337,7 +673,10 @@ fn package_ssp(
 }
 
 fn run(args: Args) -> Result<(), Failure> {
-    let root = workspace_root();
+    let here = std::env::current_dir().map_err(io(Path::new(".")))?;
+    let root = workspace_root(&here)?;
+    let tools = Tools::new(&root);
+    let platforms = choose_platforms(args.platforms.as_deref(), &tools, &installed_targets(&root))?;
     let robot_toml = match &args.robot {
         Some(path) => {
             let text = fs::read_to_string(path).map_err(|e| Failure::Robot {
@@ -365,6 +704,10 @@ fn run(args: Args) -> Result<(), Failure> {
             .collect::<Result<_, _>>()?
     };
     cargo_build(&root, &selected)?;
+    let target = target_dir(&root);
+    for &platform in &platforms {
+        cross_build(&root, &tools, platform, &selected, &target)?;
+    }
     let out = if args.out.is_absolute() {
         args.out.clone()
     } else {
@@ -373,10 +716,9 @@ fn run(args: Args) -> Result<(), Failure> {
             .join(&args.out)
     };
     fs::create_dir_all(&out).map_err(io(&out))?;
-    let target = target_dir(&root);
     let mut built: Vec<(&str, Packaged)> = Vec::new();
     for fmu in selected {
-        let packaged = package(fmu, &robot_toml, &target, &out)?;
+        let packaged = package(fmu, &robot_toml, &target, &out, &platforms)?;
         println!("{}", packaged.path.display());
         built.push((fmu.model_identifier, packaged));
     }

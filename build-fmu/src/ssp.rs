@@ -20,6 +20,12 @@
 //! `DefaultExperiment` carries the OSP annotation that gives libcosim its fixed-step algorithm
 //! (`osp:FixedStepAlgorithm baseStepSize`; without it libcosim's `cosim_ssp_execution_create`
 //! has no algorithm). Start, stop and step come from the FMUs' own `DefaultExperiment`.
+//!
+//! For OMSimulator: the SSD, the system and the components are named by identifiers
+//! (`^[a-zA-Z][a-zA-Z0-9_]*$`, [`identifier`]; OMSimulator refuses other names), and the system
+//! carries OMSimulator's vendor annotation (`org.openmodelica`, `oms:FixedStepMaster` with the
+//! same step), without which it does not run the system at a fixed step. Vendor annotations are
+//! `ssc:Annotation` elements of their own `type`, which SSP 1.0 lets every other tool ignore.
 
 use std::fs;
 use std::io::Write;
@@ -34,6 +40,12 @@ pub const SSC_NAMESPACE: &str = "http://ssp-standard.org/SSP1/SystemStructureCom
 /// The Open Simulation Platform's SSP annotations (libcosim).
 pub const OSP_NAMESPACE: &str = "http://opensimulationplatform.com/SSP/OSPAnnotations";
 pub const OSP_ANNOTATION_TYPE: &str = "com.opensimulationplatform";
+/// OMSimulator's annotations (the namespace OMSimulator writes itself).
+pub const OMS_NAMESPACE: &str =
+    "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd";
+pub const OMS_ANNOTATION_TYPE: &str = "org.openmodelica";
+/// OMSimulator's fixed-step master.
+pub const OMS_FIXED_STEP_MASTER: &str = "oms-ma";
 pub const FMU_COMPONENT_TYPE: &str = "application/x-fmu-sharedlibrary";
 pub const SSD_FILE: &str = "SystemStructure.ssd";
 
@@ -69,6 +81,8 @@ pub enum Error {
         "no complete DefaultExperiment (startTime, stopTime, stepSize) in the controller's model description"
     )]
     NoExperiment,
+    #[error("`{0}` is not an identifier (a letter, then letters, digits or `_`)")]
+    NotIdentifier(String),
     #[error("writing the XML failed: {0}")]
     Xml(String),
     #[error("{path}: {source}")]
@@ -97,6 +111,8 @@ pub struct SystemStructureDescription {
     pub xmlns_ssc: String,
     #[serde(rename = "@xmlns:osp")]
     pub xmlns_osp: String,
+    #[serde(rename = "@xmlns:oms")]
+    pub xmlns_oms: String,
     #[serde(rename = "@version")]
     pub version: String,
     #[serde(rename = "@name")]
@@ -119,6 +135,49 @@ pub struct System {
     pub elements: Elements,
     #[serde(rename(serialize = "ssd:Connections", deserialize = "Connections"))]
     pub connections: Connections,
+    #[serde(rename(serialize = "ssd:Annotations", deserialize = "Annotations"))]
+    pub annotations: SystemAnnotations,
+}
+
+/// The system's vendor annotations: OMSimulator's master.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SystemAnnotations {
+    #[serde(rename(serialize = "ssc:Annotation", deserialize = "Annotation"))]
+    pub annotation: OmsAnnotation,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OmsAnnotation {
+    /// [`OMS_ANNOTATION_TYPE`].
+    #[serde(rename = "@type")]
+    pub annotation_type: String,
+    #[serde(rename(serialize = "oms:Annotations", deserialize = "Annotations"))]
+    pub annotations: OmsAnnotations,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OmsAnnotations {
+    #[serde(rename(
+        serialize = "oms:SimulationInformation",
+        deserialize = "SimulationInformation"
+    ))]
+    pub simulation_information: OmsSimulationInformation,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OmsSimulationInformation {
+    #[serde(rename(serialize = "oms:FixedStepMaster", deserialize = "FixedStepMaster"))]
+    pub fixed_step_master: OmsFixedStepMaster,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OmsFixedStepMaster {
+    /// [`OMS_FIXED_STEP_MASTER`].
+    #[serde(rename = "@description")]
+    pub description: String,
+    /// Seconds.
+    #[serde(rename = "@stepSize")]
+    pub step_size: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -365,13 +424,23 @@ fn experiment(
     Ok((start, stop, step))
 }
 
-/// The system structure `name` of the closed loop of these three FMUs.
+/// Whether `name` matches `^[a-zA-Z][a-zA-Z0-9_]*$` (OMSimulator's names).
+pub fn is_identifier(name: &str) -> bool {
+    let mut chars = name.chars();
+    chars.next().is_some_and(|c| c.is_ascii_alphabetic())
+        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+}
+
+/// The system structure `name` (an identifier) of the closed loop of these three FMUs.
 pub fn closed_loop(
     name: &str,
     trajectory: &Interface,
     controller: &Interface,
     plant: &Interface,
 ) -> Result<SystemStructureDescription, Error> {
+    if !is_identifier(name) {
+        return Err(Error::NotIdentifier(name.into()));
+    }
     let connections = connections(trajectory, controller, plant)?;
     let (start_time, stop_time, step) = experiment(trajectory, controller, plant)?;
     let components = vec![
@@ -383,13 +452,14 @@ pub fn closed_loop(
         xmlns_ssd: SSD_NAMESPACE.into(),
         xmlns_ssc: SSC_NAMESPACE.into(),
         xmlns_osp: OSP_NAMESPACE.into(),
+        xmlns_oms: OMS_NAMESPACE.into(),
         version: "1.0".into(),
         name: name.into(),
         generation_tool: concat!("build-fmu ", env!("CARGO_PKG_VERSION")).into(),
         system: System {
             name: name.into(),
             description: format!(
-                "Closed loop {} -> {} -> {} (SPEC §7 names; {} connections)",
+                "Closed loop {} -> {} -> {} (docs/MODEL.md §7 names; {} connections)",
                 trajectory.model_identifier,
                 controller.model_identifier,
                 plant.model_identifier,
@@ -397,6 +467,19 @@ pub fn closed_loop(
             ),
             elements: Elements { components },
             connections: Connections { connections },
+            annotations: SystemAnnotations {
+                annotation: OmsAnnotation {
+                    annotation_type: OMS_ANNOTATION_TYPE.into(),
+                    annotations: OmsAnnotations {
+                        simulation_information: OmsSimulationInformation {
+                            fixed_step_master: OmsFixedStepMaster {
+                                description: OMS_FIXED_STEP_MASTER.into(),
+                                step_size: step,
+                            },
+                        },
+                    },
+                },
+            },
         },
         default_experiment: DefaultExperiment {
             start_time,
@@ -664,12 +747,12 @@ mod tests {
 
     #[test]
     fn xml_parses_back_with_the_ssp_namespaces() {
-        let ssd = closed_loop("ClosedLoop-Mfpic", &trajectory(4), &mfpic(4), &plant(4)).unwrap();
+        let ssd = closed_loop("ClosedLoop_Mfpic", &trajectory(4), &mfpic(4), &plant(4)).unwrap();
         let xml = ssd.to_xml().unwrap();
         assert!(xml.starts_with("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"));
         assert_eq!(SystemStructureDescription::from_xml(&xml).unwrap(), ssd);
 
-        // every element resolves to the SSD, SSC or OSP namespace; count what matters
+        // every element resolves to the SSD, SSC, OSP or OMS namespace; count what matters
         let mut reader = quick_xml::reader::NsReader::from_str(&xml);
         let (mut components, mut connectors, mut connections, mut reals) = (0, 0, 0, 0);
         let mut root = None;
@@ -687,7 +770,7 @@ mod tests {
                 _ => continue,
             };
             assert!(
-                [SSD_NAMESPACE, SSC_NAMESPACE, OSP_NAMESPACE].contains(&ns.as_str()),
+                [SSD_NAMESPACE, SSC_NAMESPACE, OSP_NAMESPACE, OMS_NAMESPACE].contains(&ns.as_str()),
                 "{local} in {ns}"
             );
             root.get_or_insert((ns.clone(), local.clone()));
@@ -698,6 +781,7 @@ mod tests {
                 (SSC_NAMESPACE, "Real") => reals += 1,
                 (SSC_NAMESPACE, "Annotation") | (OSP_NAMESPACE, "FixedStepAlgorithm") => {}
                 (SSD_NAMESPACE, _) | (OSP_NAMESPACE, "Algorithm") => {}
+                (OMS_NAMESPACE, "Annotations" | "SimulationInformation" | "FixedStepMaster") => {}
                 other => panic!("unexpected element {other:?}"),
             }
         }
@@ -714,14 +798,48 @@ mod tests {
         for needle in [
             "<ssd:SystemStructureDescription ",
             " version=\"1.0\"",
-            " name=\"ClosedLoop-Mfpic\"",
+            " name=\"ClosedLoop_Mfpic\"",
             "<ssd:DefaultExperiment startTime=\"0\" stopTime=\"15\">",
             "<ssc:Annotation type=\"com.opensimulationplatform\">",
             "<osp:FixedStepAlgorithm baseStepSize=\"0.001\"/>",
+            "<ssc:Annotation type=\"org.openmodelica\">",
+            "<oms:FixedStepMaster description=\"oms-ma\" stepSize=\"0.001\"/>",
             "<ssd:Connector name=\"tau_s[4]\" kind=\"input\">",
         ] {
             assert!(xml.contains(needle), "{needle} missing in\n{xml}");
         }
+    }
+
+    #[test]
+    fn names_are_identifiers() {
+        for good in ["L", "ClosedLoop_Dafc", "a1_B2"] {
+            assert!(is_identifier(good), "{good}");
+        }
+        for bad in ["", "ClosedLoop-Dafc", "1loop", "_x", "a b", "Schleife_ä"] {
+            assert!(!is_identifier(bad), "{bad}");
+        }
+        assert!(matches!(
+            closed_loop("ClosedLoop-Dafc", &trajectory(2), &dafc(2), &plant(2)),
+            Err(Error::NotIdentifier(name)) if name == "ClosedLoop-Dafc"
+        ));
+        let ssd = closed_loop("ClosedLoop_Dafc", &trajectory(2), &dafc(2), &plant(2)).unwrap();
+        assert!(is_identifier(&ssd.name) && is_identifier(&ssd.system.name));
+        for component in &ssd.system.elements.components {
+            assert!(is_identifier(&component.name), "{}", component.name);
+        }
+        let master = &ssd.system.annotations.annotation;
+        assert_eq!(master.annotation_type, OMS_ANNOTATION_TYPE);
+        let fixed = &master.annotations.simulation_information.fixed_step_master;
+        assert_eq!(fixed.description, OMS_FIXED_STEP_MASTER);
+        assert_eq!(
+            fixed.step_size,
+            ssd.default_experiment
+                .annotations
+                .annotation
+                .algorithm
+                .fixed_step
+                .base_step_size
+        );
     }
 
     #[test]

@@ -8,7 +8,6 @@
 
 use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::path::PathBuf;
 
 use crate::instance::{FmuType, Instance, Log, StatusKind};
 use crate::model::Model;
@@ -176,38 +175,7 @@ unsafe fn c_text<'a>(text: Fmi2String) -> Result<Option<&'a str>, ()> {
     }
 }
 
-/// The folder named by `fmuResourceLocation` (`file:///path`, `file:/path` or
-/// `file://localhost/path`, percent-encoded).
-pub fn resource_path(uri: &str) -> Option<PathBuf> {
-    let rest = uri.strip_prefix("file:")?;
-    let path = if let Some(after) = rest.strip_prefix("//") {
-        let slash = after.find('/')?;
-        let host = &after[..slash];
-        if !(host.is_empty() || host == "localhost") {
-            return None;
-        }
-        &after[slash..]
-    } else {
-        rest
-    };
-    if !path.starts_with('/') {
-        return None;
-    }
-    let bytes = path.as_bytes();
-    let mut decoded = Vec::with_capacity(bytes.len());
-    let mut i = 0;
-    while i < bytes.len() {
-        if bytes[i] == b'%' {
-            let hex = std::str::from_utf8(bytes.get(i + 1..i + 3)?).ok()?;
-            decoded.push(u8::from_str_radix(hex, 16).ok()?);
-            i += 3;
-        } else {
-            decoded.push(bytes[i]);
-            i += 1;
-        }
-    }
-    Some(PathBuf::from(String::from_utf8(decoded).ok()?))
-}
+pub use crate::resource_uri::resource_path;
 
 pub fn types_platform() -> Fmi2String {
     c"default".as_ptr()
@@ -1385,21 +1353,5 @@ mod tests {
         };
         assert!(!c.is_null(), "the same call with valid strings works");
         unsafe { free_instance::<Integrator>(c) };
-    }
-
-    #[test]
-    fn resource_locations() {
-        assert_eq!(
-            resource_path("file:///tmp/a%20b/resources"),
-            Some(PathBuf::from("/tmp/a b/resources"))
-        );
-        assert_eq!(resource_path("file:/tmp/r"), Some(PathBuf::from("/tmp/r")));
-        assert_eq!(
-            resource_path("file://localhost/tmp/r"),
-            Some(PathBuf::from("/tmp/r"))
-        );
-        assert_eq!(resource_path("file://otherhost/tmp/r"), None);
-        assert_eq!(resource_path("http://x/y"), None);
-        assert_eq!(resource_path("file:///bad%zz"), None);
     }
 }

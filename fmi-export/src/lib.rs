@@ -15,6 +15,7 @@ pub mod ffi;
 pub mod fsm;
 mod instance;
 mod model;
+pub mod resource_uri;
 pub mod snapshot;
 #[cfg(test)]
 mod test_model;
@@ -22,7 +23,7 @@ pub mod testing;
 mod values;
 
 pub use instance::{FmuType, Instance, LOG_CATEGORIES, Log, StatusKind};
-pub use model::{BooleanRef, IntegerRef, Interface, Model, RealRef, Role, Variables};
+pub use model::{BooleanRef, IntegerRef, Interface, Model, RealRef, Role, VariableRef, Variables};
 pub use model_description::{self as description, DefaultExperiment, ModelDescription};
 pub use values::Values;
 

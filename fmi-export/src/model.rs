@@ -69,6 +69,32 @@ pub struct IntegerRef(pub u32);
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct BooleanRef(pub u32);
 
+/// A variable of any type, for [`Variables::initial_depends_on`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VariableRef {
+    Real(RealRef),
+    Integer(IntegerRef),
+    Boolean(BooleanRef),
+}
+
+impl From<RealRef> for VariableRef {
+    fn from(r: RealRef) -> Self {
+        VariableRef::Real(r)
+    }
+}
+
+impl From<IntegerRef> for VariableRef {
+    fn from(r: IntegerRef) -> Self {
+        VariableRef::Integer(r)
+    }
+}
+
+impl From<BooleanRef> for VariableRef {
+    fn from(r: BooleanRef) -> Self {
+        VariableRef::Boolean(r)
+    }
+}
+
 /// The variable table, built in order; value references are assigned per type, from 0.
 #[derive(Debug, Clone, Default)]
 pub struct Variables {
@@ -148,6 +174,7 @@ impl Variables {
                     max: bounds.map(|b| b.1),
                 },
                 depends_on: vec![],
+                initial_depends_on: None,
             },
         );
         self.real_index.push(index);
@@ -181,6 +208,7 @@ impl Variables {
                     max: None,
                 },
                 depends_on: vec![],
+                initial_depends_on: None,
             },
         );
         self.real_index.push(index);
@@ -211,6 +239,7 @@ impl Variables {
                     max: Some(bounds.1),
                 },
                 depends_on: vec![],
+                initial_depends_on: None,
             },
         );
         self.integer_index.push(index);
@@ -231,6 +260,7 @@ impl Variables {
                 initial: None,
                 kind: Kind::Boolean { start: Some(start) },
                 depends_on: vec![],
+                initial_depends_on: None,
             },
         );
         self.boolean_index.push(index);
@@ -247,6 +277,26 @@ impl Variables {
         variable.depends_on.extend(dependencies);
         variable.depends_on.sort_unstable();
         variable.depends_on.dedup();
+    }
+
+    /// Declares what `unknown` (an output or calculated parameter, computed at initialization) is
+    /// computed from: the parameters and inputs whose start values determine it; `&[]` for
+    /// none. Written as the `dependencies` of its `InitialUnknowns` entry (undeclared, FMI reads
+    /// "depends on every known, inputs included"). Each call adds to the list.
+    pub fn initial_depends_on(&mut self, unknown: RealRef, knowns: &[VariableRef]) {
+        let dependencies: Vec<usize> = knowns
+            .iter()
+            .map(|known| match *known {
+                VariableRef::Real(r) => self.real_index[r.0 as usize],
+                VariableRef::Integer(r) => self.integer_index[r.0 as usize],
+                VariableRef::Boolean(r) => self.boolean_index[r.0 as usize],
+            })
+            .collect();
+        let variable = &mut self.list[self.real_index[unknown.0 as usize]];
+        let list = variable.initial_depends_on.get_or_insert_with(Vec::new);
+        list.extend(dependencies);
+        list.sort_unstable();
+        list.dedup();
     }
 
     /// All variables, in declaration order.
@@ -331,5 +381,39 @@ mod tests {
         description.check().unwrap();
         assert_eq!(description.initial_unknowns().collect::<Vec<_>>(), vec![1]);
         assert_eq!(v.start_values().reals(k, 2), &[2.0, 0.0]);
+    }
+
+    #[test]
+    fn initial_dependencies_are_declared_across_types() {
+        let mut v = Variables::new();
+        let k = v.real("k", None, Role::Parameter(2.0), "a parameter");
+        let n = v.integer_parameter("n", 3, (1, 9), "a count");
+        let on = v.boolean_parameter("on", true, "a switch");
+        let u = v.real("u", None, Role::Input(0.0), "an input");
+        let p = v.calculated_parameter("p", None, "computed from k and n");
+        let y = v.real("y", None, Role::Output, "computed from u and on");
+        let z = v.real("z", None, Role::Output, "a constant zero");
+        v.initial_depends_on(p, &[n.into(), k.into()]);
+        v.initial_depends_on(y, &[u.into()]);
+        v.initial_depends_on(y, &[on.into(), u.into()]);
+        v.initial_depends_on(z, &[]);
+        let list = v.list();
+        // indices into the table: k 0, n 1, on 2, u 3
+        assert_eq!(list[4].initial_depends_on, Some(vec![0, 1]));
+        assert_eq!(list[5].initial_depends_on, Some(vec![2, 3]));
+        assert_eq!(list[6].initial_depends_on, Some(vec![]));
+        assert_eq!(list[0].initial_depends_on, None);
+        let description = model_description::ModelDescription {
+            variables: list.to_vec(),
+            ..crate::model_description::<crate::test_model::Integrator>(&())
+        };
+        let xml = description.to_xml().unwrap();
+        for unknown in [
+            r#"<Unknown index="5" dependencies="1 2"/>"#,
+            r#"<Unknown index="6" dependencies="3 4"/>"#,
+            r#"<Unknown index="7" dependencies=""/>"#,
+        ] {
+            assert!(xml.contains(unknown), "{unknown} missing in {xml}");
+        }
     }
 }

@@ -124,6 +124,11 @@ pub struct ScalarVariable {
     /// For outputs: the indices (0-based, into [`ModelDescription::variables`]) of the inputs this
     /// output depends on directly at a communication point (direct feedthrough). Empty: none.
     pub depends_on: Vec<usize>,
+    /// For initial unknowns (see [`ModelDescription::initial_unknowns`]): the indices of the
+    /// knowns at initialization this value is computed from — inputs and variables with an
+    /// `exact` or `approx` start value, i.e. parameters (FMI 2.0 §2.2.8). `Some(vec![])`: from
+    /// none (a constant); `None`: undeclared, which FMI reads as "depends on every known".
+    pub initial_depends_on: Option<Vec<usize>>,
 }
 
 impl ScalarVariable {
@@ -252,6 +257,29 @@ impl ModelDescription {
                     _ => return Err(bad("depends on something that is not an input")),
                 }
             }
+            if let Some(knowns) = &variable.initial_depends_on {
+                if !self.is_initial_unknown(variable) {
+                    return Err(bad(
+                        "only initial unknowns declare dependencies at initialization",
+                    ));
+                }
+                for &known in knowns {
+                    match self.variables.get(known) {
+                        Some(k)
+                            if k.causality == Causality::Input
+                                || (k.causality != Causality::Independent
+                                    && matches!(
+                                        k.effective_initial(),
+                                        Some(Initial::Exact | Initial::Approx)
+                                    )) => {}
+                        _ => {
+                            return Err(bad(
+                                "depends at initialization on something that is neither an input nor a start value",
+                            ));
+                        }
+                    }
+                }
+            }
             if let Kind::Real {
                 unit: Some(unit), ..
             } = &variable.kind
@@ -294,16 +322,18 @@ impl ModelDescription {
         self.variables
             .iter()
             .enumerate()
-            .filter(|(_, v)| {
-                matches!(
-                    v.causality,
-                    Causality::Output | Causality::CalculatedParameter
-                ) && matches!(
-                    v.effective_initial(),
-                    Some(Initial::Calculated | Initial::Approx)
-                )
-            })
+            .filter(|(_, v)| self.is_initial_unknown(v))
             .map(|(i, _)| i)
+    }
+
+    fn is_initial_unknown(&self, variable: &ScalarVariable) -> bool {
+        matches!(
+            variable.causality,
+            Causality::Output | Causality::CalculatedParameter
+        ) && matches!(
+            variable.effective_initial(),
+            Some(Initial::Calculated | Initial::Approx)
+        )
     }
 }
 

@@ -20,6 +20,7 @@ fn real(
             max: None,
         },
         depends_on: vec![],
+        initial_depends_on: None,
     }
 }
 
@@ -233,4 +234,69 @@ fn reals_are_written_compactly_and_exactly() {
     }
     assert_eq!(xml::number(0.001), "0.001");
     assert_eq!(xml::number(1e-300), "1e-300");
+}
+
+fn initial_dependencies(description: &ModelDescription) -> Vec<(usize, Option<String>)> {
+    let xml = description.to_xml().unwrap();
+    xml::parse(&xml)
+        .unwrap()
+        .model_structure
+        .initial_unknowns
+        .unwrap()
+        .unknowns
+        .into_iter()
+        .map(|u| (u.index, u.dependencies))
+        .collect()
+}
+
+#[test]
+fn initial_unknowns_list_their_declared_dependencies() {
+    let mut description = example();
+    // y = k u at initialization; x is a constant computed from nothing.
+    description.variables[2].initial_depends_on = Some(vec![0, 1]);
+    description.variables[3].initial_depends_on = Some(vec![]);
+    assert_eq!(
+        initial_dependencies(&description),
+        vec![(3, Some("1 2".into())), (4, Some(String::new()))]
+    );
+    let xml = description.to_xml().unwrap();
+    assert!(
+        xml.contains(r#"<Unknown index="4" dependencies=""/>"#),
+        "{xml}"
+    );
+}
+
+#[test]
+fn undeclared_initial_dependencies_are_left_to_the_fmi_default() {
+    assert_eq!(
+        initial_dependencies(&example()),
+        vec![(3, None), (4, None)],
+        "no attribute: FMI reads `depends on every known`"
+    );
+}
+
+#[test]
+fn initial_dependencies_must_be_knowns_and_only_on_initial_unknowns() {
+    let mut description = example();
+    // x depends on y, which is itself an unknown at initialization
+    description.variables[3].initial_depends_on = Some(vec![2]);
+    assert!(matches!(description.check(), Err(Error::Variable { name, .. }) if name == "x"));
+    let mut description = example();
+    description.variables[3].initial_depends_on = Some(vec![99]);
+    assert!(matches!(description.check(), Err(Error::Variable { name, .. }) if name == "x"));
+    // a parameter is a known, not an initial unknown
+    let mut description = example();
+    description.variables[0].initial_depends_on = Some(vec![1]);
+    assert!(matches!(description.check(), Err(Error::Variable { name, .. }) if name == "k"));
+    // an exact output (a start value) is not an initial unknown either
+    let mut description = example();
+    description.variables[3].initial = Some(Initial::Exact);
+    description.variables[3].kind = Kind::Real {
+        unit: None,
+        start: Some(1.0),
+        min: None,
+        max: None,
+    };
+    description.variables[3].initial_depends_on = Some(vec![]);
+    assert!(matches!(description.check(), Err(Error::Variable { name, .. }) if name == "x"));
 }

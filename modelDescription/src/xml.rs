@@ -291,21 +291,36 @@ fn unit_definitions(description: &ModelDescription) -> Option<UnitDefinitions> {
     (!units.is_empty()).then_some(UnitDefinitions { units })
 }
 
+/// Which dependencies an `Unknown` lists.
+#[derive(Clone, Copy)]
+enum Dependencies {
+    /// Direct feedthrough at a communication point (`Outputs`).
+    Direct,
+    /// From the knowns at initialization (`InitialUnknowns`).
+    Initial,
+}
+
 fn unknowns(
     description: &ModelDescription,
     indices: impl Iterator<Item = usize>,
-    with_dependencies: bool,
+    which: Dependencies,
 ) -> Option<Unknowns> {
+    let list = |deps: &[usize]| {
+        deps.iter()
+            .map(|d| (d + 1).to_string())
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
     let unknowns: Vec<UnknownXml> = indices
-        .map(|index| UnknownXml {
-            index: index + 1,
-            dependencies: with_dependencies.then(|| {
-                let deps = &description.variables[index].depends_on;
-                deps.iter()
-                    .map(|d| (d + 1).to_string())
-                    .collect::<Vec<_>>()
-                    .join(" ")
-            }),
+        .map(|index| {
+            let variable = &description.variables[index];
+            UnknownXml {
+                index: index + 1,
+                dependencies: match which {
+                    Dependencies::Direct => Some(list(&variable.depends_on)),
+                    Dependencies::Initial => variable.initial_depends_on.as_deref().map(list),
+                },
+            }
         })
         .collect();
     (!unknowns.is_empty()).then_some(Unknowns { unknowns })
@@ -392,8 +407,12 @@ pub fn to_xml_types(description: &ModelDescription, guid: &str) -> FmiModelDescr
                 .collect(),
         },
         model_structure: ModelStructure {
-            outputs: unknowns(description, description.outputs(), true),
-            initial_unknowns: unknowns(description, description.initial_unknowns(), false),
+            outputs: unknowns(description, description.outputs(), Dependencies::Direct),
+            initial_unknowns: unknowns(
+                description,
+                description.initial_unknowns(),
+                Dependencies::Initial,
+            ),
         },
     }
 }

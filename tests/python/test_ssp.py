@@ -218,7 +218,7 @@ def test_ssp_structure(controller, tmp_path):
     root, text = read_ssd(ssp)
     assert root.tag == f"{{{SSD}}}SystemStructureDescription"
     assert root.get("version") == "1.0"
-    assert root.get("name") == ssp.stem
+    assert root.get("name") == ssp.stem.replace("-", "_")  # an identifier, for OMSimulator
     # libcosim matches element names with their prefix: the prefixes must be exactly these
     for prefix, uri in (("ssd", SSD), ("ssc", SSC), ("osp", OSP)):
         assert f'xmlns:{prefix}="{uri}"' in text
