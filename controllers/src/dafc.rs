@@ -63,7 +63,7 @@ pub fn mu_negative(x: f64) -> f64 {
 
 /// μ_Z of eq. (18): the Gaussian exp(−x² / (2σ²)); the paper uses σ = 0.3 (docs/MODEL.md §2).
 pub fn mu_zero(x: f64, sigma: f64) -> f64 {
-    (-(x * x) / (2.0 * sigma * sigma)).exp()
+    libm::exp(-(x * x) / (2.0 * sigma * sigma))
 }
 
 /// The three memberships of one input, in the order of docs/MODEL.md §2's set numbers: `[N, Z, P]`

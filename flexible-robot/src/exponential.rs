@@ -75,7 +75,7 @@ fn phi_functions(z: &Matrix5) -> [Matrix5; 4] {
 fn phi_functions_balanced(z: &Matrix5) -> [Matrix5; 4] {
     let norm = z.abs().row_sum().max();
     let squarings = if norm > 0.5 {
-        (norm / 0.5).log2().ceil() as i32
+        libm::ceil(libm::log2(norm / 0.5)) as i32
     } else {
         0
     };
@@ -130,7 +130,7 @@ const INVERSE_FACTORIAL: [f64; 24] = {
 /// Rounds c > 0 to the relative grid 2^(m / 2^bits), m integer.
 fn round_to_grid(c: f64, bits: i32) -> f64 {
     let scale = 2f64.powi(bits);
-    ((c.log2() * scale).round() / scale).exp2()
+    libm::exp2(libm::round(libm::log2(c) * scale) / scale)
 }
 
 /// Whether two joints' linear blocks are the same function of c (same constants, bit for bit).

@@ -382,6 +382,22 @@ impl Variables {
         }
     }
 
+    /// [`initial_depends_on`](Self::initial_depends_on) element by element: element k of
+    /// `unknown` is computed at initialization from element k of each of `own` and from all of
+    /// `shared`.
+    pub fn initial_depends_elementwise(
+        &mut self,
+        unknown: RealVector,
+        own: &[RealVector],
+        shared: &[VariableRef],
+    ) {
+        for k in 0..unknown.len {
+            let mut knowns: Vec<VariableRef> = own.iter().map(|v| v.at(k).into()).collect();
+            knowns.extend_from_slice(shared);
+            self.initial_depends_on(unknown.at(k), &knowns);
+        }
+    }
+
     /// Declares that `output` depends directly on `inputs` at a communication point.
     pub fn depends_on(&mut self, output: RealRef, inputs: &[RealRef]) {
         let dependencies: Vec<usize> = inputs

@@ -14,7 +14,7 @@ use controllers::dafc::{
 use flexible_robot::{JointKind, RobotDescription};
 use fmi_export::{
     Built, DefaultExperiment, Interface, Model, ModelError, RealRef, RealVector, Role, Values,
-    Variables,
+    VariableRef, Variables,
 };
 use serde::{Deserialize, Serialize};
 
@@ -216,6 +216,31 @@ fn declare(kinds: &[JointKind]) -> (Layout, Variables) {
     v.depends_elementwise(volts, &[q_ref, dq_ref, q, dq]);
     v.depends_elementwise(e, &[q_ref, q]);
     v.depends_elementwise(de, &[dq_ref, dq]);
+    // At initialization: yhat = yhat0 and int(e) = 0, so v[i] = sat(yhat0[i,:]^T psi(x1, x2))
+    // with x1 = e, x2 = e' + k1 e; P solves the Lyapunov equation of kp, kd and Q [eqs. 14-36].
+    for i in 0..n {
+        let mut knowns: Vec<VariableRef> = [q_ref, dq_ref, q, dq]
+            .iter()
+            .map(|s| s.at(i).into())
+            .collect();
+        knowns.extend(yhat0.slice(i * RULES, RULES).refs().map(VariableRef::from));
+        knowns.extend([k1, sigma, v_max].map(VariableRef::from));
+        v.initial_depends_on(volts.at(i), &knowns);
+        for j in 0..RULES {
+            v.initial_depends_on(yhat.at(i * RULES + j), &[yhat0.at(i * RULES + j).into()]);
+        }
+    }
+    v.initial_depends_elementwise(e, &[q_ref, q], &[]);
+    v.initial_depends_elementwise(de, &[dq_ref, dq], &[]);
+    v.initial_depends_elementwise(int_e, &[], &[]);
+    let lyapunov_knowns: Vec<VariableRef> = [kp, kd]
+        .into_iter()
+        .chain(weight_q)
+        .map(VariableRef::from)
+        .collect();
+    for p in lyapunov_p {
+        v.initial_depends_on(p, &lyapunov_knowns);
+    }
     let layout = Layout {
         joints: n,
         kp,

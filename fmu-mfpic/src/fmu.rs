@@ -14,7 +14,7 @@ use controllers::mfpic::{
 use flexible_robot::{JointKind, Robot, RobotDescription, gravity_vector};
 use fmi_export::{
     Built, DefaultExperiment, Interface, Model, ModelError, RealRef, RealVector, Role, Values,
-    Variables,
+    VariableRef, Variables,
 };
 use serde::{Deserialize, Serialize};
 
@@ -276,6 +276,15 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
     // v_k = f(u_k, tau_s,k, dtheta_m,k): the only inputs v sees at t_k (docs/MODEL.md §4).
     // tau_d = u_k is state and depends on no input.
     v.depends_elementwise(volts, &[tau_s, dtheta_m]);
+    // At initialization u = tau_d0: v[i] from it, joint i's inputs tau_s, dtheta_m and its
+    // parameters; tau_d_rate_max = G0 (k_p s_r + k_i s_e) [docs/MODEL.md §4].
+    let joint_parameters = [k_i, k_p, s_e, s_r, r, resistance, km, kb, u_max, tau_d0];
+    let mut own = vec![tau_s, dtheta_m];
+    own.extend(joint_parameters);
+    let shared: [VariableRef; 3] = [g0.into(), beta.into(), k_tau.into()];
+    v.initial_depends_elementwise(volts, &own, &shared);
+    v.initial_depends_elementwise(tau_d, &[tau_d0], &[]);
+    v.initial_depends_elementwise(tau_d_rate_max, &[k_p, s_r, k_i, s_e], &[g0.into()]);
     let layout = Layout {
         joints: kinds.len(),
         k_i,

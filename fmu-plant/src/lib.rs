@@ -17,7 +17,7 @@ use flexible_robot::{
 };
 use fmi_export::{
     BooleanRef, Built, DefaultExperiment, IntegerRef, Interface, Model, ModelError, RealVector,
-    Rebuild, Role, Values, Variables,
+    Rebuild, Role, Values, VariableRef, Variables,
 };
 use serde::{Deserialize, Serialize};
 
@@ -419,6 +419,33 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
         "Voltage that holds the static equilibrium at q0 (SPEC 1): R Ia(0) = R r g(q0)/Km, \
          with phi = 0; 0 where Km = 0 (joint {i})",
     );
+    // At initialization the state comes from the initial-state parameters or, with
+    // start_at_equilibrium, from q0 and the robot's parameters; no output feeds through an input
+    // (docs/MODEL.md §1). v_hold follows from q0 and the robot alone.
+    let robot_knowns: Vec<VariableRef> = joint_parameters
+        .iter()
+        .flat_map(|p| p.refs())
+        .chain(gravity.refs())
+        .map(VariableRef::from)
+        .collect();
+    let mut state_knowns = robot_knowns.clone();
+    state_knowns.extend(
+        initial_state
+            .iter()
+            .flat_map(|s| s.refs())
+            .map(VariableRef::from),
+    );
+    state_knowns.push(start_at_equilibrium.into());
+    for output in &outputs {
+        for r in output.refs() {
+            v.initial_depends_on(r, &state_knowns);
+        }
+    }
+    let mut hold_knowns = robot_knowns;
+    hold_knowns.extend(initial_state[0].refs().map(VariableRef::from));
+    for r in v_hold.refs() {
+        v.initial_depends_on(r, &hold_knowns);
+    }
     let layout = Layout {
         joints: n,
         v: v_in,

@@ -102,6 +102,10 @@ fn declare(kinds: &[JointKind]) -> (Layout, Variables) {
         output,
         "Reference acceleration d2q_d/dt2 of joint {i}",
     );
+    // At t = 0 the references follow from the end points and the duration alone.
+    for reference in [q_ref, dq_ref, ddq_ref] {
+        v.initial_depends_elementwise(reference, &[q_start, q_end], &[t_f.into()]);
+    }
     let layout = Layout {
         joints: kinds.len(),
         t_f,
