@@ -756,11 +756,16 @@ mod tests {
         let expected = motor.armature_resistance * motor.gear_ratio * (-(m3 + m4) * 9.81)
             / motor.torque_constant;
         assert!((hold[2] - expected).abs() < 1e-12, "{hold:?} vs {expected}");
-        assert_eq!(
-            [hold[0], hold[1], hold[3]],
-            [0.0; 3],
-            "no gravity torque on joints 1, 2, 4"
-        );
+        // Zero in exact arithmetic; in floating point the SCARA's alpha = pi frame rotation
+        // leaves products of sin(pi) = 1.2e-16 (4.9e-32 V here, the same bits on every platform
+        // since libm computes sin), so "zero" is to a tolerance far below any voltage.
+        for joint in [0, 1, 3] {
+            assert!(
+                hold[joint].abs() < 1e-20,
+                "no gravity torque on joint {}: {hold:?}",
+                joint + 1
+            );
+        }
     }
 
     #[test]
