@@ -101,8 +101,8 @@ def accumulated_clock(n: int, h: float) -> np.ndarray:
 
 
 def e_keys(res) -> list[str]:
-    """The recorded controller outputs with direct feedthrough that no connection reads (the
-    DAFC's e and de), which ecos reads after setting the inputs."""
+    """The DAFC's direct-feedthrough outputs that no connection passes on: e = q_ref - q and
+    de = dq_ref - dq (ecos reads them after the inputs are set, fmpy's Jacobi order before)."""
     return [k for k in res.values if k.startswith(("controller.e[", "controller.de["))]
 
 

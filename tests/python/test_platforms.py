@@ -6,7 +6,8 @@
   libdl/ld-linux (no libgcc_s), exports exactly the FMI 2.0 co-simulation functions.
 - win64: PE exports exactly the fmi2* functions, imports only Windows system DLLs; under wine64 a
   small C master (tests/wine/cosim_master.c, cross-compiled with mingw) instantiates the Plant with
-  every Windows form of the resource URI, and runs Trajectory -> Dafc -> Plant for the full 15 s;
+  every Windows form of the resource URI, and runs Trajectory -> Dafc -> Plant (wired by
+  ClosedLoop-Dafc.ssp) for the full 15 s;
   the same C master built for Linux runs the linux64 binaries of the same FMUs, and the recorded
   outputs must agree bit for bit. Rust's std imports ProcessPrng from bcryptprimitives.dll
   (Windows 10+), which wine 8 lacks: a test-only stand-in (tests/wine/bcryptprimitives.c) is
@@ -252,13 +253,15 @@ def test_windows_resource_uris_resolve_under_wine(wine, unpacked):
 
 
 def write_plan(path: Path, unpacked: dict[str, Path], platform: str, steps: int) -> list[str]:
-    """The loop Trajectory -> Dafc -> Plant wired by name (fjrobot.wiring), for cosim_master."""
-    from fjrobot.wiring import ModelDesc, wire
+    """The loop Trajectory -> Dafc -> Plant as ClosedLoop-Dafc.ssp wires it (fjrobot.ssp, the
+    masters' own reading), for cosim_master."""
+    from fjrobot.ssp import loop_connections
+    from fjrobot.wiring import ModelDesc
 
     order = [("trajectory", "Trajectory"), ("controller", "Dafc"), ("plant", "Plant")]
     descs = {role: ModelDesc(fmu_path(model), role) for role, model in order}
     index = {role: i for i, (role, _) in enumerate(order)}
-    connections = wire(descs["trajectory"], descs["controller"], descs["plant"])
+    connections = loop_connections(H.fmu_dir_from_env() / "ClosedLoop-Dafc.ssp", descs)
     record = [("plant", n) for n in descs["plant"].names("output")] + [("controller", n) for n in descs["controller"].names("output") if n.startswith("v[")]  # fmt: skip
     h = descs["controller"].md.defaultExperiment.stepSize
     lines = [f"fmus {len(order)}"]

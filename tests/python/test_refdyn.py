@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from fjrobot.refdyn import RigidBodyReference, build_model
+from oracles.refdyn import RigidBodyReference, build_model
 from fjrobot.robot import forward_kinematics, parse_robot
 
 MOTOR = "[joints.motor]\nJ = 0.0002\nB = 0.001\nr = 0.01\nK = 750.0\nR = 1.6\nL = 0.001\nKb = 0.26\nKm = 0.26\nu_max = 42.0\n"
@@ -25,7 +25,7 @@ def joint_toml(kind, theta, d, a, alpha, mass, com, I):
 
 def robot_toml(gravity, joints):
     gravity = [float(x) for x in gravity]
-    return f"gravity = [{gravity[0]!r}, {gravity[1]!r}, {gravity[2]!r}]\n" + "".join(joints)
+    return f'name = "test robot"\ngravity = [{gravity[0]!r}, {gravity[1]!r}, {gravity[2]!r}]\n' + "".join(joints)
 
 
 def random_inertia(rng):
