@@ -213,7 +213,7 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
     let outputs = OUTPUTS
         .each_ref()
         .map(|spec| vector(&mut v, spec, Role::Output));
-    let joint_parameters = JOINT_PARAMETERS
+    let joint_parameters: Vec<Vec<RealRef>> = JOINT_PARAMETERS
         .iter()
         .map(|parameter| {
             robot
@@ -282,7 +282,8 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
     // (docs/MODEL.md §1). v_hold follows from q0 and the robot alone.
     let robot_knowns: Vec<VariableRef> = joint_parameters
         .iter()
-        .flat_map(|p| p.refs())
+        .flatten()
+        .copied()
         .chain(gravity.refs())
         .map(VariableRef::from)
         .collect();
