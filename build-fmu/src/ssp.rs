@@ -887,6 +887,8 @@ mod tests {
         std::io::Read::read_to_end(&mut archive.by_name("resources/A.fmu").unwrap(), &mut bytes)
             .unwrap();
         assert_eq!(bytes, b"not really a zip");
+        // Windows cannot remove a folder holding an open file.
+        drop(archive);
         fs::remove_dir_all(&dir).unwrap();
     }
 }
