@@ -17,6 +17,7 @@ pub mod ffi;
 pub mod fsm;
 mod instance;
 mod model;
+pub mod resource_uri;
 pub mod snapshot;
 #[cfg(test)]
 mod test_model;
@@ -26,7 +27,9 @@ mod values;
 pub use built::{Built, Rebuild};
 pub use error::ModelError;
 pub use instance::{FmuType, Instance, LOG_CATEGORIES, Log, StatusKind};
-pub use model::{BooleanRef, IntegerRef, Interface, Model, RealRef, RealVector, Role, Variables};
+pub use model::{
+    BooleanRef, IntegerRef, Interface, Model, RealRef, RealVector, Role, VariableRef, Variables,
+};
 pub use model_description::{self as description, DefaultExperiment, ModelDescription};
 pub use values::Values;
 

@@ -21,7 +21,7 @@ use flexible_robot::{
 };
 use fmi_export::{
     BooleanRef, Built, DefaultExperiment, IntegerRef, Interface, Model, ModelError, RealRef,
-    RealVector, Rebuild, Role, Values, Variables,
+    RealVector, Rebuild, Role, Values, VariableRef, Variables,
 };
 use serde::{Deserialize, Serialize};
 
@@ -213,7 +213,7 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
     let outputs = OUTPUTS
         .each_ref()
         .map(|spec| vector(&mut v, spec, Role::Output));
-    let joint_parameters = JOINT_PARAMETERS
+    let joint_parameters: Vec<Vec<RealRef>> = JOINT_PARAMETERS
         .iter()
         .map(|parameter| {
             robot
@@ -277,6 +277,34 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
         "Voltage that holds joint {i} in the static equilibrium at q0 with phi = 0: \
          R Ia(0) = R r g(q0)/Km; 0 where Km = 0 [eq. 3]",
     );
+    // At initialization the state comes from the initial-state parameters or, with
+    // start_at_equilibrium, from q0 and the robot's parameters; no output feeds through an input
+    // (docs/MODEL.md §1). v_hold follows from q0 and the robot alone.
+    let robot_knowns: Vec<VariableRef> = joint_parameters
+        .iter()
+        .flatten()
+        .copied()
+        .chain(gravity.refs())
+        .map(VariableRef::from)
+        .collect();
+    let mut state_knowns = robot_knowns.clone();
+    state_knowns.extend(
+        initial_state
+            .iter()
+            .flat_map(|s| s.refs())
+            .map(VariableRef::from),
+    );
+    state_knowns.push(start_at_equilibrium.into());
+    for output in &outputs {
+        for r in output.refs() {
+            v.initial_depends_on(r, &state_knowns);
+        }
+    }
+    let mut hold_knowns = robot_knowns;
+    hold_knowns.extend(initial_state[0].refs().map(VariableRef::from));
+    for r in v_hold.refs() {
+        v.initial_depends_on(r, &hold_knowns);
+    }
     let layout = Layout {
         inputs,
         outputs,
@@ -550,11 +578,16 @@ mod tests {
         let expected = motor.armature_resistance * motor.gear_ratio * (-(m3 + m4) * 9.81)
             / motor.torque_constant;
         assert!((hold[2] - expected).abs() < 1e-12, "{hold:?} vs {expected}");
-        assert_eq!(
-            [hold[0], hold[1], hold[3]],
-            [0.0; 3],
-            "no gravity torque on joints 1, 2, 4"
-        );
+        // Zero in exact arithmetic; in floating point the SCARA's alpha = pi frame rotation
+        // leaves products of sin(pi) = 1.2e-16 (4.9e-32 V here, the same bits on every platform
+        // since libm computes sin), so "zero" is to a tolerance far below any voltage.
+        for joint in [0, 1, 3] {
+            assert!(
+                hold[joint].abs() < 1e-20,
+                "no gravity torque on joint {}: {hold:?}",
+                joint + 1
+            );
+        }
     }
 
     /// The model description is the table's: every per-joint parameter of every joint, with
