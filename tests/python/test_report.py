@@ -342,6 +342,9 @@ def report_2s(tmp_path_factory):
 PSI_KEYS = {"psi5_min", "psi5_mean", "psi5_frac_above_0_9"}
 
 
+OLD_INTEGRATOR_ERROR = 1e-6
+
+
 def assert_same_numbers(before, after, path=""):
     if isinstance(before, dict):
         for k, v in before.items():
@@ -355,7 +358,10 @@ def assert_same_numbers(before, after, path=""):
         for i, (a, b) in enumerate(zip(before, after)):
             assert_same_numbers(a, b, f"{path}[{i}]")
     elif isinstance(before, float):
-        assert after == pytest.approx(before, rel=1e-12, abs=1e-300), path
+        # The fixture predates the modal exponential integrator (flexible-robot/INTEGRATOR.md), which
+        # moved the plant's trajectories by less than the old integrator's own error (5.8e-7 relative
+        # to RK4 at 1 us): every number must agree to that accuracy, not to the last bit.
+        assert after == pytest.approx(before, rel=OLD_INTEGRATOR_ERROR, abs=1e-15), path
     else:
         assert after == before, path
 
