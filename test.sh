@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Runs every test of the project: Rust (unit, integration, doc) and Python (FMUs through fmpy,
-# libcosimpy, ecospy, Pinocchio). Sets up what it needs first (scripts/setup.sh test: venv with the
-# test extra, libtbb12 where it can be installed, the FMUs). Missing FMUs fail the Python tests
-# (FJR_REQUIRE_FMUS=1) instead of skipping them.
+# libcosimpy, ecospy, Pinocchio; the Windows binaries under wine). Sets up what it needs first
+# (scripts/setup.sh test: venv with the test extra, libtbb12, the cross toolchains of
+# scripts/setup-cross.sh — Debian packages need root —, the FMUs for every platform). Missing FMUs
+# or a missing platform fail the tests (FJR_REQUIRE_FMUS, FJR_EXPECT_PLATFORMS) instead of skipping.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 cd "$root"
@@ -10,5 +11,8 @@ cd "$root"
 scripts/setup.sh test
 echo "== Rust tests"
 cargo test --workspace --release
+echo "== Rust tests for Windows, under wine"
+tests/wine/cargo-test-windows.sh
 echo "== Python tests"
-FJR_REQUIRE_FMUS=1 FJR_FMU_DIR="${FJR_FMU_DIR:-$root/target/fmu}" .venv/bin/python -m pytest -q "$@"
+FJR_REQUIRE_FMUS=1 FJR_EXPECT_PLATFORMS=linux64,win64,darwin64,aarch64-darwin \
+    FJR_FMU_DIR="${FJR_FMU_DIR:-$root/target/fmu}" .venv/bin/python -m pytest -q "$@"

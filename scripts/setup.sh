@@ -72,11 +72,20 @@ python_venv() {
     echo "$want" >"$stamp"
 }
 
+# build-fmu platforms per mode: the main job builds only this machine's binary (no cross
+# toolchain, no root); the tests build and check every platform (scripts/setup-cross.sh).
+BUILD_PLATFORMS_report="native"
+BUILD_PLATFORMS_test="linux64,win64,darwin64,aarch64-darwin"
+
 build_fmus() {
-    say "building the FMUs (cargo run --release -p build-fmu -- --out target/fmu)"
-    (cd "$REPO_ROOT" && cargo run --release --quiet -p build-fmu -- --out target/fmu)
+    local platforms="BUILD_PLATFORMS_$MODE"
+    say "building the FMUs (cargo run --release -p build-fmu -- --out target/fmu --platforms ${!platforms})"
+    (cd "$REPO_ROOT" && cargo run --release --quiet -p build-fmu -- --out target/fmu --platforms "${!platforms}")
 }
 
 install_debian_packages
 python_venv
+if [[ "$MODE" == test ]]; then
+    "$REPO_ROOT/scripts/setup-cross.sh"
+fi
 build_fmus
