@@ -6,9 +6,11 @@
 //!
 //! [`export_fmu!`]: crate::export_fmu
 
+use std::cell::{Cell, RefCell};
 use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::PathBuf;
+use std::sync::Once;
 
 use crate::instance::{FmuType, Instance, Log, StatusKind};
 use crate::model::Model;
@@ -78,14 +80,71 @@ impl Log for CLogger {
     }
 }
 
-/// Guards the instance: a magic number tells a live instance from a freed or foreign pointer.
+/// The start of every handle this exporter hands out, the same in every model's library: a tag
+/// naming the model, and the importer's logger. A function of one model that is given another
+/// model's component (two FMUs in one process, a confused master) recognises it by the tag and
+/// refuses it through that component's own logger, instead of reading it as its own type.
+#[repr(C)]
+struct Header {
+    /// [`FAMILY`] in the upper 32 bits, the model's tag ([`tag`]) in the lower; 0 once freed.
+    tag: u64,
+    logger: Option<Fmi2CallbackLogger>,
+    environment: *mut c_void,
+    /// NUL-terminated, owned by the handle.
+    instance_name: *const c_char,
+    /// NUL-terminated model identifier, owned by the handle.
+    model: *const c_char,
+}
+
+/// One instance behind an `fmi2Component`: the header, the instance, and every FMU state made
+/// by it (freed with it, as FMI 2.0 has `fmi2FreeInstance` free all the memory the FMU
+/// allocated).
 #[repr(C)]
 struct Handle<M: Model> {
-    magic: u64,
+    header: Header,
+    instance_name: CString,
+    model: CString,
+    /// The live FMU states of this instance (from `fmi2GetFMUstate` and
+    /// `fmi2DeSerializeFMUstate`, not yet freed).
+    states: Vec<*mut Snapshot<M>>,
     instance: Instance<M>,
 }
 
-const MAGIC: u64 = 0x464a_525f_464d_4932; // "FJR_FMI2"
+impl<M: Model> Drop for Handle<M> {
+    fn drop(&mut self) {
+        for state in self.states.drain(..) {
+            // SAFETY: every pointer in `states` came from Box::into_raw and is freed only here
+            // or in `free_fmu_state`, which removes it from `states` first.
+            drop(unsafe { Box::from_raw(state) });
+        }
+    }
+}
+
+impl<M: Model> Handle<M> {
+    fn owns(&self, state: *mut c_void) -> bool {
+        self.states.contains(&state.cast())
+    }
+
+    fn reject(&mut self, function: &str, message: &str) -> Status {
+        self.instance.reject(function, message)
+    }
+}
+
+/// Upper half of every tag: "FJR2".
+const FAMILY: u64 = 0x464a_5232 << 32;
+
+/// The handle tag of model `M`: [`FAMILY`] and a hash of its identifier and of this layer's
+/// version (so that libraries built from another version of the layer do not take each other's
+/// handles either).
+fn tag<M: Model>() -> u64 {
+    let hash = [M::MODEL_IDENTIFIER, "/", env!("CARGO_PKG_VERSION")]
+        .iter()
+        .flat_map(|s| s.bytes())
+        .fold(0x811c_9dc5_u32, |h, b| {
+            (h ^ u32::from(b)).wrapping_mul(0x0100_0193)
+        });
+    FAMILY | u64::from(hash.max(1))
+}
 
 fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
     payload
@@ -95,35 +154,150 @@ fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
         .unwrap_or_else(|| "unknown panic".into())
 }
 
+thread_local! {
+    /// Set while this thread runs model code for an FMI call: a panic then goes to the FMI
+    /// logger only.
+    static IN_FMI_CALL: Cell<bool> = const { Cell::new(false) };
+    /// Where the last panic inside an FMI call happened (`file:line`), for the logged message.
+    static PANIC_LOCATION: RefCell<String> = const { RefCell::new(String::new()) };
+}
+
+/// Replaces Rust's default panic hook (which writes to the importer's stderr, with a backtrace
+/// when `RUST_BACKTRACE` is set) for panics inside FMI calls: they are caught at the boundary
+/// and reported through the FMI logger instead. Panics elsewhere in the process (of code that
+/// shares this library's standard library, such as tests) still go to the previous hook.
+fn quiet_panics() {
+    static INSTALL: Once = Once::new();
+    INSTALL.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if IN_FMI_CALL.with(Cell::get) {
+                let location = info
+                    .location()
+                    .map(|l| format!("{}:{}", l.file(), l.line()))
+                    .unwrap_or_default();
+                PANIC_LOCATION.with(|p| *p.borrow_mut() = location);
+            } else {
+                previous(info);
+            }
+        }));
+    });
+}
+
+/// Runs `body` with panics caught and kept off stderr; `Err` holds the panic's message.
+fn guarded<T>(body: impl FnOnce() -> T) -> Result<T, String> {
+    quiet_panics();
+    let outer = IN_FMI_CALL.with(|f| f.replace(true));
+    let result = catch_unwind(AssertUnwindSafe(body));
+    IN_FMI_CALL.with(|f| f.set(outer));
+    result.map_err(|payload| {
+        let message = panic_message(payload.as_ref());
+        let location = PANIC_LOCATION.with(|p| std::mem::take(&mut *p.borrow_mut()));
+        if location.is_empty() {
+            message
+        } else {
+            format!("{message} (at {location})")
+        }
+    })
+}
+
+/// Logs through a header's logger (the component's own, also for another model's component).
+///
+/// # Safety
+/// The header's pointers must be valid, as in a live handle of this exporter.
+unsafe fn log_to(header: &Header, status: Status, message: &str) {
+    if let Some(logger) = header.logger {
+        let category = if status == Status::Fatal {
+            c"logStatusFatal"
+        } else {
+            c"logStatusError"
+        };
+        let message = c_string(message);
+        // SAFETY: as in CLogger::log; the name is a live NUL-terminated string of the handle.
+        unsafe {
+            logger(
+                header.environment,
+                header.instance_name,
+                status as Fmi2Status,
+                category.as_ptr(),
+                c"%s".as_ptr(),
+                message.as_ptr(),
+            );
+        }
+    }
+}
+
+/// The handle of model `M` behind `component`, or `None` (with the reason logged where there
+/// is a logger to log to) for NULL, a freed component, or another model's component.
+///
+/// # Safety
+/// `component` must be NULL or a pointer returned by an `fmi2Instantiate` of this exporter (of
+/// any model) and not yet freed.
+unsafe fn handle<'a, M: Model>(
+    component: Fmi2Component,
+    function: &str,
+) -> Option<&'a mut Handle<M>> {
+    if component.is_null() {
+        return None;
+    }
+    // SAFETY: by the contract, every live component of this exporter starts with a Header.
+    let header = unsafe { &*component.cast::<Header>() };
+    if header.tag == tag::<M>() {
+        // SAFETY: the tag says this is a Handle<M>.
+        return Some(unsafe { &mut *component.cast::<Handle<M>>() });
+    }
+    if header.tag & !0xffff_ffff == FAMILY {
+        let model = unsafe { CStr::from_ptr(header.model) }.to_string_lossy();
+        unsafe {
+            log_to(
+                header,
+                Status::Error,
+                &format!(
+                    "{function}: the component is an instance of `{model}`, not of `{}`: it was \
+                     passed to another FMU's functions",
+                    M::MODEL_IDENTIFIER
+                ),
+            );
+        }
+    }
+    None
+}
+
+/// Runs `body` on the handle behind `component`, catching panics.
+///
+/// # Safety
+/// See [`handle`].
+unsafe fn with_handle<M: Model>(
+    component: Fmi2Component,
+    function: &str,
+    body: impl FnOnce(&mut Handle<M>) -> Status,
+) -> Fmi2Status {
+    let Some(handle) = (unsafe { handle::<M>(component, function) }) else {
+        return Status::Error as Fmi2Status;
+    };
+    let handle_ptr: *mut Handle<M> = handle;
+    // SAFETY (both closures): the handle is live for the whole call; the second closure runs
+    // only after the first has unwound.
+    match guarded(|| body(unsafe { &mut *handle_ptr })) {
+        Ok(status) => status as Fmi2Status,
+        Err(message) => {
+            let instance = unsafe { &mut (*handle_ptr).instance };
+            let _ = guarded(|| instance.panicked(function, &message));
+            Status::Fatal as Fmi2Status
+        }
+    }
+}
+
 /// Runs `body` on the instance behind `component`, catching panics.
 ///
 /// # Safety
-/// `component` must be NULL or a pointer returned by [`instantiate`] for the same `M` and not yet
-/// freed.
+/// See [`handle`].
 unsafe fn with<M: Model>(
     component: Fmi2Component,
     function: &str,
     body: impl FnOnce(&mut Instance<M>) -> Status,
 ) -> Fmi2Status {
-    if component.is_null() {
-        return Status::Error as Fmi2Status;
-    }
-    let handle = component.cast::<Handle<M>>();
-    // SAFETY: non-NULL and, by the contract, a live Handle<M>.
-    if unsafe { (*handle).magic } != MAGIC {
-        return Status::Error as Fmi2Status;
-    }
-    match catch_unwind(AssertUnwindSafe(|| {
-        body(unsafe { &mut (*handle).instance })
-    })) {
-        Ok(status) => status as Fmi2Status,
-        Err(payload) => {
-            let message = panic_message(payload.as_ref());
-            let instance = unsafe { &mut (*handle).instance };
-            let _ = catch_unwind(AssertUnwindSafe(|| instance.panicked(function, &message)));
-            Status::Fatal as Fmi2Status
-        }
-    }
+    unsafe { with_handle::<M>(component, function, |h| body(&mut h.instance)) }
 }
 
 /// A slice from a C array, or `None` when the pointer is NULL but the length is not zero.
@@ -244,7 +418,7 @@ pub unsafe fn instantiate<M: Model>(
             .map(|name| c_string(&name.to_string_lossy()))
             .unwrap_or_default(),
     };
-    let result = catch_unwind(AssertUnwindSafe(|| {
+    let result = guarded(|| {
         let refuse = |why: &str| {
             logger.log(
                 Status::Error,
@@ -314,22 +488,34 @@ pub unsafe fn instantiate<M: Model>(
             logger,
         )
         .ok()
-    }));
+    });
     match result {
-        Ok(Some(instance)) => Box::into_raw(Box::new(Handle {
-            magic: MAGIC,
-            instance,
-        }))
-        .cast(),
+        Ok(Some(instance)) => {
+            let instance_name = logger.instance_name.clone();
+            let model = c_string(M::MODEL_IDENTIFIER);
+            let mut handle = Box::new(Handle {
+                header: Header {
+                    tag: tag::<M>(),
+                    logger: logger.logger,
+                    environment: logger.environment,
+                    instance_name: std::ptr::null(),
+                    model: std::ptr::null(),
+                },
+                instance_name,
+                model,
+                states: Vec::new(),
+                instance,
+            });
+            handle.header.instance_name = handle.instance_name.as_ptr();
+            handle.header.model = handle.model.as_ptr();
+            Box::into_raw(handle).cast()
+        }
         Ok(None) => std::ptr::null_mut(),
-        Err(payload) => {
+        Err(message) => {
             logger.log(
                 Status::Fatal,
                 "logStatusFatal",
-                &format!(
-                    "fmi2Instantiate: internal error (panic): {}",
-                    panic_message(payload.as_ref())
-                ),
+                &format!("fmi2Instantiate: internal error (panic): {message}"),
             );
             std::ptr::null_mut()
         }
@@ -339,17 +525,15 @@ pub unsafe fn instantiate<M: Model>(
 /// `fmi2FreeInstance`.
 ///
 /// # Safety
-/// `component` must be NULL or a live instance of `M`.
+/// `component` must be NULL or a live instance of this exporter. Frees the instance and every
+/// FMU state it made that was not freed yet.
 pub unsafe fn free_instance<M: Model>(component: Fmi2Component) {
-    if component.is_null() {
+    let Some(handle) = (unsafe { handle::<M>(component, "fmi2FreeInstance") }) else {
         return;
-    }
-    let handle = component.cast::<Handle<M>>();
-    if unsafe { (*handle).magic } != MAGIC {
-        return;
-    }
-    unsafe { (*handle).magic = 0 };
-    let _ = catch_unwind(AssertUnwindSafe(|| drop(unsafe { Box::from_raw(handle) })));
+    };
+    handle.header.tag = 0;
+    let handle: *mut Handle<M> = handle;
+    let _ = guarded(|| drop(unsafe { Box::from_raw(handle) }));
 }
 
 /// # Safety
@@ -597,22 +781,38 @@ pub unsafe fn set_string<M: Model>(
     }
 }
 
+/// Refuses a state pointer this instance did not make (or that was freed).
+fn foreign_state<M: Model>(handle: &mut Handle<M>, function: &str) -> Status {
+    handle.instance.reject(
+        function,
+        "the FMU state was not made by this instance with fmi2GetFMUstate or \
+         fmi2DeSerializeFMUstate, or it was freed",
+    )
+}
+
 /// # Safety
-/// See [`with`]; `state` must point to NULL or to a state of this instance's model.
+/// See [`with`]; `state` must be writable and point to NULL or to a state of this instance.
 pub unsafe fn get_fmu_state<M: Model>(c: Fmi2Component, state: *mut Fmi2FmuState) -> Fmi2Status {
     unsafe {
-        with::<M>(c, "fmi2GetFMUstate", |instance| {
+        with_handle::<M>(c, "fmi2GetFMUstate", |handle| {
             if state.is_null() {
-                null_arguments!(instance, "fmi2GetFMUstate");
+                null_arguments!(handle, "fmi2GetFMUstate");
+            }
+            if !(*state).is_null() && !handle.owns(*state) {
+                return foreign_state(handle, "fmi2GetFMUstate");
             }
             let mut existing = if (*state).is_null() {
                 None
             } else {
+                // Taken out of the registry while the instance writes it, put back below.
+                handle.states.retain(|&p| p != (*state).cast());
                 Some(Box::from_raw((*state).cast::<Snapshot<M>>()))
             };
-            let status = instance.get_fmu_state(&mut existing);
+            let status = handle.instance.get_fmu_state(&mut existing);
             if let Some(snapshot) = existing {
-                *state = Box::into_raw(snapshot).cast();
+                let pointer = Box::into_raw(snapshot);
+                handle.states.push(pointer);
+                *state = pointer.cast();
             }
             status
         })
@@ -620,29 +820,42 @@ pub unsafe fn get_fmu_state<M: Model>(c: Fmi2Component, state: *mut Fmi2FmuState
 }
 
 /// # Safety
-/// See [`with`]; `state` must be a state of this model.
+/// See [`with`]; `state` must be a state of this instance.
 pub unsafe fn set_fmu_state<M: Model>(c: Fmi2Component, state: Fmi2FmuState) -> Fmi2Status {
     unsafe {
-        with::<M>(c, "fmi2SetFMUstate", |instance| {
+        with_handle::<M>(c, "fmi2SetFMUstate", |handle| {
             if state.is_null() {
-                null_arguments!(instance, "fmi2SetFMUstate");
+                null_arguments!(handle, "fmi2SetFMUstate");
             }
-            instance.set_fmu_state(&*state.cast::<Snapshot<M>>())
+            if !handle.owns(state) {
+                return foreign_state(handle, "fmi2SetFMUstate");
+            }
+            handle.instance.set_fmu_state(&*state.cast::<Snapshot<M>>())
         })
     }
 }
 
+/// `fmi2FreeFMUstate`; also after `fmi2Fatal`, so that every state can be released.
+///
 /// # Safety
-/// See [`with`]; `state` must point to NULL or to a state of this model.
+/// See [`with`]; `state` must point to NULL or to a state of this instance.
 pub unsafe fn free_fmu_state<M: Model>(c: Fmi2Component, state: *mut Fmi2FmuState) -> Fmi2Status {
     unsafe {
-        with::<M>(c, "fmi2FreeFMUstate", |instance| {
+        with_handle::<M>(c, "fmi2FreeFMUstate", |handle| {
             if state.is_null() {
-                null_arguments!(instance, "fmi2FreeFMUstate");
+                null_arguments!(handle, "fmi2FreeFMUstate");
             }
-            let status = instance.free_fmu_state();
-            if status == Status::Ok && !(*state).is_null() {
-                drop(Box::from_raw((*state).cast::<Snapshot<M>>()));
+            if (*state).is_null() {
+                return handle.instance.free_fmu_state();
+            }
+            if !handle.owns(*state) {
+                return foreign_state(handle, "fmi2FreeFMUstate");
+            }
+            let status = handle.instance.free_fmu_state();
+            if status <= Status::Warning {
+                let pointer = (*state).cast::<Snapshot<M>>();
+                handle.states.retain(|&p| p != pointer);
+                drop(Box::from_raw(pointer));
                 *state = std::ptr::null_mut();
             }
             status
@@ -651,19 +864,24 @@ pub unsafe fn free_fmu_state<M: Model>(c: Fmi2Component, state: *mut Fmi2FmuStat
 }
 
 /// # Safety
-/// See [`with`]; `state` must be a state of this model.
+/// See [`with`]; `state` must be a state of this instance.
 pub unsafe fn serialized_fmu_state_size<M: Model>(
     c: Fmi2Component,
     state: Fmi2FmuState,
     size: *mut usize,
 ) -> Fmi2Status {
     unsafe {
-        with::<M>(c, "fmi2SerializedFMUstateSize", |instance| {
+        with_handle::<M>(c, "fmi2SerializedFMUstateSize", |handle| {
             if state.is_null() || size.is_null() {
-                null_arguments!(instance, "fmi2SerializedFMUstateSize");
+                null_arguments!(handle, "fmi2SerializedFMUstateSize");
+            }
+            if !handle.owns(state) {
+                return foreign_state(handle, "fmi2SerializedFMUstateSize");
             }
             let mut bytes = Vec::new();
-            let status = instance.serialize_fmu_state(&*state.cast::<Snapshot<M>>(), &mut bytes);
+            let status = handle
+                .instance
+                .serialize_fmu_state(&*state.cast::<Snapshot<M>>(), &mut bytes);
             *size = bytes.len();
             status
         })
@@ -671,7 +889,7 @@ pub unsafe fn serialized_fmu_state_size<M: Model>(
 }
 
 /// # Safety
-/// See [`with`]; `state` must be a state of this model, `out` must hold `size` bytes.
+/// See [`with`]; `state` must be a state of this instance, `out` must hold `size` bytes.
 pub unsafe fn serialize_fmu_state<M: Model>(
     c: Fmi2Component,
     state: Fmi2FmuState,
@@ -679,17 +897,22 @@ pub unsafe fn serialize_fmu_state<M: Model>(
     size: usize,
 ) -> Fmi2Status {
     unsafe {
-        with::<M>(c, "fmi2SerializeFMUstate", |instance| {
+        with_handle::<M>(c, "fmi2SerializeFMUstate", |handle| {
             if state.is_null() || out.is_null() {
-                null_arguments!(instance, "fmi2SerializeFMUstate");
+                null_arguments!(handle, "fmi2SerializeFMUstate");
+            }
+            if !handle.owns(state) {
+                return foreign_state(handle, "fmi2SerializeFMUstate");
             }
             let mut bytes = Vec::new();
-            let status = instance.serialize_fmu_state(&*state.cast::<Snapshot<M>>(), &mut bytes);
+            let status = handle
+                .instance
+                .serialize_fmu_state(&*state.cast::<Snapshot<M>>(), &mut bytes);
             if status != Status::Ok {
                 return status;
             }
             if bytes.len() > size {
-                return instance.reject(
+                return handle.instance.reject(
                     "fmi2SerializeFMUstate",
                     &format!(
                         "the buffer holds {size} bytes; the state needs {}",
@@ -703,6 +926,9 @@ pub unsafe fn serialize_fmu_state<M: Model>(
     }
 }
 
+/// `fmi2DeSerializeFMUstate`: a new state of this instance (or, when `*state` is already one
+/// of its states, that state overwritten). Any other value in `*state` is ignored.
+///
 /// # Safety
 /// See [`with`]; `bytes` must hold `size` bytes, `state` must be writable.
 pub unsafe fn deserialize_fmu_state<M: Model>(
@@ -712,20 +938,23 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
     state: *mut Fmi2FmuState,
 ) -> Fmi2Status {
     unsafe {
-        with::<M>(c, "fmi2DeSerializeFMUstate", |instance| {
+        with_handle::<M>(c, "fmi2DeSerializeFMUstate", |handle| {
             let Some(bytes) = slice(bytes.cast::<u8>(), size) else {
-                null_arguments!(instance, "fmi2DeSerializeFMUstate");
+                null_arguments!(handle, "fmi2DeSerializeFMUstate");
             };
             if state.is_null() {
-                null_arguments!(instance, "fmi2DeSerializeFMUstate");
+                null_arguments!(handle, "fmi2DeSerializeFMUstate");
             }
             let mut snapshot = None;
-            let status = instance.deserialize_fmu_state(bytes, &mut snapshot);
+            let status = handle.instance.deserialize_fmu_state(bytes, &mut snapshot);
             if let Some(snapshot) = snapshot {
-                if !(*state).is_null() {
-                    drop(Box::from_raw((*state).cast::<Snapshot<M>>()));
+                if !(*state).is_null() && handle.owns(*state) {
+                    *(*state).cast::<Snapshot<M>>() = *snapshot;
+                } else {
+                    let pointer = Box::into_raw(snapshot);
+                    handle.states.push(pointer);
+                    *state = pointer.cast();
                 }
-                *state = Box::into_raw(snapshot).cast();
             }
             status
         })
@@ -1276,6 +1505,78 @@ mod tests {
                 "fatal is final"
             );
             free_instance::<Panicky>(c);
+        }
+    }
+
+    #[test]
+    fn life_cycles_free_every_instance_and_state() {
+        assert_eq!(
+            crate::testing::live_bytes_after_life_cycles::<Integrator>(50),
+            0,
+            "bytes still allocated after 50 life cycles"
+        );
+    }
+
+    #[test]
+    fn fmu_states_are_freed_with_their_instance_and_after_fatal() {
+        unsafe {
+            let before = crate::testing::live_bytes();
+            let c = instantiate_running::<Panicky>();
+            let mut states = [std::ptr::null_mut(); 3];
+            for state in &mut states {
+                assert_eq!(get_fmu_state::<Panicky>(c, state), 0);
+            }
+            assert_eq!(set_real::<Panicky>(c, &U.0, 1, &-1.0), 0);
+            assert_eq!(
+                do_step::<Panicky>(c, 0.0, 0.1, 0),
+                Status::Fatal as Fmi2Status
+            );
+            assert_eq!(
+                free_fmu_state::<Panicky>(c, &mut states[0]),
+                0,
+                "fmi2FreeFMUstate still works after fmi2Fatal"
+            );
+            assert!(states[0].is_null());
+            assert_eq!(
+                set_fmu_state::<Panicky>(c, states[1]),
+                Status::Error as Fmi2Status,
+                "nothing else does"
+            );
+            free_instance::<Panicky>(c);
+            assert_eq!(
+                crate::testing::live_bytes(),
+                before,
+                "fmi2FreeInstance freed the two states left"
+            );
+        }
+    }
+
+    #[test]
+    fn another_models_component_and_foreign_states_are_refused() {
+        unsafe {
+            let integrator = instantiate_running::<Integrator>();
+            let panicky = instantiate_running::<Panicky>();
+            assert_ne!(tag::<Integrator>(), tag::<Panicky>());
+            let mut y = 0.0;
+            assert_eq!(
+                get_real::<Panicky>(integrator, &Y.0, 1, &mut y),
+                Status::Error as Fmi2Status
+            );
+            assert_eq!(do_step::<Integrator>(panicky, 0.0, 0.1, 0), 3);
+            free_instance::<Integrator>(panicky); // refused: not freed here
+            assert_eq!(do_step::<Panicky>(panicky, 0.0, 0.1, 0), 0, "still alive");
+            // A state of one instance is not accepted by another, nor a made-up pointer.
+            let mut state = std::ptr::null_mut();
+            assert_eq!(get_fmu_state::<Panicky>(panicky, &mut state), 0);
+            let other = instantiate_running::<Panicky>();
+            assert_eq!(set_fmu_state::<Panicky>(other, state), 3);
+            let mut made_up = 0x1000 as Fmi2FmuState;
+            assert_eq!(free_fmu_state::<Panicky>(panicky, &mut made_up), 3);
+            assert_eq!(set_fmu_state::<Panicky>(panicky, state), 0);
+            for c in [panicky, other] {
+                free_instance::<Panicky>(c);
+            }
+            free_instance::<Integrator>(integrator);
         }
     }
 

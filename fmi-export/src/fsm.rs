@@ -47,6 +47,8 @@ pub const FREE_INSTANCE: Mask = ALIVE | FATAL;
 pub const GET: Mask = INIT | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
 pub const SET: Mask = INSTANTIATED | INIT | STEP_COMPLETE;
 pub const FMU_STATE: Mask = ALIVE;
+/// `fmi2FreeFMUstate` also after `Fatal`, so that an importer can release every state it holds.
+pub const FREE_FMU_STATE: Mask = ALIVE | FATAL;
 pub const DIRECTIONAL_DERIVATIVE: Mask = INIT | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
 pub const INPUT_DERIVATIVES: Mask = INSTANTIATED | INIT | STEP_COMPLETE;
 pub const OUTPUT_DERIVATIVES: Mask = STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
@@ -72,6 +74,14 @@ mod tests {
         assert!(!allows(DO_STEP, State::Instantiated));
         assert!(!allows(DO_STEP, State::Terminated));
         assert!(allows(DO_STEP, State::StepComplete));
+        assert!(
+            !allows(DO_STEP, State::Error),
+            "no step after an error (only terminate, reset or free)"
+        );
+        assert!(!allows(DO_STEP, State::StepFailed));
+        assert!(!allows(DO_STEP, State::Fatal));
+        assert!(allows(FREE_FMU_STATE, State::Fatal));
+        assert!(!allows(FMU_STATE, State::Fatal));
         assert!(
             !allows(GET, State::Instantiated),
             "outputs are not defined before initialization"

@@ -331,13 +331,17 @@ impl<M: Model> Instance<M> {
     }
 
     /// Builds a fresh model from the values as they stand.
+    /// The values are committed only when initialization succeeds, so that a failed one
+    /// leaves no half-computed (possibly non-finite) output behind.
     fn initialize_model(&mut self) -> Outcome {
         let mut model = M::new(&self.config);
+        let mut values = self.values.clone();
         model
-            .initialize(&mut self.values, self.start_time)
+            .initialize(&mut values, self.start_time)
             .map_err(|m| error(format!("initialization failed: {m}")))?;
+        Self::check_finite_outputs(&self.real_outputs, &values, self.time)?;
         self.model = model;
-        self.check_outputs()?;
+        self.values = values;
         self.dirty = false;
         Ok(())
     }
@@ -399,13 +403,14 @@ impl<M: Model> Instance<M> {
 
     /// A model whose outputs turned non-finite reports an error instead of handing out NaN.
     fn check_outputs(&self) -> Outcome {
-        for (vr, name) in &self.real_outputs {
-            let value = self.values.real[*vr as usize];
+        Self::check_finite_outputs(&self.real_outputs, &self.values, self.time)
+    }
+
+    fn check_finite_outputs(outputs: &[(u32, String)], values: &Values, time: f64) -> Outcome {
+        for (vr, name) in outputs {
+            let value = values.real[*vr as usize];
             if !value.is_finite() {
-                return Err(error(format!(
-                    "output `{name}` is {value} at t = {}",
-                    self.time
-                )));
+                return Err(error(format!("output `{name}` is {value} at t = {time}")));
             }
         }
         Ok(())
@@ -421,11 +426,20 @@ impl<M: Model> Instance<M> {
         self.call("fmi2GetReal", fsm::GET, |this| {
             this.refresh()?;
             for (vr, slot) in vrs.iter().zip(out.iter_mut()) {
-                *slot = *this
+                let value = *this
                     .values
                     .real
                     .get(*vr as usize)
                     .ok_or_else(|| Self::unknown("Real", *vr))?;
+                // Never handed out with fmi2OK: a non-finite value is what a failure left.
+                if !value.is_finite() {
+                    let name = this.variables.real_variable(*vr).map_or("?", |v| &v.name);
+                    return Err(error(format!(
+                        "`{name}` (value reference {vr}) is {value}, not a usable value \
+                         (left by an earlier failure)"
+                    )));
+                }
+                *slot = value;
             }
             Ok(())
         })
@@ -669,9 +683,7 @@ impl<M: Model> Instance<M> {
 
     pub fn set_fmu_state(&mut self, snapshot: &Snapshot<M>) -> Status {
         self.call("fmi2SetFMUstate", fsm::FMU_STATE, |this| {
-            if !snapshot.values.same_shape(&this.start_values) {
-                return Err(error("the FMU state belongs to another interface"));
-            }
+            this.check_snapshot(snapshot)?;
             this.state = snapshot.state;
             this.time = snapshot.time;
             this.start_time = snapshot.start_time;
@@ -683,8 +695,83 @@ impl<M: Model> Instance<M> {
         })
     }
 
+    /// A state restored from bytes (or handed back by the importer) passes the rules of the
+    /// setters and of initialization, or is refused with the reason: the checksum of the byte
+    /// format guards against accidents, not against a crafted state.
+    fn check_snapshot(&self, snapshot: &Snapshot<M>) -> Outcome {
+        let refuse = |why: String| Err(error(format!("the FMU state is refused: {why}")));
+        if !snapshot.values.same_shape(&self.start_values) {
+            return refuse("it belongs to another interface (its variables differ)".into());
+        }
+        if snapshot.state == State::Fatal {
+            return refuse("its instance state is Fatal, from which no call can continue".into());
+        }
+        for (what, t) in [("time", snapshot.time), ("start time", snapshot.start_time)] {
+            if !t.is_finite() {
+                return refuse(format!("its {what} {t} is not finite"));
+            }
+        }
+        if let Some(stop) = snapshot.stop_time
+            && !(stop.is_finite() && stop >= snapshot.start_time)
+        {
+            return refuse(format!(
+                "its stop time {stop} is not a finite time after its start time {}",
+                snapshot.start_time
+            ));
+        }
+        if snapshot.time < snapshot.start_time - TIME_TOLERANCE * snapshot.start_time.abs().max(1.0)
+        {
+            return refuse(format!(
+                "its time {} is before its start time {}",
+                snapshot.time, snapshot.start_time
+            ));
+        }
+        let values = &snapshot.values;
+        for variable in self.variables.list() {
+            let vr = variable.value_reference as usize;
+            match variable.kind {
+                Kind::Real { min, max, .. } => {
+                    let value = values.real[vr];
+                    if !value.is_finite() {
+                        return refuse(format!("`{}` is {value}", variable.name));
+                    }
+                    if min.is_some_and(|min| value < min) || max.is_some_and(|max| value > max) {
+                        return refuse(format!(
+                            "`{}` = {value} is outside [{}, {}]",
+                            variable.name,
+                            min.unwrap_or(f64::NEG_INFINITY),
+                            max.unwrap_or(f64::INFINITY)
+                        ));
+                    }
+                }
+                Kind::Integer { min, max, .. } => {
+                    let value = values.integer[vr];
+                    if min.is_some_and(|min| value < min) || max.is_some_and(|max| value > max) {
+                        return refuse(format!("`{}` = {value} is out of range", variable.name));
+                    }
+                }
+                _ => {}
+            }
+        }
+        let initialized = !matches!(
+            snapshot.state,
+            State::Instantiated | State::InitializationMode
+        );
+        if initialized {
+            // The parameters must be ones initialization accepts.
+            let mut probe = M::new(&self.config);
+            if let Err(why) = probe.initialize(&mut values.clone(), snapshot.start_time) {
+                return refuse(format!("its parameters do not initialize: {why}"));
+            }
+        }
+        snapshot
+            .model
+            .check_restored(values, initialized)
+            .or_else(|why| refuse(why))
+    }
+
     pub fn free_fmu_state(&mut self) -> Status {
-        self.call("fmi2FreeFMUstate", fsm::FMU_STATE, |_| Ok(()))
+        self.call("fmi2FreeFMUstate", fsm::FREE_FMU_STATE, |_| Ok(()))
     }
 
     pub fn serialize_fmu_state(&mut self, snapshot: &Snapshot<M>, out: &mut Vec<u8>) -> Status {
@@ -702,6 +789,7 @@ impl<M: Model> Instance<M> {
         self.call("fmi2DeSerializeFMUstate", fsm::FMU_STATE, |this| {
             let snapshot = snapshot::deserialize::<M>(bytes, &this.guid, &this.start_values)
                 .map_err(|e| error(e.to_string()))?;
+            this.check_snapshot(&snapshot)?;
             *into = Some(Box::new(snapshot));
             Ok(())
         })

@@ -21,6 +21,10 @@ mod test_model;
 pub mod testing;
 mod values;
 
+#[cfg(test)]
+#[global_allocator]
+static COUNTING: testing::CountingAllocator = testing::CountingAllocator;
+
 pub use instance::{FmuType, Instance, LOG_CATEGORIES, Log, StatusKind};
 pub use model::{BooleanRef, IntegerRef, Interface, Model, RealRef, Role, Variables};
 pub use model_description::{self as description, DefaultExperiment, ModelDescription};

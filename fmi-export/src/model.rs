@@ -44,6 +44,16 @@ pub trait Model: Clone + Serialize + DeserializeOwned + 'static {
     /// the outputs at `time + step`.
     fn do_step(&mut self, time: f64, step: f64, values: &mut Values) -> Result<(), String>;
 
+    /// Checks a model state restored from an FMU state (`fmi2SetFMUstate`,
+    /// `fmi2DeSerializeFMUstate`) before it is used, by the rules the setters and
+    /// [`Model::initialize`] apply: sizes that fit the variables, finite numbers, settings within
+    /// their declared ranges, agreement with the parameter values in `values`. The layer has
+    /// already checked `values` themselves (finite, within the declared ranges). `initialized`:
+    /// the state is from after `fmi2ExitInitializationMode`.
+    fn check_restored(&self, _values: &Values, _initialized: bool) -> Result<(), String> {
+        Ok(())
+    }
+
     /// Plain-text documentation for the FMU's `documentation/` folder.
     fn documentation(_config: &Self::Config) -> Option<String> {
         None

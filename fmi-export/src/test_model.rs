@@ -68,6 +68,13 @@ impl Model for Integrator {
         Ok(())
     }
 
+    fn check_restored(&self, _: &Values, _: bool) -> Result<(), String> {
+        if !self.x.is_finite() {
+            return Err(format!("the integrator state x is {}", self.x));
+        }
+        Ok(())
+    }
+
     fn do_step(&mut self, _: f64, step: f64, values: &mut Values) -> Result<(), String> {
         self.x += step * values.real(U);
         self.calculate(values)

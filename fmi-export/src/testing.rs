@@ -91,21 +91,54 @@ impl<M: Model> StepLoop<M> {
     }
 }
 
-/// A global allocator that counts allocations, for tests that the hot path allocates nothing.
+/// A global allocator that counts, per thread, the allocations made and the bytes still
+/// allocated: for tests that the hot path allocates nothing and that a life cycle frees all it
+/// allocated. (Per thread, so that tests running in parallel do not disturb each other.)
 pub struct CountingAllocator;
 
-/// Allocations made through [`CountingAllocator`] since the start of the process.
-pub static ALLOCATIONS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+thread_local! {
+    static COUNTS: std::cell::Cell<(usize, isize)> = const { std::cell::Cell::new((0, 0)) };
+}
+
+fn count(allocations: usize, bytes: isize) {
+    // `try_with`: the thread-local may already be gone while a thread exits.
+    let _ = COUNTS.try_with(|c| {
+        let (a, b) = c.get();
+        c.set((a + allocations, b + bytes));
+    });
+}
+
+/// Allocations made on this thread through [`CountingAllocator`].
+pub fn allocations() -> usize {
+    COUNTS.with(|c| c.get().0)
+}
+
+/// Bytes allocated on this thread through [`CountingAllocator`] and not freed (frees of memory
+/// allocated on another thread count where they happen).
+pub fn live_bytes() -> isize {
+    COUNTS.with(|c| c.get().1)
+}
 
 // SAFETY: forwards every call to the system allocator unchanged; only counts.
 #[allow(unsafe_code)]
 unsafe impl std::alloc::GlobalAlloc for CountingAllocator {
     unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        count(1, layout.size() as isize);
         unsafe { std::alloc::System.alloc(layout) }
     }
 
+    unsafe fn alloc_zeroed(&self, layout: std::alloc::Layout) -> *mut u8 {
+        count(1, layout.size() as isize);
+        unsafe { std::alloc::System.alloc_zeroed(layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: std::alloc::Layout, new_size: usize) -> *mut u8 {
+        count(1, new_size as isize - layout.size() as isize);
+        unsafe { std::alloc::System.realloc(ptr, layout, new_size) }
+    }
+
     unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        count(0, -(layout.size() as isize));
         unsafe { std::alloc::System.dealloc(ptr, layout) }
     }
 }
@@ -115,19 +148,105 @@ unsafe impl std::alloc::GlobalAlloc for CountingAllocator {
 /// only in a test binary whose global allocator is [`CountingAllocator`]
 /// (see [`allocation_test!`](crate::allocation_test)).
 pub fn allocations_per_1000_steps<M: Model>() -> usize {
-    use std::sync::atomic::Ordering;
     let mut fmu = StepLoop::<M>::new(1e-3);
     let input = |j: usize, t: f64| 0.5 * (j as f64 + 1.0) * (3.0 * t).sin() - 0.2;
     fmu.run(10, input);
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = allocations();
     fmu.run(1000, input);
-    let count = ALLOCATIONS.load(Ordering::Relaxed) - before;
+    let count = allocations() - before;
     assert!(fmu.output_values.iter().all(|x| x.is_finite()));
     count
 }
 
-/// A test binary proving that a model's communication step allocates nothing:
-/// `fmi_export::allocation_test!(my_crate::MyModel);` in `tests/no_allocation.rs`.
+/// Bytes still allocated after `cycles` life cycles of `M` through its C functions (the same
+/// calls an importer makes): fmi2Instantiate, set-up, initialization, steps, fmi2GetFMUstate
+/// (a new state and one into an existing state), serialize and deserialize, fmi2SetFMUstate,
+/// fmi2FreeFMUstate, terminate, fmi2FreeInstance; every second cycle also leaves one state of
+/// each kind unfreed for fmi2FreeInstance to free. Two cycles of warm-up come first (one-time
+/// allocations of the standard library). Meaningful only with [`CountingAllocator`] as the
+/// global allocator.
+pub fn live_bytes_after_life_cycles<M: Model>(cycles: usize) -> isize {
+    let config = M::configure(None).expect("default configuration");
+    let guid = std::ffi::CString::new(crate::model_description::<M>(&config).guid().expect("guid"))
+        .expect("guid without NUL");
+    let cycle = |k: usize| {
+        #[allow(unsafe_code)]
+        // SAFETY: the calls follow FMI 2.0 with valid pointers; the component and the states
+        // are used only while alive.
+        unsafe {
+            life_cycle::<M>(&guid, k % 2 == 1);
+        }
+    };
+    cycle(0);
+    cycle(1);
+    let before = live_bytes();
+    for k in 0..cycles {
+        cycle(k);
+    }
+    live_bytes() - before
+}
+
+/// # Safety
+/// `guid` is the GUID of `M`'s default configuration.
+#[allow(unsafe_code)]
+unsafe fn life_cycle<M: Model>(guid: &std::ffi::CStr, leave_states: bool) {
+    use crate::ffi;
+    let functions = ffi::Fmi2CallbackFunctions {
+        logger: None,
+        allocate_memory: None,
+        free_memory: None,
+        step_finished: None,
+        component_environment: std::ptr::null_mut(),
+    };
+    unsafe {
+        let c = ffi::instantiate::<M>(
+            c"leak".as_ptr(),
+            1,
+            guid.as_ptr(),
+            std::ptr::null(),
+            &functions,
+            0,
+            0,
+        );
+        assert!(!c.is_null(), "fmi2Instantiate");
+        assert_eq!(ffi::setup_experiment::<M>(c, 0, 0.0, 0.0, 0, 0.0), 0);
+        assert_eq!(ffi::enter_initialization_mode::<M>(c), 0);
+        assert_eq!(ffi::exit_initialization_mode::<M>(c), 0);
+        assert_eq!(ffi::do_step::<M>(c, 0.0, 1e-3, 1), 0);
+        let mut state: ffi::Fmi2FmuState = std::ptr::null_mut();
+        assert_eq!(ffi::get_fmu_state::<M>(c, &mut state), 0);
+        assert_eq!(ffi::do_step::<M>(c, 1e-3, 1e-3, 1), 0);
+        assert_eq!(
+            ffi::get_fmu_state::<M>(c, &mut state),
+            0,
+            "into the existing state"
+        );
+        let mut size = 0;
+        assert_eq!(ffi::serialized_fmu_state_size::<M>(c, state, &mut size), 0);
+        let mut bytes = vec![0u8; size];
+        assert_eq!(
+            ffi::serialize_fmu_state::<M>(c, state, bytes.as_mut_ptr().cast(), size),
+            0
+        );
+        let mut copy: ffi::Fmi2FmuState = std::ptr::null_mut();
+        assert_eq!(
+            ffi::deserialize_fmu_state::<M>(c, bytes.as_ptr().cast(), size, &mut copy),
+            0
+        );
+        assert_eq!(ffi::set_fmu_state::<M>(c, copy), 0);
+        if !leave_states {
+            assert_eq!(ffi::free_fmu_state::<M>(c, &mut state), 0);
+            assert_eq!(ffi::free_fmu_state::<M>(c, &mut copy), 0);
+            assert!(state.is_null() && copy.is_null());
+        }
+        assert_eq!(ffi::terminate::<M>(c), 0);
+        ffi::free_instance::<M>(c);
+    }
+}
+
+/// A test binary proving that a model's communication step allocates nothing and that its life
+/// cycles leak nothing: `fmi_export::allocation_test!(my_crate::MyModel);` in
+/// `tests/no_allocation.rs`.
 #[macro_export]
 macro_rules! allocation_test {
     ($model:ty) => {
@@ -140,6 +259,17 @@ macro_rules! allocation_test {
                 $crate::testing::allocations_per_1000_steps::<$model>(),
                 0,
                 "allocations in 1000 steps"
+            );
+        }
+
+        /// `fmi2FreeInstance` frees the instance and its FMU states, `fmi2FreeFMUstate` the
+        /// state: 20 life cycles leave no byte allocated.
+        #[test]
+        fn life_cycles_leave_nothing_allocated() {
+            assert_eq!(
+                $crate::testing::live_bytes_after_life_cycles::<$model>(20),
+                0,
+                "bytes still allocated after 20 life cycles"
             );
         }
     };

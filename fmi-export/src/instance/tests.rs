@@ -327,3 +327,107 @@ fn status_queries() {
     );
     assert_eq!(i.get_status(StatusKind::DoStepStatus), Status::Discard);
 }
+
+/// A serialized state, altered and written again with a valid checksum, as a crafted one would be.
+fn crafted(i: &mut Instance<Integrator>, alter: impl FnOnce(&mut Snapshot<Integrator>)) -> Vec<u8> {
+    let mut saved = None;
+    assert_eq!(i.get_fmu_state(&mut saved), Status::Ok);
+    let mut snapshot = *saved.unwrap();
+    alter(&mut snapshot);
+    snapshot::serialize(&snapshot, &guid()).unwrap()
+}
+
+#[test]
+fn crafted_fmu_states_are_refused_with_the_reason() {
+    let log = Collector::default();
+    let cases: [(&str, fn(&mut Snapshot<Integrator>), &str); 8] = [
+        (
+            "NaN value",
+            |s| s.values.real[U.0 as usize] = f64::NAN,
+            "`u` is NaN",
+        ),
+        (
+            "infinite output",
+            |s| s.values.real[Y.0 as usize] = f64::INFINITY,
+            "`y` is inf",
+        ),
+        ("NaN time", |s| s.time = f64::NAN, "time NaN"),
+        ("Fatal", |s| s.state = State::Fatal, "Fatal"),
+        (
+            "stop before start",
+            |s| s.stop_time = Some(-1.0),
+            "stop time",
+        ),
+        (
+            "time before start",
+            |s| s.time = -5.0,
+            "before its start time",
+        ),
+        (
+            "parameter initialization rejects",
+            |s| s.values.real[GAIN.0 as usize] = -1.0,
+            "do not initialize",
+        ),
+        ("model state", |s| s.model.x = f64::NAN, "x is NaN"),
+    ];
+    for (what, alter, reason) in cases {
+        let mut i = running(&log);
+        let bytes = crafted(&mut i, alter);
+        let mut out = None;
+        assert_eq!(
+            i.deserialize_fmu_state(&bytes, &mut out),
+            Status::Error,
+            "{what}"
+        );
+        assert!(out.is_none(), "{what}");
+        assert!(
+            log.last().contains("refused") && log.last().contains(reason),
+            "{what}: {}",
+            log.last()
+        );
+        // The same state handed to fmi2SetFMUstate directly is refused too.
+        let mut i = running(&log);
+        let mut saved = None;
+        assert_eq!(i.get_fmu_state(&mut saved), Status::Ok);
+        let mut saved = saved.unwrap();
+        alter(&mut saved);
+        assert_eq!(i.set_fmu_state(&saved), Status::Error, "{what}");
+        assert_eq!(i.time(), 0.0, "{what}: nothing restored");
+    }
+    let mut i = running(&log);
+    let bytes = crafted(&mut i, |_| {});
+    let mut out = None;
+    assert_eq!(
+        i.deserialize_fmu_state(&bytes, &mut out),
+        Status::Ok,
+        "unaltered"
+    );
+}
+
+#[test]
+fn no_getter_hands_out_a_non_finite_value_with_ok() {
+    let log = Collector::default();
+    let mut i = running(&log);
+    // A value a failure left behind (here put there directly): refused, not returned with OK.
+    i.values.real[Y.0 as usize] = f64::INFINITY;
+    let mut out = [0.0];
+    assert_eq!(i.get_real(&[Y.0], &mut out), Status::Error);
+    assert!(log.last().contains("`y`"), "{}", log.last());
+    assert_eq!(out[0], 0.0, "nothing written");
+}
+
+#[test]
+fn a_failed_initialization_leaves_no_half_computed_output() {
+    let log = Collector::default();
+    let mut i = instance(&log);
+    assert_eq!(i.set_real(&[U.0], &[1e308]), Status::Ok);
+    assert_eq!(i.set_real(&[GAIN.0], &[1.0]), Status::Ok);
+    assert_eq!(i.enter_initialization_mode(), Status::Ok);
+    // y = gain·0 + u is finite; make initialization fail on the output check instead.
+    i.values.real[U.0 as usize] = f64::INFINITY;
+    assert_eq!(i.exit_initialization_mode(), Status::Error);
+    assert_eq!(i.values.real[Y.0 as usize], 0.0, "y was not committed");
+    let mut out = [0.0];
+    assert_eq!(i.get_real(&[Y.0], &mut out), Status::Ok);
+    assert!(out[0].is_finite());
+}
