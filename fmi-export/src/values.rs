@@ -39,7 +39,13 @@ impl Values {
         self.boolean[r.0 as usize]
     }
 
-    pub(crate) fn same_shape(&self, other: &Values) -> bool {
+    /// How many Real values there are.
+    pub fn real_count(&self) -> usize {
+        self.real.len()
+    }
+
+    /// Whether both hold the same number of values of each type.
+    pub fn same_shape(&self, other: &Values) -> bool {
         self.real.len() == other.real.len()
             && self.integer.len() == other.integer.len()
             && self.boolean.len() == other.boolean.len()

@@ -306,8 +306,24 @@ const INITIAL_STATE: [JointVector; 5] = [
     },
 ];
 
+/// The declared range of `max_internal_step` (s): below 1 µs no robot of sane constants needs
+/// to go; above 1 s a step resolves no dynamics.
+const MAX_INTERNAL_STEP_RANGE: (f64, f64) = (1e-6, 1.0);
+
+/// Default of `max_internal_steps`, the most internal steps one doStep may take: 100 s of
+/// communication step at the default 0.5 ms, about 0.4 s of computing for the SCARA.
+const DEFAULT_MAX_INTERNAL_STEPS: i32 = 200_000;
+
+/// How far outside the motor's rating an input or a state counts as a divergence, not a
+/// motion: a voltage |v|, |phi| above `VOLTAGE_FACTOR` u_max; a current above
+/// `STATE_FACTOR` u_max / R, a rotor speed above `STATE_FACTOR` u_max / Kb (the no-load speed),
+/// a joint speed above `STATE_FACTOR` r u_max / Kb. (A motor driven at k u_max settles at k
+/// times the no-load speed, with transients of about twice that.)
+const VOLTAGE_FACTOR: f64 = 100.0;
+const STATE_FACTOR: f64 = 1000.0;
+
 /// Value references of the variables (the first of each per-joint vector; joint i at +i).
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Layout {
     joints: usize,
     v: RealRef,
@@ -321,6 +337,8 @@ struct Layout {
     initial_state: [RealRef; 5],
     start_at_equilibrium: BooleanRef,
     max_internal_step: RealRef,
+    /// The bound on the work of one doStep.
+    max_internal_steps: IntegerRef,
     integration_method: IntegerRef,
     /// The holding voltage at q0 (calculated parameter).
     v_hold: RealRef,
@@ -408,9 +426,16 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
                 .max_internal_step
                 .unwrap_or(IntegratorSettings::DEFAULT_MAX_INTERNAL_STEP),
         ),
-        Some((1e-9, 1.0)),
+        Some(MAX_INTERNAL_STEP_RANGE),
         "Largest internal integration step; each communication step is split into equal steps no larger \
          (default: the robot description's max_internal_step, else 0.5 ms, converged for the SCARA)",
+    );
+    let max_internal_steps = v.integer_parameter(
+        "max_internal_steps",
+        DEFAULT_MAX_INTERNAL_STEPS,
+        (1, i32::MAX),
+        "Most internal steps one communication step may take (a bound on the time of one doStep): \
+         a longer step is refused with fmi2Error; raise it, or max_internal_step, for longer steps",
     );
     let integration_method = v.integer_parameter(
         "integration_method",
@@ -442,6 +467,7 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
         initial_state,
         start_at_equilibrium,
         max_internal_step,
+        max_internal_steps,
         integration_method,
         v_hold,
     };
@@ -552,6 +578,78 @@ impl Plant {
             robot.gravity[k] = values.real(Self::at(self.layout.gravity, k));
         }
         robot
+    }
+
+    /// A voltage far outside the motor's rating (see [`VOLTAGE_FACTOR`]) drives the plant into
+    /// a divergence that shows, much later, as a symptom (an inertia matrix that is no longer
+    /// positive definite, a non-finite state): refused here, where it starts, by its name.
+    fn check_inputs(&self, values: &Values) -> Result<(), String> {
+        for i in 0..self.layout.joints {
+            let u_max = self.robot.joints[i].motor.u_max;
+            for (name, first) in [("v", self.layout.v), ("phi", self.layout.phi)] {
+                let u = values.real(Self::at(first, i));
+                if u.abs() > VOLTAGE_FACTOR * u_max {
+                    return Err(format!(
+                        "the input {name}[{j}] = {u} V is more than {VOLTAGE_FACTOR} times the \
+                         voltage limit u_max[{j}] = {u_max} V of motor {j}: far outside the motor's \
+                         rating, the plant would diverge (limit the controller's voltage)",
+                        j = i + 1
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// A state beyond [`STATE_FACTOR`] times what the motor's rating allows is not a motion but
+    /// a divergence (an unstable integration, or inputs far outside the rating): named here.
+    fn check_physical(&self, time: f64, values: &Values) -> Result<(), String> {
+        let Some(plant) = self.plant.as_ref() else {
+            return Ok(());
+        };
+        for i in 0..self.layout.joints {
+            let motor = &self.robot.joints[i].motor;
+            let j = i + 1;
+            let no_load = motor.u_max / motor.back_emf_constant;
+            let checks = [
+                (
+                    "i_a",
+                    plant.armature_current()[i],
+                    motor.u_max / motor.armature_resistance,
+                    "A",
+                    "the stall current u_max/R",
+                ),
+                (
+                    "dtheta_m",
+                    plant.dtheta_m()[i],
+                    no_load,
+                    "rad/s",
+                    "the no-load speed u_max/Kb",
+                ),
+                (
+                    "dq",
+                    plant.dq()[i],
+                    motor.gear_ratio * no_load,
+                    "(rad or m)/s",
+                    "the no-load speed r u_max/Kb",
+                ),
+            ];
+            for (name, value, rated, unit, what) in checks {
+                // Kb = 0: no back-emf, so no rated speed to compare with (the bound is inf).
+                if value.abs() > STATE_FACTOR * rated {
+                    return Err(format!(
+                        "non-physical state at t = {time}: {name}[{j}] = {value:e} {unit} is more \
+                         than {STATE_FACTOR} times {what} = {rated:e} {unit} of motor {j}: the plant \
+                         diverges (an unstable integration: reduce max_internal_step or use \
+                         integration_method = 1; or inputs outside the motor's rating: v[{j}] = {} V, \
+                         u_max[{j}] = {} V)",
+                        values.real(Self::at(self.layout.v, i)),
+                        motor.u_max
+                    ));
+                }
+            }
+        }
+        Ok(())
     }
 
     fn write_outputs(&mut self, values: &mut Values) -> Result<(), String> {
@@ -665,6 +763,8 @@ impl Model for Plant {
         }
         self.robot = description;
         self.plant = Some(plant);
+        self.check_physical(start_time, values)
+            .map_err(|e| format!("the initial state: {e}"))?;
         self.write_outputs(values)
     }
 
@@ -673,8 +773,21 @@ impl Model for Plant {
         Ok(())
     }
 
-    fn do_step(&mut self, _time: f64, step: f64, values: &mut Values) -> Result<(), String> {
+    fn do_step(&mut self, time: f64, step: f64, values: &mut Values) -> Result<(), String> {
         let n = self.layout.joints;
+        let plant = self.plant.as_ref().ok_or("the plant is not initialized")?;
+        let settings = plant.settings();
+        let steps = settings.internal_steps(step);
+        let limit = values.integer(self.layout.max_internal_steps).max(1) as usize;
+        if steps > limit {
+            return Err(format!(
+                "the communication step of {step} s needs {steps} internal steps of at most \
+                 max_internal_step = {} s, more than max_internal_steps = {limit}: use a shorter \
+                 communication step, or raise max_internal_step or max_internal_steps",
+                settings.max_internal_step
+            ));
+        }
+        self.check_inputs(values)?;
         let plant = self.plant.as_mut().ok_or("the plant is not initialized")?;
         plant
             .advance(
@@ -683,7 +796,53 @@ impl Model for Plant {
                 values.reals(self.layout.phi, n),
             )
             .map_err(|e| e.to_string())?;
+        self.check_physical(time + step, values)?;
         self.write_outputs(values)
+    }
+
+    fn check_restored(&self, values: &Values, initialized: bool) -> Result<(), String> {
+        let (layout, variables) = declare(&self.robot);
+        if layout != self.layout || !variables.start_values().same_shape(values) {
+            return Err(format!(
+                "its plant layout ({} joints) does not match this FMU's variables",
+                self.layout.joints
+            ));
+        }
+        match (&self.plant, initialized) {
+            (None, false) => Ok(()),
+            (None, true) => Err("it is initialized but holds no plant".into()),
+            (Some(_), false) => Err("it is not initialized but holds a plant".into()),
+            (Some(plant), true) => {
+                if self.robot_from(values) != self.robot {
+                    return Err(
+                        "its robot does not match its parameter values (a crafted state?)".into(),
+                    );
+                }
+                let settings = plant.settings();
+                let declared = values.real(self.layout.max_internal_step);
+                let method = values.integer(self.layout.integration_method);
+                let method_matches = matches!(
+                    (method, settings.method),
+                    (1, IntegrationMethod::ExponentialRk4) | (2, IntegrationMethod::Rk4)
+                );
+                if settings.max_internal_step.to_bits() != declared.to_bits() || !method_matches {
+                    return Err(format!(
+                        "its integrator settings ({:?}, max_internal_step = {} s) do not match \
+                         the parameters (integration_method = {method}, max_internal_step = \
+                         {declared} s)",
+                        settings.method, settings.max_internal_step
+                    ));
+                }
+                let state = plant.state();
+                if let Some(k) = state.x.iter().position(|x| !x.is_finite()) {
+                    return Err(format!("its plant state x[{}] is {}", k + 1, state.x[k]));
+                }
+                if !state.time.is_finite() {
+                    return Err(format!("its plant time is {}", state.time));
+                }
+                self.check_physical(state.time, values)
+            }
+        }
     }
 
     fn documentation(robot: &RobotDescription) -> Option<String> {
@@ -772,6 +931,139 @@ mod tests {
             [0.0; 3],
             "no gravity torque on joints 1, 2, 4"
         );
+    }
+
+    use std::sync::{Arc, Mutex};
+
+    use fmi_export::{FmuType, Instance, Log, Status};
+
+    #[derive(Clone, Default)]
+    struct Messages(Arc<Mutex<Vec<String>>>);
+
+    impl Log for Messages {
+        fn log(&self, _: Status, _: &str, message: &str) {
+            self.0.lock().unwrap().push(message.into());
+        }
+    }
+
+    impl Messages {
+        fn last(&self) -> String {
+            self.0.lock().unwrap().last().cloned().unwrap_or_default()
+        }
+    }
+
+    /// A SCARA plant instance, with `setup` applied before initialization.
+    fn plant(setup: impl FnOnce(&mut Instance<Plant>, &Layout)) -> (Instance<Plant>, Messages) {
+        let robot = RobotDescription::scara();
+        let guid = fmi_export::model_description::<Plant>(&robot)
+            .guid()
+            .unwrap();
+        let log = Messages::default();
+        let mut i = Instance::<Plant>::instantiate(
+            "p",
+            FmuType::CoSimulation,
+            &guid,
+            None,
+            false,
+            Box::new(log.clone()),
+        )
+        .unwrap();
+        let layout = declare(&robot).0;
+        setup(&mut i, &layout);
+        assert_eq!(i.enter_initialization_mode(), Status::Ok);
+        assert_eq!(i.exit_initialization_mode(), Status::Ok, "{}", log.last());
+        (i, log)
+    }
+
+    #[test]
+    fn the_work_of_one_do_step_is_bounded_and_the_refusal_says_what_to_change() {
+        // Before: ceil(h / max_internal_step) internal steps, unbounded (about 2 h for h = 1e6).
+        let (mut i, log) = plant(|_, _| {});
+        assert_eq!(i.do_step(0.0, 1e6), Status::Error);
+        assert!(
+            log.last().contains("max_internal_steps = 200000"),
+            "{}",
+            log.last()
+        );
+        assert!(
+            log.last().contains("shorter communication step"),
+            "{}",
+            log.last()
+        );
+        // At the declared minimum max_internal_step, a 1 ms step is 1000 internal steps.
+        let min = MAX_INTERNAL_STEP_RANGE.0;
+        let (mut i, log) = plant(|i, l| {
+            assert_eq!(i.set_real(&[l.max_internal_step.0], &[min]), Status::Ok);
+        });
+        assert_eq!(i.do_step(0.0, 1e-3), Status::Ok, "{}", log.last());
+        assert_eq!(i.do_step(1e-3, 1.0), Status::Error, "10^6 internal steps");
+        // Below the minimum (before: declared down to 1e-9): refused by the setter.
+        let (mut i, _) = plant(|_, _| {});
+        assert_eq!(i.reset(), Status::Ok);
+        assert_eq!(
+            i.set_real(
+                &[declare(&RobotDescription::scara()).0.max_internal_step.0],
+                &[1e-9]
+            ),
+            Status::Error
+        );
+        // The bound is the parameter: 10 internal steps of 0.5 ms pass, 11 do not.
+        let (mut i, log) = plant(|i, l| {
+            assert_eq!(i.set_integer(&[l.max_internal_steps.0], &[10]), Status::Ok);
+        });
+        assert_eq!(i.do_step(0.0, 5e-3), Status::Ok, "{}", log.last());
+        assert_eq!(i.do_step(5e-3, 5.5e-3), Status::Error);
+        assert!(
+            log.last().contains("needs 11 internal steps"),
+            "{}",
+            log.last()
+        );
+    }
+
+    #[test]
+    fn a_voltage_far_outside_the_rating_is_named_before_the_plant_diverges() {
+        // Before: fmi2OK while |dq| grew to 1e92, then "D(q) is not positive definite".
+        let (mut i, log) = plant(|_, _| {});
+        let v = declare(&RobotDescription::scara()).0.v;
+        assert_eq!(i.set_real(&[v.0 + 1], &[1e6]), Status::Ok);
+        assert_eq!(i.do_step(0.0, 1e-3), Status::Error);
+        let message = log.last();
+        assert!(
+            message.contains("v[2] = 1000000 V") && message.contains("u_max[2]"),
+            "{message}"
+        );
+    }
+
+    #[test]
+    fn an_unstable_integration_is_named_where_it_starts() {
+        // Classic RK4 at 10 ms is unstable on the SCARA's stiff joints.
+        let (mut i, log) = plant(|i, l| {
+            assert_eq!(i.set_integer(&[l.integration_method.0], &[2]), Status::Ok);
+            assert_eq!(i.set_real(&[l.max_internal_step.0], &[1e-2]), Status::Ok);
+        });
+        let layout = declare(&RobotDescription::scara()).0;
+        let robot = RobotDescription::scara();
+        let bound = |j: usize| {
+            let m = &robot.joints[j].motor;
+            STATE_FACTOR * m.gear_ratio * m.u_max / m.back_emf_constant
+        };
+        let mut t = 0.0;
+        for _ in 0..10_000 {
+            if i.do_step(t, 1e-2) != Status::Ok {
+                let message = log.last();
+                assert!(message.contains("non-physical state"), "{message}");
+                assert!(message.contains("reduce max_internal_step"), "{message}");
+                return;
+            }
+            t += 1e-2;
+            let mut dq = [0.0; 4];
+            let vrs: Vec<u32> = (0..4).map(|j| layout.outputs[1].0 + j).collect();
+            assert_eq!(i.get_real(&vrs, &mut dq), Status::Ok);
+            for (j, x) in dq.iter().enumerate() {
+                assert!(x.abs() <= bound(j), "dq[{}] = {x} returned with OK", j + 1);
+            }
+        }
+        panic!("the unstable integration was not detected");
     }
 
     #[test]

@@ -35,8 +35,12 @@ pub fn paper_end(kind: JointKind) -> f64 {
     }
 }
 
+/// The declared range of `t_f` (s): long enough that the acceleration 6 Δq / t_f² of any finite
+/// motion of a robot stays representable, short enough to be a motion at all.
+pub const T_F_RANGE: (f64, f64) = (1e-3, 1e6);
+
 /// Value references of the variables, in the order they are declared.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Layout {
     joints: usize,
     t_f: RealRef,
@@ -60,8 +64,8 @@ fn declare(kinds: &[JointKind]) -> (Layout, Variables) {
         "t_f",
         Some("s"),
         Role::Parameter(15.0),
-        Some((f64::MIN_POSITIVE, f64::MAX)),
-        "Duration of the rest-to-rest motion",
+        Some(T_F_RANGE),
+        "Duration of the rest-to-rest motion (1 ms to about 11.6 days)",
     );
     let mut vector = |name: &str, unit: usize, role: &dyn Fn(JointKind) -> Role, what: &str| {
         let refs: Vec<RealRef> = kinds
@@ -176,6 +180,25 @@ impl Model for Trajectory {
         Ok(())
     }
 
+    fn check_restored(&self, values: &Values, _initialized: bool) -> Result<(), String> {
+        // The layout must be the one of a trajectory of as many joints as the FMU has
+        // (`joints` is bounded first, so that a crafted count allocates nothing large).
+        let fits = |joints: usize| {
+            let (layout, variables) = declare(&vec![JointKind::Revolute; joints]);
+            layout == self.layout && variables.start_values().same_shape(values)
+        };
+        let joints = self.layout.joints;
+        if joints == 0 || joints > values.real_count() || !fits(joints) {
+            return Err(format!(
+                "its trajectory layout ({joints} joints) does not match this FMU's variables"
+            ));
+        }
+        if !self.time.is_finite() {
+            return Err(format!("its trajectory time is {}", self.time));
+        }
+        Ok(())
+    }
+
     fn do_step(&mut self, time: f64, step: f64, values: &mut Values) -> Result<(), String> {
         self.time = time + step;
         self.evaluate(values);
@@ -205,6 +228,20 @@ mod tests {
         assert_eq!(cubic(0.0, 1.0, 15.0, 0.0).1, 0.0);
         assert!(cubic(0.0, 1.0, 15.0, 15.0).1.abs() < 1e-15);
         assert_eq!(cubic(0.0, 1.0, 15.0, 20.0), (1.0, 0.0, 0.0));
+    }
+
+    #[test]
+    fn the_whole_declared_range_of_t_f_gives_finite_outputs() {
+        // Before: t_f was declared down to DBL_MIN, where the acceleration overflows.
+        for t_f in [T_F_RANGE.0, T_F_RANGE.1] {
+            for t in [0.0, 0.25 * t_f, t_f] {
+                let (q, dq, ddq) = cubic(-1e3, 1e3, t_f, t);
+                assert!(
+                    q.is_finite() && dq.is_finite() && ddq.is_finite(),
+                    "{t_f} {t}"
+                );
+            }
+        }
     }
 
     #[test]
