@@ -767,7 +767,7 @@ impl<M: Model> Instance<M> {
         snapshot
             .model
             .check_restored(values, initialized)
-            .or_else(|why| refuse(why))
+            .or_else(|why| refuse(why.to_string()))
     }
 
     pub fn free_fmu_state(&mut self) -> Status {

@@ -16,7 +16,8 @@ use flexible_robot::{
     PlantState, Robot, RobotDescription, Workspace, gravity_vector,
 };
 use fmi_export::{
-    BooleanRef, DefaultExperiment, IntegerRef, Interface, Model, RealRef, Role, Values, Variables,
+    BooleanRef, Built, DefaultExperiment, IntegerRef, Interface, Model, ModelError, RealVector,
+    Rebuild, Role, Values, Variables,
 };
 use serde::{Deserialize, Serialize};
 
@@ -326,22 +327,22 @@ const STATE_FACTOR: f64 = 1000.0;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Layout {
     joints: usize,
-    v: RealRef,
-    phi: RealRef,
+    v: RealVector,
+    phi: RealVector,
     /// q, dq, theta_m, dtheta_m, i_a, tau_s, ddq.
-    outputs: [RealRef; 7],
-    /// First reference of each entry of [`JOINT_PARAMETERS`].
-    joint_parameters: Vec<RealRef>,
-    gravity: RealRef,
+    outputs: [RealVector; 7],
+    /// One vector per entry of [`JOINT_PARAMETERS`].
+    joint_parameters: Vec<RealVector>,
+    gravity: RealVector,
     /// q0, dq0, theta_m0, dtheta_m0, i_a0.
-    initial_state: [RealRef; 5],
+    initial_state: [RealVector; 5],
     start_at_equilibrium: BooleanRef,
-    max_internal_step: RealRef,
+    max_internal_step: fmi_export::RealRef,
     /// The bound on the work of one doStep.
     max_internal_steps: IntegerRef,
     integration_method: IntegerRef,
     /// The holding voltage at q0 (calculated parameter).
-    v_hold: RealRef,
+    v_hold: RealVector,
 }
 
 fn index(name: &str, i: usize) -> String {
@@ -354,17 +355,13 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
     let kinds: Vec<JointKind> = robot.joints.iter().map(|j| j.kind).collect();
     let n = kinds.len();
     let vector = |v: &mut Variables, spec: &JointVector, role: &dyn Fn(usize) -> Role| {
-        let refs: Vec<RealRef> = (0..n)
-            .map(|i| {
-                v.real(
-                    &format!("{}[{}]", spec.name, i + 1),
-                    Some(spec.unit.of(kinds[i])),
-                    role(i),
-                    &format!("{} of joint {}", spec.description, i + 1),
-                )
-            })
-            .collect();
-        refs[0]
+        v.per_joint(
+            spec.name,
+            &kinds,
+            |kind| Some(spec.unit.of(kind)),
+            role,
+            &format!("{} of joint {{i}}", spec.description),
+        )
     };
     let voltage = JointVector {
         name: "v",
@@ -394,21 +391,16 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
                 )
             })
             .collect::<Vec<_>>()[0];
-        joint_parameters.push(first);
+        joint_parameters.push(RealVector { first, len: n });
     }
-    let gravity = (0..3)
-        .map(|k| {
-            v.real(
-                &format!("g[{}]", k + 1),
-                Some("m/s2"),
-                Role::Parameter(robot.gravity[k]),
-                &format!(
-                    "Gravitational acceleration, component {} in the base frame 0",
-                    ["x", "y", "z"][k]
-                ),
-            )
-        })
-        .collect::<Vec<_>>()[0];
+    let gravity = v.real_vector(
+        "g",
+        3,
+        |_| Some("m/s2"),
+        |k| Role::Parameter(robot.gravity[k]),
+        None,
+        "Gravitational acceleration, component {i} (1 = x, 2 = y, 3 = z) in the base frame 0",
+    );
     let initial_state = INITIAL_STATE
         .each_ref()
         .map(|spec| vector(&mut v, spec, &|_| Role::Parameter(0.0)));
@@ -444,19 +436,14 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
         "Internal integrator: 1 = exponential RK4 (ETDRK4, exact for the stiff joint-local linear part), \
          2 = classic RK4",
     );
-    let v_hold = (0..n)
-        .map(|i| {
-            v.calculated_parameter(
-                &format!("v_hold[{}]", i + 1),
-                Some("V"),
-                &format!(
-                    "Voltage that holds the static equilibrium at q0 (SPEC 1): R Ia(0) = R r g(q0)/Km, \
-                     with phi = 0; 0 where Km = 0 (joint {})",
-                    i + 1
-                ),
-            )
-        })
-        .collect::<Vec<_>>()[0];
+    let v_hold = v.per_joint(
+        "v_hold",
+        &kinds,
+        |_| Some("V"),
+        |_| Role::CalculatedParameter,
+        "Voltage that holds the static equilibrium at q0 (SPEC 1): R Ia(0) = R r g(q0)/Km, \
+         with phi = 0; 0 where Km = 0 (joint {i})",
+    );
     let layout = Layout {
         joints: n,
         v: v_in,
@@ -510,72 +497,47 @@ fn fmi_message(message: &str) -> String {
 
 /// The plant FMU's model.
 #[derive(Clone, Serialize, Deserialize)]
-#[serde(into = "Saved", try_from = "Saved")]
 pub struct Plant {
     layout: Layout,
     /// The robot as the parameters describe it (the configuration before initialization).
     robot: RobotDescription,
     /// Built at initialization; `None` before.
-    plant: Option<FlexibleJointPlant>,
+    plant: Built<Plant>,
 }
 
-/// What an FMU state stores of the plant: the parameters it was built from and its state.
-#[derive(Serialize, Deserialize)]
-struct Saved {
-    layout: Layout,
-    robot: RobotDescription,
-    settings: Option<IntegratorSettings>,
-    state: Option<PlantState>,
-}
+/// An FMU state stores the plant as the robot and integrator settings it was built from and its
+/// state; restoring rebuilds it (validating again) and restores the state bit for bit.
+impl Rebuild for Plant {
+    type Part = FlexibleJointPlant;
+    type Saved = (RobotDescription, IntegratorSettings, PlantState);
 
-impl From<Plant> for Saved {
-    fn from(plant: Plant) -> Self {
-        Saved {
-            layout: plant.layout,
-            robot: plant.robot,
-            settings: plant.plant.as_ref().map(|p| *p.settings()),
-            state: plant.plant.as_ref().map(|p| p.state().clone()),
-        }
+    fn save(plant: &FlexibleJointPlant) -> Self::Saved {
+        (
+            plant.robot().description().clone(),
+            *plant.settings(),
+            plant.state().clone(),
+        )
     }
-}
 
-impl TryFrom<Saved> for Plant {
-    type Error = String;
-
-    fn try_from(saved: Saved) -> Result<Self, String> {
-        let plant = match (saved.settings, saved.state) {
-            (Some(settings), Some(state)) => {
-                let robot = Robot::new(saved.robot.clone()).map_err(|e| e.to_string())?;
-                let mut plant =
-                    FlexibleJointPlant::new(robot, settings).map_err(|e| e.to_string())?;
-                plant.restore(&state).map_err(|e| e.to_string())?;
-                Some(plant)
-            }
-            _ => None,
-        };
-        Ok(Plant {
-            layout: saved.layout,
-            robot: saved.robot,
-            plant,
-        })
+    fn rebuild((robot, settings, state): Self::Saved) -> Result<FlexibleJointPlant, ModelError> {
+        let robot = Robot::new(robot).map_err(ModelError::model)?;
+        let mut plant = FlexibleJointPlant::new(robot, settings).map_err(ModelError::model)?;
+        plant.restore(&state).map_err(ModelError::model)?;
+        Ok(plant)
     }
 }
 
 impl Plant {
-    fn at(first: RealRef, i: usize) -> RealRef {
-        RealRef(first.0 + i as u32)
-    }
-
     /// The robot description the parameters stand for.
     fn robot_from(&self, values: &Values) -> RobotDescription {
         let mut robot = self.robot.clone();
-        for (parameter, &first) in JOINT_PARAMETERS.iter().zip(&self.layout.joint_parameters) {
+        for (parameter, &vector) in JOINT_PARAMETERS.iter().zip(&self.layout.joint_parameters) {
             for (i, joint) in robot.joints.iter_mut().enumerate() {
-                *(parameter.field)(joint) = values.real(Self::at(first, i));
+                *(parameter.field)(joint) = values.real(vector.at(i));
             }
         }
         for k in 0..3 {
-            robot.gravity[k] = values.real(Self::at(self.layout.gravity, k));
+            robot.gravity[k] = values.real(self.layout.gravity.at(k));
         }
         robot
     }
@@ -583,18 +545,18 @@ impl Plant {
     /// A voltage far outside the motor's rating (see [`VOLTAGE_FACTOR`]) drives the plant into
     /// a divergence that shows, much later, as a symptom (an inertia matrix that is no longer
     /// positive definite, a non-finite state): refused here, where it starts, by its name.
-    fn check_inputs(&self, values: &Values) -> Result<(), String> {
+    fn check_inputs(&self, values: &Values) -> Result<(), ModelError> {
         for i in 0..self.layout.joints {
             let u_max = self.robot.joints[i].motor.u_max;
             for (name, first) in [("v", self.layout.v), ("phi", self.layout.phi)] {
-                let u = values.real(Self::at(first, i));
+                let u = values.real(first.at(i));
                 if u.abs() > VOLTAGE_FACTOR * u_max {
-                    return Err(format!(
+                    return Err(ModelError::invalid(format!(
                         "the input {name}[{j}] = {u} V is more than {VOLTAGE_FACTOR} times the \
                          voltage limit u_max[{j}] = {u_max} V of motor {j}: far outside the motor's \
                          rating, the plant would diverge (limit the controller's voltage)",
                         j = i + 1
-                    ));
+                    )));
                 }
             }
         }
@@ -603,7 +565,7 @@ impl Plant {
 
     /// A state beyond [`STATE_FACTOR`] times what the motor's rating allows is not a motion but
     /// a divergence (an unstable integration, or inputs far outside the rating): named here.
-    fn check_physical(&self, time: f64, values: &Values) -> Result<(), String> {
+    fn check_physical(&self, time: f64, values: &Values) -> Result<(), ModelError> {
         let Some(plant) = self.plant.as_ref() else {
             return Ok(());
         };
@@ -637,41 +599,39 @@ impl Plant {
             for (name, value, rated, unit, what) in checks {
                 // Kb = 0: no back-emf, so no rated speed to compare with (the bound is inf).
                 if value.abs() > STATE_FACTOR * rated {
-                    return Err(format!(
+                    return Err(ModelError::invalid(format!(
                         "non-physical state at t = {time}: {name}[{j}] = {value:e} {unit} is more \
                          than {STATE_FACTOR} times {what} = {rated:e} {unit} of motor {j}: the plant \
                          diverges (an unstable integration: reduce max_internal_step or use \
                          integration_method = 1; or inputs outside the motor's rating: v[{j}] = {} V, \
                          u_max[{j}] = {} V)",
-                        values.real(Self::at(self.layout.v, i)),
+                        values.real(self.layout.v.at(i)),
                         motor.u_max
-                    ));
+                    )));
                 }
             }
         }
         Ok(())
     }
 
-    fn write_outputs(&mut self, values: &mut Values) -> Result<(), String> {
+    fn write_outputs(&mut self, values: &mut Values) -> Result<(), ModelError> {
         let n = self.layout.joints;
-        let plant = self.plant.as_mut().ok_or("the plant is not initialized")?;
+        let plant = self.plant.get_mut()?;
         let [q, dq, theta_m, dtheta_m, i_a, tau_s, ddq] = self.layout.outputs;
-        values.reals_mut(q, n).copy_from_slice(plant.q());
-        values.reals_mut(dq, n).copy_from_slice(plant.dq());
+        values.vector_mut(q).copy_from_slice(plant.q());
+        values.vector_mut(dq).copy_from_slice(plant.dq());
+        values.vector_mut(theta_m).copy_from_slice(plant.theta_m());
         values
-            .reals_mut(theta_m, n)
-            .copy_from_slice(plant.theta_m());
-        values
-            .reals_mut(dtheta_m, n)
+            .vector_mut(dtheta_m)
             .copy_from_slice(plant.dtheta_m());
         values
-            .reals_mut(i_a, n)
+            .vector_mut(i_a)
             .copy_from_slice(plant.armature_current());
         for i in 0..n {
-            values.set_real(Self::at(tau_s, i), plant.spring_torque(i));
+            values.set_real(tau_s.at(i), plant.spring_torque(i));
         }
-        let acceleration = plant.ddq().map_err(|e| e.to_string())?;
-        values.reals_mut(ddq, n).copy_from_slice(acceleration);
+        let acceleration = plant.ddq().map_err(ModelError::model)?;
+        values.vector_mut(ddq).copy_from_slice(acceleration);
         Ok(())
     }
 }
@@ -680,8 +640,8 @@ impl Model for Plant {
     const MODEL_IDENTIFIER: &'static str = "Plant";
     type Config = RobotDescription;
 
-    fn configure(resources: Option<&Path>) -> Result<RobotDescription, String> {
-        RobotDescription::from_resources(resources)
+    fn configure(resources: Option<&Path>) -> Result<RobotDescription, ModelError> {
+        Ok(RobotDescription::from_resources(resources)?)
     }
 
     fn interface(robot: &RobotDescription) -> Interface {
@@ -708,12 +668,11 @@ impl Model for Plant {
         Plant {
             layout: declare(robot).0,
             robot: robot.clone(),
-            plant: None,
+            plant: Built::none(),
         }
     }
 
-    fn initialize(&mut self, values: &mut Values, start_time: f64) -> Result<(), String> {
-        let n = self.layout.joints;
+    fn initialize(&mut self, values: &mut Values, start_time: f64) -> Result<(), ModelError> {
         let description = self.robot_from(values);
         let robot = Robot::new(description.clone()).map_err(|e| {
             format!(
@@ -724,97 +683,102 @@ impl Model for Plant {
         let method = match values.integer(self.layout.integration_method) {
             1 => IntegrationMethod::ExponentialRk4,
             2 => IntegrationMethod::Rk4,
-            other => return Err(format!("integration_method must be 1 or 2 (got {other})")),
+            other => {
+                return Err(ModelError::invalid(format!(
+                    "integration_method must be 1 or 2 (got {other})"
+                )));
+            }
         };
         let settings = IntegratorSettings {
             method,
             max_internal_step: values.real(self.layout.max_internal_step),
         };
-        let mut plant = FlexibleJointPlant::new(robot, settings).map_err(|e| e.to_string())?;
+        let mut plant = FlexibleJointPlant::new(robot, settings).map_err(ModelError::model)?;
         let [q0, dq0, theta_m0, dtheta_m0, i_a0] = self.layout.initial_state;
         if values.boolean(self.layout.start_at_equilibrium) {
             plant
-                .set_initial_state_at_equilibrium(values.reals(q0, n))
+                .set_initial_state_at_equilibrium(values.vector(q0))
                 .map_err(|e| format!("equilibrium start: {e}"))?;
         } else {
             plant
                 .set_state(
-                    values.reals(q0, n),
-                    values.reals(dq0, n),
-                    values.reals(theta_m0, n),
-                    values.reals(dtheta_m0, n),
-                    values.reals(i_a0, n),
+                    values.vector(q0),
+                    values.vector(dq0),
+                    values.vector(theta_m0),
+                    values.vector(dtheta_m0),
+                    values.vector(i_a0),
                 )
-                .map_err(|e| e.to_string())?;
+                .map_err(ModelError::model)?;
         }
         plant.set_time(start_time);
         // v_hold = R Ia(0) = R r g(q0)/Km (eq. (3) at rest); 0 where Km = 0 (no voltage holds).
         let mut workspace = Workspace::new(plant.robot());
-        let gravity = gravity_vector(plant.robot(), &mut workspace, values.reals(q0, n));
+        let gravity = gravity_vector(plant.robot(), &mut workspace, values.vector(q0));
         let motors = plant.robot().motors();
-        for i in 0..n {
+        for i in 0..self.layout.joints {
             let km = motors.torque_constant[i];
             let hold = if km > 0.0 {
                 motors.armature_resistance[i] * motors.gear_ratio[i] * gravity[i] / km
             } else {
                 0.0
             };
-            values.set_real(Self::at(self.layout.v_hold, i), hold);
+            values.set_real(self.layout.v_hold.at(i), hold);
         }
         self.robot = description;
-        self.plant = Some(plant);
+        self.plant.set(plant);
         self.check_physical(start_time, values)
-            .map_err(|e| format!("the initial state: {e}"))?;
+            .map_err(|e| ModelError::invalid(format!("the initial state: {e}")))?;
         self.write_outputs(values)
     }
 
-    fn calculate(&mut self, _values: &mut Values) -> Result<(), String> {
+    fn calculate(&mut self, _values: &mut Values) -> Result<(), ModelError> {
         // No output depends directly on the inputs: they act through the state (eq. (3)).
         Ok(())
     }
 
-    fn do_step(&mut self, time: f64, step: f64, values: &mut Values) -> Result<(), String> {
-        let n = self.layout.joints;
-        let plant = self.plant.as_ref().ok_or("the plant is not initialized")?;
-        let settings = plant.settings();
+    fn do_step(&mut self, time: f64, step: f64, values: &mut Values) -> Result<(), ModelError> {
+        let settings = self.plant.get()?.settings();
         let steps = settings.internal_steps(step);
         let limit = values.integer(self.layout.max_internal_steps).max(1) as usize;
         if steps > limit {
-            return Err(format!(
+            return Err(ModelError::invalid(format!(
                 "the communication step of {step} s needs {steps} internal steps of at most \
                  max_internal_step = {} s, more than max_internal_steps = {limit}: use a shorter \
                  communication step, or raise max_internal_step or max_internal_steps",
                 settings.max_internal_step
-            ));
+            )));
         }
         self.check_inputs(values)?;
-        let plant = self.plant.as_mut().ok_or("the plant is not initialized")?;
-        plant
+        self.plant
+            .get_mut()?
             .advance(
                 step,
-                values.reals(self.layout.v, n),
-                values.reals(self.layout.phi, n),
+                values.vector(self.layout.v),
+                values.vector(self.layout.phi),
             )
-            .map_err(|e| e.to_string())?;
+            .map_err(ModelError::model)?;
         self.check_physical(time + step, values)?;
         self.write_outputs(values)
     }
 
-    fn check_restored(&self, values: &Values, initialized: bool) -> Result<(), String> {
+    fn check_restored(&self, values: &Values, initialized: bool) -> Result<(), ModelError> {
+        let refuse = |why: String| Err(ModelError::invalid(why));
         let (layout, variables) = declare(&self.robot);
         if layout != self.layout || !variables.start_values().same_shape(values) {
-            return Err(format!(
+            return refuse(format!(
                 "its plant layout ({} joints) does not match this FMU's variables",
                 self.layout.joints
             ));
         }
-        match (&self.plant, initialized) {
+        match (self.plant.as_ref(), initialized) {
             (None, false) => Ok(()),
-            (None, true) => Err("it is initialized but holds no plant".into()),
-            (Some(_), false) => Err("it is not initialized but holds a plant".into()),
+            (None, true) => refuse("it is initialized but holds no plant".into()),
+            (Some(_), false) => refuse("it is not initialized but holds a plant".into()),
             (Some(plant), true) => {
-                if self.robot_from(values) != self.robot {
-                    return Err(
+                if self.robot_from(values) != self.robot
+                    || plant.robot().description() != &self.robot
+                {
+                    return refuse(
                         "its robot does not match its parameter values (a crafted state?)".into(),
                     );
                 }
@@ -826,7 +790,7 @@ impl Model for Plant {
                     (1, IntegrationMethod::ExponentialRk4) | (2, IntegrationMethod::Rk4)
                 );
                 if settings.max_internal_step.to_bits() != declared.to_bits() || !method_matches {
-                    return Err(format!(
+                    return refuse(format!(
                         "its integrator settings ({:?}, max_internal_step = {} s) do not match \
                          the parameters (integration_method = {method}, max_internal_step = \
                          {declared} s)",
@@ -835,10 +799,10 @@ impl Model for Plant {
                 }
                 let state = plant.state();
                 if let Some(k) = state.x.iter().position(|x| !x.is_finite()) {
-                    return Err(format!("its plant state x[{}] is {}", k + 1, state.x[k]));
+                    return refuse(format!("its plant state x[{}] is {}", k + 1, state.x[k]));
                 }
                 if !state.time.is_finite() {
-                    return Err(format!("its plant time is {}", state.time));
+                    return refuse(format!("its plant time is {}", state.time));
                 }
                 self.check_physical(state.time, values)
             }
@@ -916,10 +880,10 @@ mod tests {
         let robot = RobotDescription::scara();
         let (layout, variables) = declare(&robot);
         let mut values = variables.start_values();
-        values.set_real(Plant::at(layout.initial_state[0], 1), 0.7);
+        values.set_real(layout.initial_state[0].at(1), 0.7);
         let mut plant = Plant::new(&robot);
         plant.initialize(&mut values, 0.0).unwrap();
-        let hold = values.reals(layout.v_hold, 4).to_vec();
+        let hold = values.vector(layout.v_hold).to_vec();
         let (m3, m4) = (robot.joints[2].link.mass, robot.joints[3].link.mass);
         let motor = &robot.joints[2].motor;
         // SPEC 1: g3 = -(m3 + m4) 9.81, Ia = r g3 / Km, v = R Ia.
@@ -1025,7 +989,7 @@ mod tests {
         // Before: fmi2OK while |dq| grew to 1e92, then "D(q) is not positive definite".
         let (mut i, log) = plant(|_, _| {});
         let v = declare(&RobotDescription::scara()).0.v;
-        assert_eq!(i.set_real(&[v.0 + 1], &[1e6]), Status::Ok);
+        assert_eq!(i.set_real(&[v.at(1).0], &[1e6]), Status::Ok);
         assert_eq!(i.do_step(0.0, 1e-3), Status::Error);
         let message = log.last();
         assert!(
@@ -1057,7 +1021,7 @@ mod tests {
             }
             t += 1e-2;
             let mut dq = [0.0; 4];
-            let vrs: Vec<u32> = (0..4).map(|j| layout.outputs[1].0 + j).collect();
+            let vrs: Vec<u32> = layout.outputs[1].refs().map(|r| r.0).collect();
             assert_eq!(i.get_real(&vrs, &mut dq), Status::Ok);
             for (j, x) in dq.iter().enumerate() {
                 assert!(x.abs() <= bound(j), "dq[{}] = {x} returned with OK", j + 1);
