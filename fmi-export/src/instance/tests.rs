@@ -340,7 +340,8 @@ fn crafted(i: &mut Instance<Integrator>, alter: impl FnOnce(&mut Snapshot<Integr
 #[test]
 fn crafted_fmu_states_are_refused_with_the_reason() {
     let log = Collector::default();
-    let cases: [(&str, fn(&mut Snapshot<Integrator>), &str); 8] = [
+    type Alter = fn(&mut Snapshot<Integrator>);
+    let cases: [(&str, Alter, &str); 8] = [
         (
             "NaN value",
             |s| s.values.real[U.0 as usize] = f64::NAN,
