@@ -1589,6 +1589,50 @@ mod tests {
         }
     }
 
+    /// The child of the test below: one panic inside an FMI call.
+    #[test]
+    fn panic_child() {
+        if std::env::var_os("FJR_PANIC_CHILD").is_none() {
+            return;
+        }
+        unsafe {
+            let c = instantiate_running::<Panicky>();
+            assert_eq!(set_real::<Panicky>(c, &U.0, 1, &-1.0), 0);
+            assert_eq!(
+                do_step::<Panicky>(c, 0.0, 0.1, 0),
+                Status::Fatal as Fmi2Status
+            );
+            free_instance::<Panicky>(c);
+        }
+    }
+
+    #[test]
+    fn a_panic_writes_nothing_to_the_importers_stderr() {
+        // The same test binary, running only `panic_child`, with output not captured (a panic
+        // message of Rust's default hook would go to stderr), and a backtrace asked for.
+        let child = std::process::Command::new(std::env::current_exe().unwrap())
+            .args([
+                "--exact",
+                "ffi::tests::panic_child",
+                "--nocapture",
+                "--test-threads=1",
+            ])
+            .env("FJR_PANIC_CHILD", "1")
+            .env("RUST_BACKTRACE", "1")
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&child.stderr);
+        assert!(child.status.success(), "{stderr}");
+        assert!(
+            String::from_utf8_lossy(&child.stdout).contains("1 passed"),
+            "the child ran the panicking call"
+        );
+        assert!(
+            !stderr.contains("panicked") && !stderr.contains("u must not be negative"),
+            "the panic reached stderr: {stderr}"
+        );
+    }
+
     #[test]
     fn null_pointers_are_errors() {
         unsafe {

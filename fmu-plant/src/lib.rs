@@ -311,9 +311,9 @@ const INITIAL_STATE: [JointVector; 5] = [
 /// to go; above 1 s a step resolves no dynamics.
 const MAX_INTERNAL_STEP_RANGE: (f64, f64) = (1e-6, 1.0);
 
-/// Default of `max_internal_steps`, the most internal steps one doStep may take: 100 s of
-/// communication step at the default 0.5 ms, about 0.4 s of computing for the SCARA.
-const DEFAULT_MAX_INTERNAL_STEPS: i32 = 200_000;
+/// Default of `max_internal_steps`, the most internal steps one doStep may take: 50 s of
+/// communication step at the default 0.5 ms, about 0.4 s of computing for the SCARA (4 µs each).
+const DEFAULT_MAX_INTERNAL_STEPS: i32 = 100_000;
 
 /// How far outside the motor's rating an input or a state counts as a divergence, not a
 /// motion: a voltage |v|, |phi| above `VOLTAGE_FACTOR` u_max; a current above
@@ -945,7 +945,7 @@ mod tests {
         let (mut i, log) = plant(|_, _| {});
         assert_eq!(i.do_step(0.0, 1e6), Status::Error);
         assert!(
-            log.last().contains("max_internal_steps = 200000"),
+            log.last().contains("max_internal_steps = 100000"),
             "{}",
             log.last()
         );
