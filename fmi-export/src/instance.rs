@@ -766,7 +766,7 @@ impl<M: Model> Instance<M> {
         }
         snapshot
             .model
-            .check_restored(values, initialized)
+            .check_restored(&self.config, values, initialized)
             .or_else(|why| refuse(why.to_string()))
     }
 

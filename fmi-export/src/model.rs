@@ -48,10 +48,16 @@ pub trait Model: Clone + Serialize + DeserializeOwned + 'static {
     /// Checks a model state restored from an FMU state (`fmi2SetFMUstate`,
     /// `fmi2DeSerializeFMUstate`) before it is used, by the rules the setters and
     /// [`Model::initialize`] apply: sizes that fit the variables, finite numbers, settings within
-    /// their declared ranges, agreement with the parameter values in `values`. The layer has
-    /// already checked `values` themselves (finite, within the declared ranges). `initialized`:
-    /// the state is from after `fmi2ExitInitializationMode`.
-    fn check_restored(&self, _values: &Values, _initialized: bool) -> Result<(), ModelError> {
+    /// their declared ranges, agreement with the instance's configuration and with the parameter
+    /// values in `values`. The layer has already checked `values` themselves (finite, within the
+    /// declared ranges) and that initialization accepts them. `initialized`: the state is from
+    /// after `fmi2ExitInitializationMode`.
+    fn check_restored(
+        &self,
+        _config: &Self::Config,
+        _values: &Values,
+        _initialized: bool,
+    ) -> Result<(), ModelError> {
         Ok(())
     }
 

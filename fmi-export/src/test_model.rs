@@ -68,7 +68,7 @@ impl Model for Integrator {
         Ok(())
     }
 
-    fn check_restored(&self, _: &Values, _: bool) -> Result<(), crate::ModelError> {
+    fn check_restored(&self, _: &(), _: &Values, _: bool) -> Result<(), crate::ModelError> {
         if !self.x.is_finite() {
             return Err(format!("the integrator state x is {}", self.x).into());
         }

@@ -35,7 +35,7 @@ pub fn default_alpha(n: usize) -> Vec<f64> {
 
 /// The variables, in the order they are declared. The matrices `yhat0[i,l]` and `yhat[i,l]` are
 /// vectors of 9n, row-major (joint i, then rule l).
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Layout {
     joints: usize,
     kp: RealRef,
@@ -354,6 +354,37 @@ impl Model for DafcFmu {
                 step_size: 1e-3,
             },
             variables: declare(kinds).1,
+        }
+    }
+
+    fn check_restored(
+        &self,
+        config: &Self::Config,
+        values: &Values,
+        initialized: bool,
+    ) -> Result<(), ModelError> {
+        let refuse = |why: &str| Err(ModelError::invalid(why));
+        if self.layout != declare(config).0 {
+            return refuse("its controller layout does not match this FMU's variables");
+        }
+        match (self.controller.as_ref(), initialized) {
+            (None, false) => Ok(()),
+            (None, true) => refuse("it is initialized but holds no controller"),
+            (Some(_), false) => refuse("it is not initialized but holds a controller"),
+            (Some(controller), true) => {
+                // The controller must be the one these parameter values build.
+                let mut probe = Self::new(config);
+                probe.initialize(&mut values.clone(), 0.0)?;
+                let built = probe.controller.get()?;
+                if controller.n_joints() != self.layout.joints
+                    || controller.params() != built.params()
+                {
+                    return refuse(
+                        "its controller does not match its parameter values (a crafted state?)",
+                    );
+                }
+                Ok(())
+            }
         }
     }
 

@@ -41,7 +41,7 @@ const SPEC_DEFAULTS: MfpicJointParams = MfpicJointParams::new(0.0, 0.0);
 
 /// Value references of the variables, in the order they are declared. Vector variables occupy
 /// n consecutive references from the one stored here.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Layout {
     joints: usize,
     k_i: RealVector,
@@ -413,6 +413,37 @@ impl Model for MfpicFmu {
                 step_size: 1e-3,
             },
             variables: declare(robot).1,
+        }
+    }
+
+    fn check_restored(
+        &self,
+        config: &Self::Config,
+        values: &Values,
+        initialized: bool,
+    ) -> Result<(), ModelError> {
+        let refuse = |why: &str| Err(ModelError::invalid(why));
+        if self.layout != declare(config).0 {
+            return refuse("its controller layout does not match this FMU's variables");
+        }
+        match (self.controller.as_ref(), initialized) {
+            (None, false) => Ok(()),
+            (None, true) => refuse("it is initialized but holds no controller"),
+            (Some(_), false) => refuse("it is not initialized but holds a controller"),
+            (Some(controller), true) => {
+                // The controller must be the one these parameter values build.
+                let mut probe = Self::new(config);
+                probe.initialize(&mut values.clone(), 0.0)?;
+                let built = probe.controller.get()?;
+                if controller.n_joints() != self.layout.joints
+                    || controller.params() != built.params()
+                {
+                    return refuse(
+                        "its controller does not match its parameter values (a crafted state?)",
+                    );
+                }
+                Ok(())
+            }
         }
     }
 

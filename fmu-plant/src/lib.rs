@@ -761,10 +761,18 @@ impl Model for Plant {
         self.write_outputs(values)
     }
 
-    fn check_restored(&self, values: &Values, initialized: bool) -> Result<(), ModelError> {
+    fn check_restored(
+        &self,
+        config: &RobotDescription,
+        values: &Values,
+        initialized: bool,
+    ) -> Result<(), ModelError> {
         let refuse = |why: String| Err(ModelError::invalid(why));
-        let (layout, variables) = declare(&self.robot);
-        if layout != self.layout || !variables.start_values().same_shape(values) {
+        let (layout, variables) = declare(config);
+        if layout != self.layout
+            || declare(&self.robot).0 != layout
+            || !variables.start_values().same_shape(values)
+        {
             return refuse(format!(
                 "its plant layout ({} joints) does not match this FMU's variables",
                 self.layout.joints

@@ -188,15 +188,14 @@ impl Model for Trajectory {
         Ok(())
     }
 
-    fn check_restored(&self, values: &Values, _initialized: bool) -> Result<(), ModelError> {
-        // The layout must be the one of a trajectory of as many joints as the FMU has
-        // (`joints` is bounded first, so that a crafted count allocates nothing large).
-        let fits = |joints: usize| {
-            let (layout, variables) = declare(&vec![JointKind::Revolute; joints]);
-            layout == self.layout && variables.start_values().same_shape(values)
-        };
+    fn check_restored(
+        &self,
+        kinds: &Self::Config,
+        _values: &Values,
+        _initialized: bool,
+    ) -> Result<(), ModelError> {
         let joints = self.layout.joints;
-        if joints == 0 || joints > values.real_count() || !fits(joints) {
+        if self.layout != declare(kinds).0 {
             return Err(ModelError::invalid(format!(
                 "its trajectory layout ({joints} joints) does not match this FMU's variables"
             )));

@@ -14,7 +14,8 @@ starts, so the finding names the sequence's seed (replay it with `--replay SEED`
 
 Findings besides crashes and hangs, checked on every call:
 - `nonfinite_ok`: fmi2GetReal returned fmi2OK with a NaN or infinite value;
-- `slow`: a call took longer than 2 s;
+- `slow`: a call took longer than 2 s (CPU time of the calling thread, so that the load of the
+  machine does not count);
 - `panic`: a call answered fmi2Fatal for an internal error (a panic caught at the boundary);
 - `bad_status`: a status outside fmi2OK..fmi2Fatal;
 - `stderr`: the FMUs wrote to the process's stderr (it belongs to the importer).
@@ -137,9 +138,9 @@ class Fuzzer:
         self.findings.append({"kind": kind, "seed": self.sequence_seed, "detail": detail})
 
     def timed(self, what, fn, *args, **kw):
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         r = fn(*args, **kw)
-        dt = time.perf_counter() - t0
+        dt = time.thread_time() - t0
         self.calls += 1
         self.max_call_s = max(self.max_call_s, dt)
         if dt > SLOW_CALL_S:
