@@ -96,7 +96,7 @@ for name, d in dirs.items():
             slowest["Plant at 1e-6"] = max(slowest.get("Plant at 1e-6", 0.0), dt)
             statuses[f"Plant at 1e-6: {{step}}"] = s
             if s == 0: h.time[c] += step
-        statuses["message"] = h.messages[-1]["message"]
+            else: statuses.setdefault("message", h.messages[-1]["message"])
         h.fmi2FreeInstance(c)
 result = {{"slowest": slowest, "statuses": statuses}}
 """
