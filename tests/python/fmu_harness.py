@@ -1451,19 +1451,24 @@ def pair_run(h: Fmu, parameter, a, b, steps=50):
 
 
 def _rss_kb():
+    """Resident memory in kB: VmRSS from /proc, else the peak from getrusage (which grows with a
+    leak just the same), so that the leak check runs everywhere."""
     try:
         for line in Path("/proc/self/status").read_text().splitlines():
             if line.startswith("VmRSS:"):
                 return int(line.split()[1])
     except OSError:
         pass
-    return None
+    import resource
+
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak // 1024 if sys.platform == "darwin" else peak
 
 
 @case
 def churn(h: Fmu, n=200):
     """Instantiate/free n times (every other one through initialization, a step, a state and
-    termination)."""
+    termination; every fourth leaves its state for fmi2FreeInstance to free)."""
     rss = []
     for i in range(n):
         c = h.new(name=f"churn-{i}")
@@ -1472,7 +1477,8 @@ def churn(h: Fmu, n=200):
             h.must("fmi2DoStep", h.step(c))
             status, s = h.get_state(c)
             h.must("fmi2GetFMUstate", status)
-            h.must("fmi2FreeFMUstate", h.free_state(c, s)[0])
+            if i % 4 == 1:
+                h.must("fmi2FreeFMUstate", h.free_state(c, s)[0])
             h.must("fmi2Terminate", h.fmi2Terminate(c))
         h.fmi2FreeInstance(c)
         if i in (19, n - 1):

@@ -807,15 +807,17 @@ def test_two_instances_are_independent(fmu, extracted):
 
 
 @pytest.mark.parametrize("fmu", fmu_params())
-def test_instantiate_free_200_times(fmu, extracted):
-    with record(fmu, "instantiate/free 200 times") as r:
-        res = child(extracted, fmu, "churn", n=200)
-        assert res["count"] == 200
+def test_instantiate_free_600_times(fmu, extracted):
+    # Normal growth is about 12 kB over the 580 measured cycles; an FMU state left to
+    # fmi2FreeInstance and not freed there (a quarter of the cycles) grows it by about 600 kB.
+    with record(fmu, "instantiate/free 600 times") as r:
+        res = child(extracted, fmu, "churn", n=600)
+        assert res["count"] == 600
         rss = res.get("rss_kb") or []
-        if len(rss) == 2 and None not in rss:
-            growth = rss[1] - rss[0]
-            assert growth < 32 * 1024, f"resident memory grew by {growth} kB over 180 cycles"
-            r.detail = f"RSS growth {growth} kB over 180 cycles"
+        assert len(rss) == 2 and None not in rss, f"resident memory could not be measured: {rss}"
+        growth = rss[1] - rss[0]
+        assert growth < 256, f"resident memory grew by {growth} kB over 580 cycles"
+        r.detail = f"RSS growth {growth} kB over 580 cycles"
 
 
 @pytest.mark.parametrize("fmu", fmu_params())
