@@ -11,4 +11,5 @@ cargo run --release --quiet -p build-fmu -- --out target/fmu
 echo "== Rust tests"
 cargo test --workspace --release
 echo "== Python tests"
-FJR_FMU_DIR="$root/target/fmu" .venv/bin/python -m pytest -q "$@"
+# The valgrind leak check (tests/python/test_fmi_valgrind.py) must run here, not be skipped.
+FJR_REQUIRE_VALGRIND=1 FJR_FMU_DIR="$root/target/fmu" .venv/bin/python -m pytest -q "$@"
