@@ -56,6 +56,11 @@ fn phi_functions(z: &Matrix5) -> [Matrix5; 4] {
     // Balance first (exact power-of-two diagonal similarity; φ(D⁻¹ZD) = D⁻¹ φ(Z) D): the
     // blocks mix entries from 1e-4 to 1e4, and balancing keeps rounding relative to each
     // entry instead of to the largest one.
+    if !z.iter().all(|x| x.is_finite()) {
+        // Balancing (nalgebra's Parlett-Reinsch loop) and scaling never end on an infinite or
+        // NaN matrix (absurd constants): the result is NaN, which the integrator reports.
+        return [Matrix5::from_element(f64::NAN); 4];
+    }
     let mut balanced = *z;
     let scaling = balance_parlett_reinsch(&mut balanced);
     let mut phi = phi_functions_balanced(&balanced);

@@ -814,6 +814,23 @@ mod tests {
     }
 
     #[test]
+    fn an_absurd_motor_constant_fails_the_step_instead_of_hanging_it() {
+        // Found by the fuzzer: with Kb[4] = DBL_MAX the exponential integrator's balancing of
+        // an infinite matrix never ended.
+        let kb = fmi_export::model_description::<Plant>(&RobotDescription::scara())
+            .variables
+            .iter()
+            .find(|v| v.name == "Kb[4]")
+            .unwrap()
+            .value_reference;
+        let (mut i, log) = plant(|i, _| {
+            assert_eq!(i.set_real(&[kb], &[f64::MAX]), Status::Ok);
+        });
+        assert_eq!(i.do_step(0.0, 1e-3), Status::Error);
+        assert!(!log.last().is_empty());
+    }
+
+    #[test]
     fn a_voltage_far_outside_the_rating_is_named_before_the_plant_diverges() {
         // Before: fmi2OK while |dq| grew to 1e92, then "D(q) is not positive definite".
         let (mut i, log) = plant(|_, _| {});
