@@ -590,6 +590,7 @@ impl Model for Plant {
         let refuse = |why: String| Err(ModelError::invalid(why));
         let (layout, variables) = declare(config);
         if layout != self.layout
+            || self.robot.joints.len() != config.joints.len()
             || declare(&self.robot).0 != layout
             || !variables.start_values().same_shape(values)
         {
