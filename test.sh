@@ -14,5 +14,6 @@ cargo test --workspace --release
 echo "== Rust tests for Windows, under wine"
 tests/wine/cargo-test-windows.sh
 echo "== Python tests"
-FJR_REQUIRE_FMUS=1 FJR_EXPECT_PLATFORMS=linux64,win64,darwin64,aarch64-darwin \
+# The valgrind leak check (tests/python/test_fmi_valgrind.py) must run here, not be skipped.
+FJR_REQUIRE_VALGRIND=1 FJR_REQUIRE_FMUS=1 FJR_EXPECT_PLATFORMS=linux64,win64,darwin64,aarch64-darwin \
     FJR_FMU_DIR="${FJR_FMU_DIR:-$root/target/fmu}" .venv/bin/python -m pytest -q "$@"

@@ -24,6 +24,10 @@ mod test_model;
 pub mod testing;
 mod values;
 
+#[cfg(test)]
+#[global_allocator]
+static COUNTING: testing::CountingAllocator = testing::CountingAllocator;
+
 pub use built::{Built, Rebuild};
 pub use error::ModelError;
 pub use instance::{FmuType, Instance, LOG_CATEGORIES, Log, StatusKind};
