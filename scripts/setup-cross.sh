@@ -45,7 +45,7 @@ if [[ ! -x "$cross/bin/python" ]]; then
     python3 -m venv "$cross"
 fi
 want="ziglang==$ZIGLANG_VERSION cargo-zigbuild==$CARGO_ZIGBUILD_VERSION"
-have="$("$cross/bin/pip" freeze 2>/dev/null | grep -iE '^(ziglang|cargo-zigbuild)==' | sort -f | tr '\n' ' ')"
+have="$("$cross/bin/pip" freeze 2>/dev/null | { grep -iE '^(ziglang|cargo-zigbuild)==' || true; } | sort -f | tr '\n' ' ')"
 if [[ "$(tr ' ' '\n' <<<"$want" | sort -f | tr '\n' ' ')" != "$have" ]]; then
     echo "== setup-cross: pip install $want into $cross"
     "$cross/bin/pip" install -q $want
