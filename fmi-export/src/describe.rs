@@ -23,10 +23,19 @@ pub fn write_description<M: Model>(resources: &Path, out: &Path) -> Result<(), S
     })?;
     crate::description::xml::parse(&xml)
         .map_err(|e| format!("the written XML does not read back: {e}"))?;
+    write_files::<M>(&config, &xml, out)
+}
+
+/// Writes `xml` as `out/modelDescription.xml` and the model's documentation beside it.
+pub(crate) fn write_files<M: Model>(
+    config: &M::Config,
+    xml: &str,
+    out: &Path,
+) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let file = out.join("modelDescription.xml");
     std::fs::write(&file, xml).map_err(|e| format!("{}: {e}", file.display()))?;
-    if let Some(text) = M::documentation(&config) {
+    if let Some(text) = M::documentation(config) {
         let folder = out.join("documentation");
         std::fs::create_dir_all(&folder).map_err(|e| format!("{}: {e}", folder.display()))?;
         let html = format!(
@@ -46,14 +55,21 @@ fn escape_html(text: &str) -> String {
         .replace('>', "&gt;")
 }
 
-/// `main` of an FMU crate's describe binary: `<resources-dir> <output-dir>`.
+/// `main` of an FMU crate's describe binary: `<resources-dir> <output-dir> [--fmi3]` (FMI 2.0
+/// unless `--fmi3`).
 pub fn main<M: Model>() -> std::process::ExitCode {
     let args: Vec<String> = std::env::args().collect();
-    if args.len() != 3 {
-        eprintln!("usage: {} <resources-dir> <output-dir>", args[0]);
+    let fmi3 = args.len() == 4 && args[3] == "--fmi3";
+    if !(args.len() == 3 || fmi3) {
+        eprintln!("usage: {} <resources-dir> <output-dir> [--fmi3]", args[0]);
         return std::process::ExitCode::from(2);
     }
-    match write_description::<M>(Path::new(&args[1]), Path::new(&args[2])) {
+    let write = if fmi3 {
+        crate::fmi3::write_description::<M>
+    } else {
+        write_description::<M>
+    };
+    match write(Path::new(&args[1]), Path::new(&args[2])) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(message) => {
             eprintln!("error: {message}");

@@ -894,7 +894,8 @@ pub unsafe fn get_string_status<M: Model>(
     }
 }
 
-/// Exports every `fmi2*` function of the FMI 2.0 co-simulation interface for a model type.
+/// Exports every `fmi2*` function of the FMI 2.0 co-simulation interface for a model type, and
+/// every `fmi3*` function of FMI 3.0 ([`export_fmi3!`](crate::export_fmi3)).
 ///
 /// ```ignore
 /// fmi_export::export_fmu!(crate::Trajectory);
@@ -1195,6 +1196,8 @@ macro_rules! export_fmu {
                 unsafe { ffi::get_string_status::<M>(c, kind, value) }
             }
         }
+        // The same model under FMI 3.0: one library carries both function sets.
+        $crate::export_fmi3!($model);
     };
 }
 

@@ -14,6 +14,7 @@ mod built;
 pub mod describe;
 mod error;
 pub mod ffi;
+pub mod fmi3;
 pub mod fsm;
 mod instance;
 mod model;

@@ -123,6 +123,7 @@ pub struct Variables {
     real_index: Vec<usize>,
     integer_index: Vec<usize>,
     boolean_index: Vec<usize>,
+    arrays: Vec<model_description::fmi3::ArrayDecl>,
 }
 
 /// How a Real variable is declared.
@@ -233,6 +234,12 @@ impl Variables {
     ) -> RealVector {
         assert!(len > 0, "the vector `{name}` has no elements");
         let first = RealRef(self.counts[0]);
+        self.arrays.push(model_description::fmi3::ArrayDecl {
+            name: name.into(),
+            description: description.replace("{i}", "i"),
+            first: self.list.len(),
+            dimensions: vec![len],
+        });
         for k in 0..len {
             let i = (k + 1).to_string();
             self.real_bounded(
@@ -259,6 +266,12 @@ impl Variables {
     ) -> RealVector {
         assert!(rows > 0 && cols > 0, "the matrix `{name}` has no elements");
         let first = RealRef(self.counts[0]);
+        self.arrays.push(model_description::fmi3::ArrayDecl {
+            name: name.into(),
+            description: description.replace("{i}", "i").replace("{j}", "j"),
+            first: self.list.len(),
+            dimensions: vec![rows, cols],
+        });
         for i in 1..=rows {
             for j in 1..=cols {
                 let text = description
@@ -368,6 +381,13 @@ impl Variables {
     /// All variables, in declaration order.
     pub fn list(&self) -> &[ScalarVariable] {
         &self.list
+    }
+
+    /// The vectors and matrices declared with [`real_vector`](Self::real_vector),
+    /// [`per_joint`](Self::per_joint) and [`real_matrix`](Self::real_matrix), which FMI 3.0
+    /// describes as array variables (FMI 2.0 as their scalar elements).
+    pub fn arrays(&self) -> &[model_description::fmi3::ArrayDecl] {
+        &self.arrays
     }
 
     pub(crate) fn real_variable(&self, vr: u32) -> Option<&ScalarVariable> {

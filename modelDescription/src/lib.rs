@@ -10,6 +10,7 @@
 //! The XML itself is written by quick-xml's serde serializer from the types in [`xml`].
 #![forbid(unsafe_code)]
 
+pub mod fmi3;
 mod units;
 pub mod xml;
 
@@ -182,7 +183,7 @@ pub struct ModelDescription {
 }
 
 /// Namespace of the content-derived GUIDs (a fixed, random UUID of this project).
-const GUID_NAMESPACE: uuid::Uuid = uuid::uuid!("4c1d6a52-9f0e-4f6b-9a57-1f3c2b7d8e10");
+pub(crate) const GUID_NAMESPACE: uuid::Uuid = uuid::uuid!("4c1d6a52-9f0e-4f6b-9a57-1f3c2b7d8e10");
 
 impl ModelDescription {
     /// Checks the rules of FMI 2.0 §2.2.7 that a generated description can break.
