@@ -14,6 +14,7 @@
 //! them.
 #![forbid(unsafe_code)]
 
+mod fmi3;
 mod interface;
 mod ssp;
 
@@ -85,6 +86,9 @@ struct Args {
     /// Do not write the closed-loop SSP packages (ClosedLoop-Dafc.ssp, ClosedLoop-Mfpic.ssp).
     #[arg(long)]
     no_ssp: bool,
+    /// Which standards to package: 2 (`Plant.fmu`), 3 (`Plant-fmi3.fmu`) or both.
+    #[arg(long, value_enum, default_value = "both")]
+    fmi: fmi3::Standards,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -376,6 +380,13 @@ fn run(args: Args) -> Result<(), Failure> {
     let target = target_dir(&root);
     let mut built: Vec<(&str, Packaged)> = Vec::new();
     for fmu in selected {
+        if args.fmi.fmi3() {
+            let path = fmi3::package(fmu, &robot_toml, &target, &out)?;
+            println!("{}", path.display());
+        }
+        if !args.fmi.fmi2() {
+            continue;
+        }
         let packaged = package(fmu, &robot_toml, &target, &out)?;
         println!("{}", packaged.path.display());
         built.push((fmu.model_identifier, packaged));
