@@ -3,13 +3,13 @@
 //! one namespace, `time`) onto the instance core's per-type values.
 
 use std::ffi::{CStr, CString, c_char, c_void};
-use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::PathBuf;
 
 use model_description::fmi3::{Layout, Type3};
 
 use super::fsm;
 use crate::Status;
+use crate::ffi::guarded;
 use crate::fsm::Mask;
 #[cfg(test)]
 use crate::fsm::State;
@@ -111,14 +111,6 @@ impl<M: Model> Drop for Handle<M> {
     }
 }
 
-fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
-    payload
-        .downcast_ref::<&str>()
-        .map(|s| (*s).to_owned())
-        .or_else(|| payload.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "unknown panic".into())
-}
-
 /// Runs `body` on the handle behind `instance` with the FMI 3.0 state check, catching panics.
 ///
 /// # Safety
@@ -138,7 +130,7 @@ unsafe fn with<M: Model>(
         return Status::Error as Fmi3Status;
     }
     let handle = instance.cast::<Handle<M>>();
-    let result = catch_unwind(AssertUnwindSafe(|| {
+    let result = guarded(|| {
         // SAFETY: the tag says this is a live Handle<M>.
         let handle = unsafe { &mut *handle };
         let state = handle.instance.state();
@@ -149,13 +141,12 @@ unsafe fn with<M: Model>(
             );
         }
         body(handle)
-    }));
+    });
     match result {
         Ok(status) => status as Fmi3Status,
-        Err(payload) => {
-            let message = panic_message(payload.as_ref());
+        Err(message) => {
             let instance = unsafe { &mut (*handle).instance };
-            let _ = catch_unwind(AssertUnwindSafe(|| instance.panicked(function, &message)));
+            let _ = guarded(|| instance.panicked(function, &message));
             Status::Fatal as Fmi3Status
         }
     }
@@ -224,7 +215,7 @@ pub unsafe fn instantiate<M: Model>(
         callback: log_message,
         environment,
     };
-    let result = catch_unwind(AssertUnwindSafe(|| {
+    let result = guarded(|| {
         let refuse = |why: &str| {
             logger.log(
                 Status::Error,
@@ -290,7 +281,7 @@ pub unsafe fn instantiate<M: Model>(
         .ok()?;
         let slots = slots(&layout, &crate::model_description::<M>(&config).variables);
         Some((instance, slots))
-    }));
+    });
     match result {
         Ok(Some((instance, slots))) => {
             let handle = Box::new(Handle {
@@ -306,14 +297,11 @@ pub unsafe fn instantiate<M: Model>(
             Box::into_raw(handle).cast()
         }
         Ok(None) => std::ptr::null_mut(),
-        Err(payload) => {
+        Err(message) => {
             logger.log(
                 Status::Fatal,
                 "logStatusFatal",
-                &format!(
-                    "fmi3InstantiateCoSimulation: internal error (panic): {}",
-                    panic_message(payload.as_ref())
-                ),
+                &format!("fmi3InstantiateCoSimulation: internal error (panic): {message}"),
             );
             std::ptr::null_mut()
         }
@@ -350,13 +338,13 @@ pub unsafe fn refuse_instantiation(
         callback: log_message,
         environment,
     };
-    let _ = catch_unwind(AssertUnwindSafe(|| {
+    let _ = guarded(|| {
         logger.log(
             Status::Error,
             "logStatusError",
             &format!("{function}: this FMU supports co-simulation only, not {interface}"),
         )
-    }));
+    });
     std::ptr::null_mut()
 }
 
@@ -370,7 +358,7 @@ pub unsafe fn free_instance<M: Model>(instance: Fmi3Instance) {
     }
     let handle = instance.cast::<Handle<M>>();
     unsafe { (*handle).tag = 0 };
-    let _ = catch_unwind(AssertUnwindSafe(|| drop(unsafe { Box::from_raw(handle) })));
+    let _ = guarded(|| drop(unsafe { Box::from_raw(handle) }));
 }
 
 /// # Safety
