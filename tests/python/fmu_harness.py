@@ -331,7 +331,8 @@ def fmu_dir_from_env() -> Path:
 
 def find_fmus() -> list[Path]:
     d = fmu_dir_from_env()
-    return sorted(d.glob("*.fmu")) if d.is_dir() else []
+    # <Name>-fmi3.fmu are the FMI 3.0 packages of the same models (tests/python/test_fmi3.py).
+    return sorted(p for p in d.glob("*.fmu") if not p.stem.endswith("-fmi3")) if d.is_dir() else []
 
 
 # ---------------------------------------------------------------------------------------------

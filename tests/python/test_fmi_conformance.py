@@ -272,12 +272,14 @@ def test_zip_layout(fmu):
 @pytest.mark.parametrize("fmu", fmu_params())
 def test_exported_symbols(fmu, extracted):
     so = H.binary_path(extracted[fmu], INFOS[fmu])
-    with record(fmu, "nm -D --defined-only: exactly the fmi2* CS functions") as r:
+    from fmi3_names import FMI3_FUNCTIONS
+
+    with record(fmu, "nm -D --defined-only: exactly the fmi2* CS and the fmi3* functions") as r:
         p = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True)
         assert p.returncode == 0, p.stderr
         symbols = {line.split()[-1].split("@")[0] for line in p.stdout.splitlines() if len(line.split()) >= 3}
-        foreign = sorted(s for s in symbols if not s.startswith("fmi2"))
-        missing = sorted(set(H.FMI2_CS_FUNCTIONS) - symbols)
+        foreign = sorted(s for s in symbols if not s.startswith("fmi2") and s not in FMI3_FUNCTIONS)
+        missing = sorted((set(H.FMI2_CS_FUNCTIONS) | set(FMI3_FUNCTIONS)) - symbols)
         unknown = sorted(s for s in symbols if s.startswith("fmi2") and s not in H.FMI2_CS_FUNCTIONS)
         assert not foreign, f"non-fmi2 symbols exported: {foreign}"
         assert not missing, f"missing FMI 2.0 CS functions: {missing}"

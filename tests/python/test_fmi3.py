@@ -1,0 +1,449 @@
+"""The FMI 3.0 co-simulation FMUs (<Name>-fmi3.fmu, built by `build-fmu --fmi both`).
+
+Skips unless $FJR_FMU_DIR (default <repo>/target/fmu) holds them. Checks:
+- fmpy's validator accepts every FMI 3.0 FMU and fmpy.simulate_fmu runs each alone with its
+  default experiment (shortened to 1 s);
+- per-joint vectors are array variables where their elements agree (e.g. the DAFC's `v`), and the
+  FMI 3.0 value references are unique with `time` the independent variable;
+- a test-side FMI 3.0 master (fmpy.fmi3.FMU3Slave) runs the 15 s closed loop Trajectory ->
+  DAFC -> Plant, and Trajectory -> MFPIC -> Plant, in the sample-hold order, and every value it
+  reads is bit-identical to fjrobot.cosim.simulate_loop over the FMI 2.0 FMUs;
+- a bad-call battery over the FMI 3.0 entry points with the classes of cases of the FMI 2.0
+  battery: illegal sequences, NULL pointers, bad value references, array-size mismatches,
+  non-finite values, corrupt and foreign FMU states, refused instantiations. Each case asserts
+  fmi3Error (NULL for instantiation) and a logged message naming the reason.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from fjrobot.cosim import default_fmu_dir, fmu_paths, simulate_loop
+
+FMU_DIR = default_fmu_dir()
+MODELS = ["Trajectory", "Plant", "Dafc", "Mfpic"]
+FMI3 = {m: FMU_DIR / f"{m}-fmi3.fmu" for m in MODELS}
+ERROR = 3
+
+
+def _present(*models):
+    missing = [FMI3[m].name for m in models if not FMI3[m].is_file()]
+    return pytest.mark.skipif(bool(missing), reason=f"FMI 3.0 FMUs missing in {FMU_DIR}: {missing}")
+
+
+class Fmu3:
+    """One FMI 3.0 FMU, extracted, with its variables expanded to element names."""
+
+    def __init__(self, path, instance_name="x"):
+        from fmpy import extract, read_model_description
+
+        self.path = path
+        self.md = read_model_description(str(path))
+        self.dir = extract(str(path))
+        self.instance_name = instance_name
+        self.messages: list[tuple[int, str]] = []
+        self.slave = None
+        # element name -> (variable, offset); variables by name
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.elements = {}
+        for v in self.md.modelVariables:
+            dims = [int(d.start) for d in v.dimensions] if v.dimensions else []
+            if not dims:
+                self.elements[v.name] = (v, 0)
+            elif len(dims) == 1:
+                for i in range(dims[0]):
+                    self.elements[f"{v.name}[{i + 1}]"] = (v, i)
+            else:
+                for i in range(dims[0]):
+                    for j in range(dims[1]):
+                        self.elements[f"{v.name}[{i + 1},{j + 1}]"] = (v, i * dims[1] + j)
+
+    def size(self, v):
+        return int(np.prod([int(d.start) for d in v.dimensions])) if v.dimensions else 1
+
+    def instantiate(self, **kw):
+        from fmpy.fmi3 import FMU3Slave
+
+        def log(env, status, category, message):
+            self.messages.append((status, message.decode("utf-8", "replace")))
+
+        self.slave = FMU3Slave(
+            guid=self.md.guid,
+            unzipDirectory=self.dir,
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=self.instance_name,
+        )
+        self.slave.instantiate(logMessage=log, **kw)
+        return self.slave
+
+    def element_names(self, causality):
+        return [n for n, (v, _) in self.elements.items() if v.causality == causality and v.type == "Float64"]
+
+    def close(self):
+        if self.slave is not None:
+            try:
+                self.slave.freeInstance()
+            except Exception:
+                pass
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
+class Io:
+    """Get or set a list of element names with one fmi3Get/SetFloat64 call (whole arrays)."""
+
+    def __init__(self, fmu: Fmu3, names):
+        self.fmu = fmu
+        variables = []
+        for n in names:
+            v, _ = fmu.elements[n]
+            if v not in variables:
+                variables.append(v)
+        starts, at = {}, 0
+        for v in variables:
+            starts[v.name] = at
+            at += fmu.size(v)
+        self.n = at
+        self.vr = (ctypes.c_uint32 * max(len(variables), 1))(*[v.valueReference for v in variables])
+        self.nvr = len(variables)
+        self.buf = (ctypes.c_double * max(self.n, 1))()
+        self.all = np.ctypeslib.as_array(self.buf)[: self.n]
+        self.pick = np.array([starts[fmu.elements[n][0].name] + fmu.elements[n][1] for n in names], dtype=np.intp)
+
+    def get(self):
+        self.fmu.slave.fmi3GetFloat64(self.fmu.slave.component, self.vr, self.nvr, self.buf, self.n)
+        return self.all[self.pick]
+
+    def set(self, values):
+        self.all[self.pick] = values
+        self.fmu.slave.fmi3SetFloat64(self.fmu.slave.component, self.vr, self.nvr, self.buf, self.n)
+
+
+def loop_fmi3(controller, stop, h=1e-3):
+    """The sample-hold loop of fjrobot.cosim over the FMI 3.0 FMUs; returns {"role.name": array}."""
+    n_steps = round(stop / h)
+    t_stop = n_steps * h
+    fmus = {"trajectory": Fmu3(FMI3["Trajectory"], "trajectory"), "controller": Fmu3(FMI3[controller], "controller"),
+            "plant": Fmu3(FMI3["Plant"], "plant")}
+    try:
+        for f in fmus.values():
+            f.instantiate()
+            f.slave.enterInitializationMode(startTime=0.0, stopTime=t_stop)
+            f.slave.exitInitializationMode()
+        traj, ctrl, plant = fmus["trajectory"], fmus["controller"], fmus["plant"]
+        out = {role: f.element_names("output") for role, f in fmus.items()}
+        ctrl_in = ctrl.element_names("input")
+        g = {role: Io(fmus[role], out[role]) for role in fmus}
+        s_ctrl = Io(ctrl, ctrl_in)
+        plant_v = [n for n in plant.element_names("input") if n in out["controller"]]
+        s_plant = Io(plant, plant_v)
+        src = [("trajectory", out["trajectory"].index(n)) if n in out["trajectory"] else ("plant", out["plant"].index(n))
+               for n in ctrl_in]
+        v_src = np.array([out["controller"].index(n) for n in plant_v], dtype=np.intp)
+        rec = {role: np.empty((n_steps + 1, len(out[role]))) for role in fmus}
+
+        def exchange(k):
+            yt, yp = g["trajectory"].get(), g["plant"].get()
+            y = {"trajectory": yt, "plant": yp}
+            s_ctrl.set(np.array([y[r][i] for r, i in src]))
+            yc = g["controller"].get()
+            s_plant.set(yc[v_src])
+            rec["trajectory"][k], rec["plant"][k], rec["controller"][k] = yt, yp, yc
+
+        exchange(0)
+        times = h * np.arange(n_steps + 1)
+        for k in range(n_steps):
+            for role in ("trajectory", "controller", "plant"):
+                event, terminate, early, last = fmus[role].slave.doStep(float(times[k]), h)
+                assert not (event or terminate or early)
+            exchange(k + 1)
+        return {f"{role}.{n}": rec[role][:, j] for role in fmus for j, n in enumerate(out[role])}
+    finally:
+        for f in fmus.values():
+            f.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# fmpy accepts and runs them
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_fmpy_validates_and_simulates_each_fmi3_fmu(model):
+    import fmpy
+    from fmpy.validation import validate_fmu
+
+    path = FMI3[model]
+    if not path.is_file():
+        pytest.skip(f"{path} missing")
+    assert validate_fmu(str(path)) == []
+    md = fmpy.read_model_description(str(path))
+    assert md.fmiVersion == "3.0" and md.coSimulation is not None and md.modelExchange is None
+    assert not md.coSimulation.hasEventMode
+    vrs = [v.valueReference for v in md.modelVariables]
+    assert len(set(vrs)) == len(vrs)
+    assert [v.name for v in md.modelVariables if v.causality == "independent"] == ["time"]
+    stop = min(1.0, md.defaultExperiment.stopTime)
+    r = fmpy.simulate_fmu(str(path), stop_time=stop)
+    assert len(r) > 1 and math.isclose(float(r["time"][-1]), stop)
+    assert all(np.all(np.isfinite(r[n])) for n in r.dtype.names)
+
+
+@_present("Dafc", "Plant")
+def test_vectors_are_arrays_where_their_elements_agree():
+    from fmpy import read_model_description
+
+    dafc = {v.name: v for v in read_model_description(str(FMI3["Dafc"])).modelVariables}
+    assert dafc["v"].type == "Float64" and [d.start for d in dafc["v"].dimensions] == ["4"]
+    assert [d.start for d in dafc["yhat"].dimensions] == ["4", "9"]
+    # The SCARA's joint 3 is prismatic: q has the units rad and m, so it stays four scalars.
+    plant = {v.name: v for v in read_model_description(str(FMI3["Plant"])).modelVariables}
+    assert "q[3]" in plant and plant["q[3]"].unit == "m" and plant["q[1]"].unit == "rad"
+
+
+# ---------------------------------------------------------------------------------------------
+# the closed loop, FMI 3.0 against FMI 2.0
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("controller", ["Dafc", "Mfpic"])
+def test_closed_loop_over_fmi3_is_bit_identical_to_fmi2(controller):
+    paths = fmu_paths()
+    needed = [FMI3["Trajectory"], FMI3[controller], FMI3["Plant"], paths["trajectory"], paths[controller.lower()], paths["plant"]]
+    if not all(p.is_file() for p in needed):
+        pytest.skip("FMUs missing")
+    stop = 15.0
+    fmi2 = simulate_loop(paths["trajectory"], paths[controller.lower()], paths["plant"], stop_time=stop, step=1e-3,
+                         order="sample-hold")
+    fmi3 = loop_fmi3(controller, stop)
+    assert len(fmi3) > 20
+    for key, values in fmi3.items():
+        assert key in fmi2, key
+        assert values.shape == fmi2[key].shape
+        assert np.array_equal(values.view(np.uint64), fmi2[key].view(np.uint64)), f"{key} differs"
+    assert np.abs(fmi3["plant.q[1]"]).max() > 0.1, "the robot moved"
+
+
+# ---------------------------------------------------------------------------------------------
+# the bad-call battery
+# ---------------------------------------------------------------------------------------------
+
+
+def _status(call):
+    from fmpy.fmi1 import FMICallException
+
+    try:
+        call()
+        return 0
+    except FMICallException as e:
+        return e.status
+
+
+def _running(model):
+    f = Fmu3(FMI3[model])
+    f.instantiate()
+    f.slave.enterInitializationMode(startTime=0.0, stopTime=10.0)
+    f.slave.exitInitializationMode()
+    return f
+
+
+def _array_input(f):
+    """An input array variable (DAFC: q_ref) or, failing that, any Float64 input."""
+    inputs = [v for v in f.md.modelVariables if v.causality == "input" and v.type == "Float64"]
+    arrays = [v for v in inputs if v.dimensions]
+    return (arrays or inputs)[0]
+
+
+def _output(f):
+    return next(v for v in f.md.modelVariables if v.causality == "output" and v.type == "Float64")
+
+
+U32 = ctypes.c_uint32
+F64 = ctypes.c_double
+
+
+def _get(f, vrs, n_values, values=None):
+    vr = (U32 * max(len(vrs), 1))(*vrs)
+    buf = values if values is not None else (F64 * max(n_values, 1))()
+    return _status(lambda: f.slave.fmi3GetFloat64(f.slave.component, vr, len(vrs), buf, n_values))
+
+
+def _set(f, vrs, vals, n_values=None):
+    vr = (U32 * max(len(vrs), 1))(*vrs)
+    buf = (F64 * max(len(vals), 1))(*vals)
+    return _status(lambda: f.slave.fmi3SetFloat64(f.slave.component, vr, len(vrs), buf,
+                                                   len(vals) if n_values is None else n_values))
+
+
+def _cases():
+    def illegal_do_step(f):
+        return _status(lambda: f.slave.doStep(0.0, 1e-3)), "Illegal call sequence"
+
+    def illegal_exit(f):
+        return _status(lambda: f.slave.exitInitializationMode()), "Illegal call sequence"
+
+    def get_before_init(f):
+        return _get(f, [_output(f).valueReference], f.size(_output(f))), "Illegal call sequence"
+
+    def enter_step_mode(f):
+        return _status(lambda: f.slave.fmi3EnterStepMode(f.slave.component)), "Illegal call sequence"
+
+    def enter_event_mode(f):
+        return _status(lambda: f.slave.fmi3EnterEventMode(f.slave.component)), "Illegal call sequence"
+
+    def null_values(f):
+        o = _output(f)
+        vr = (U32 * 1)(o.valueReference)
+        return _status(lambda: f.slave.fmi3GetFloat64(f.slave.component, vr, 1, None, f.size(o))), "NULL"
+
+    def null_out_arguments(f):
+        return _status(lambda: f.slave.fmi3DoStep(f.slave.component, 0.0, 1e-3, True, None, None, None, None)), "NULL"
+
+    def null_fmu_state(f):
+        return _status(lambda: f.slave.fmi3GetFMUState(f.slave.component, None)), "NULL"
+
+    def unknown_vr(f):
+        return _get(f, [10**6], 1), "no variable with value reference"
+
+    def wrong_type(f):
+        o = _output(f)
+        vr = (U32 * 1)(o.valueReference)
+        buf = (ctypes.c_int32 * f.size(o))()
+        return _status(lambda: f.slave.fmi3GetInt32(f.slave.component, vr, 1, buf, f.size(o))), "not Int32"
+
+    def time_is_not_settable(f):
+        return _set(f, [0], [1.0]), "independent variable"
+
+    def too_few_values(f):
+        v = _array_input(f)
+        return _set(f, [v.valueReference], [0.0] * f.size(v), n_values=f.size(v) - 1 if f.size(v) > 1 else 0), "nValues"
+
+    def too_many_values(f):
+        o = _output(f)
+        return _get(f, [o.valueReference], f.size(o) + 1), "nValues"
+
+    def nan_input(f):
+        v = _array_input(f)
+        return _set(f, [v.valueReference], [math.nan] * f.size(v)), "not finite"
+
+    def inf_input(f):
+        v = _array_input(f)
+        return _set(f, [v.valueReference], [math.inf] * f.size(v)), "not finite"
+
+    def set_output(f):
+        o = _output(f)
+        return _set(f, [o.valueReference], [0.0] * f.size(o)), "output"
+
+    def corrupt_state(f):
+        s = f.slave.getFMUState()
+        data = bytearray(f.slave.serializeFMUState(s))
+        data[len(data) // 2] ^= 0xFF
+        return _status(lambda: f.slave.deSerializeFMUState(bytes(data))), "FMU state"
+
+    def truncated_state(f):
+        s = f.slave.getFMUState()
+        data = bytes(f.slave.serializeFMUState(s))[:-9]
+        return _status(lambda: f.slave.deSerializeFMUState(data)), "truncated"
+
+    def foreign_state(f):
+        other = _running(f.md.coSimulation.modelIdentifier)
+        try:
+            s = other.slave.getFMUState()
+            return _status(lambda: f.slave.setFMUState(s)), "not made by this instance"
+        finally:
+            other.close()
+
+    def bad_step(f):
+        return _status(lambda: f.slave.doStep(0.0, -1e-3)), "step size"
+
+    def wrong_time(f):
+        return _status(lambda: f.slave.doStep(5.0, 1e-3)), "communication point"
+
+    def model_exchange_function(f):
+        return _status(lambda: f.slave.fmi3SetTime(f.slave.component, 0.0)), "model exchange"
+
+    fresh = [illegal_do_step, illegal_exit, get_before_init]
+    running = [enter_step_mode, enter_event_mode, null_values, null_out_arguments, null_fmu_state, unknown_vr,
+               wrong_type, time_is_not_settable, too_few_values, too_many_values, nan_input, inf_input, set_output,
+               corrupt_state, truncated_state, foreign_state, bad_step, wrong_time, model_exchange_function]
+    return [(c.__name__, c, False) for c in fresh] + [(c.__name__, c, True) for c in running]
+
+
+CASES = _cases()
+
+
+@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("name,case,running", CASES, ids=[c[0] for c in CASES])
+def test_bad_calls_are_errors_with_a_reason(model, name, case, running):
+    if not FMI3[model].is_file():
+        pytest.skip(f"{FMI3[model]} missing")
+    if running:
+        f = _running(model)
+    else:
+        f = Fmu3(FMI3[model])
+        f.instantiate()
+    try:
+        status, reason = case(f)
+        assert status == ERROR, f"{name}: status {status}"
+        logged = [m for s, m in f.messages if s >= ERROR]
+        assert any(reason in m for m in logged), f"{name}: no logged reason containing {reason!r}: {logged}"
+        assert all(m.startswith("fmi3") for m in logged), logged
+    finally:
+        f.close()
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_refused_instantiations_return_null_and_say_why(model):
+    from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
+
+    if not FMI3[model].is_file():
+        pytest.skip(f"{FMI3[model]} missing")
+    f = Fmu3(FMI3[model])
+    try:
+        seen = []
+        log = fmi3LogMessageCallback(lambda env, status, cat, msg: seen.append(msg.decode()))
+        s = FMU3Slave(guid=f.md.guid, unzipDirectory=f.dir, modelIdentifier=model, instanceName="x")
+        res = str(f.dir) + "/resources/"
+        for token, event_mode, why in [(b"{wrong}", False, "instantiation token"), (f.md.guid.encode(), True, "event mode"),
+                                       (None, False, "token is NULL")]:
+            c = s.fmi3InstantiateCoSimulation(b"x", token, res.encode(), False, False, event_mode, False, None, 0, None, log, None)
+            assert not c, why
+            assert any(why in m for m in seen), (why, seen)
+        c = s.fmi3InstantiateModelExchange(b"x", f.md.guid.encode(), res.encode(), False, False, None, log)
+        assert not c and "co-simulation only" in seen[-1]
+        ok = s.fmi3InstantiateCoSimulation(b"x", f.md.guid.encode(), res.encode(), False, False, False, False, None, 0, None, log, None)
+        assert ok, "the same call with the right token works"
+        s.fmi3FreeInstance(ok)
+    finally:
+        f.close()
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_fmu_state_replays_bit_identically_and_reset_restarts(model):
+    if not FMI3[model].is_file():
+        pytest.skip(f"{FMI3[model]} missing")
+    f = _running(model)
+    try:
+        outs = [v.valueReference for v in f.md.modelVariables if v.causality == "output"]
+        n = sum(f.size(v) for v in f.md.modelVariables if v.causality == "output")
+        for k in range(5):
+            f.slave.doStep(k * 1e-3, 1e-3)
+        state = f.slave.getFMUState()
+        data = f.slave.serializeFMUState(state)
+        for k in range(5, 10):
+            f.slave.doStep(k * 1e-3, 1e-3)
+        first = f.slave.getFloat64(outs, n)
+        f.slave.setFMUState(f.slave.deSerializeFMUState(data))
+        for k in range(5, 10):
+            f.slave.doStep(k * 1e-3, 1e-3)
+        assert f.slave.getFloat64(outs, n) == first
+        f.slave.reset()
+        f.slave.enterInitializationMode(startTime=0.0)
+        f.slave.exitInitializationMode()
+        assert f.slave.getFloat64([0], 1) == [0.0]
+    finally:
+        f.close()
