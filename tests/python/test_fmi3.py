@@ -187,7 +187,7 @@ def test_fmpy_validates_and_simulates_each_fmi3_fmu(model):
     vrs = [v.valueReference for v in md.modelVariables]
     assert len(set(vrs)) == len(vrs)
     assert [v.name for v in md.modelVariables if v.causality == "independent"] == ["time"]
-    stop = min(1.0, md.defaultExperiment.stopTime)
+    stop = min(1.0, float(md.defaultExperiment.stopTime))
     r = fmpy.simulate_fmu(str(path), stop_time=stop)
     assert len(r) > 1 and math.isclose(float(r["time"][-1]), stop)
     assert all(np.all(np.isfinite(r[n])) for n in r.dtype.names)
@@ -198,8 +198,8 @@ def test_vectors_are_arrays_where_their_elements_agree():
     from fmpy import read_model_description
 
     dafc = {v.name: v for v in read_model_description(str(FMI3["Dafc"])).modelVariables}
-    assert dafc["v"].type == "Float64" and [d.start for d in dafc["v"].dimensions] == ["4"]
-    assert [d.start for d in dafc["yhat"].dimensions] == ["4", "9"]
+    assert dafc["v"].type == "Float64" and [int(d.start) for d in dafc["v"].dimensions] == [4]
+    assert [int(d.start) for d in dafc["yhat"].dimensions] == [4, 9]
     # The SCARA's joint 3 is prismatic: q has the units rad and m, so it stays four scalars.
     plant = {v.name: v for v in read_model_description(str(FMI3["Plant"])).modelVariables}
     assert "q[3]" in plant and plant["q[3]"].unit == "m" and plant["q[1]"].unit == "rad"
@@ -252,10 +252,11 @@ def _running(model):
 
 
 def _array_input(f):
-    """An input array variable (DAFC: q_ref) or, failing that, any Float64 input."""
-    inputs = [v for v in f.md.modelVariables if v.causality == "input" and v.type == "Float64"]
-    arrays = [v for v in inputs if v.dimensions]
-    return (arrays or inputs)[0]
+    """A settable Float64 variable (set before initialization), an array if there is one: an input
+    (DAFC: q_ref) or a parameter (Trajectory, which has no inputs)."""
+    settable = [v for v in f.md.modelVariables if v.causality in ("input", "parameter") and v.type == "Float64"]
+    arrays = [v for v in settable if v.dimensions]
+    return (arrays or settable)[0]
 
 
 def _output(f):
@@ -290,10 +291,10 @@ def _cases():
         return _get(f, [_output(f).valueReference], f.size(_output(f))), "Illegal call sequence"
 
     def enter_step_mode(f):
-        return _status(lambda: f.slave.fmi3EnterStepMode(f.slave.component)), "Illegal call sequence"
+        return _status(lambda: f.slave.fmi3EnterStepMode(f.slave.component)), "enters Step Mode directly"
 
     def enter_event_mode(f):
-        return _status(lambda: f.slave.fmi3EnterEventMode(f.slave.component)), "Illegal call sequence"
+        return _status(lambda: f.slave.fmi3EnterEventMode(f.slave.component)), "no event mode"
 
     def null_values(f):
         o = _output(f)
@@ -342,12 +343,12 @@ def _cases():
         s = f.slave.getFMUState()
         data = bytearray(f.slave.serializeFMUState(s))
         data[len(data) // 2] ^= 0xFF
-        return _status(lambda: f.slave.deSerializeFMUState(bytes(data))), "FMU state"
+        return _status(lambda: f.slave.deserializeFMUState(bytes(data))), "FMU state"
 
     def truncated_state(f):
         s = f.slave.getFMUState()
         data = bytes(f.slave.serializeFMUState(s))[:-9]
-        return _status(lambda: f.slave.deSerializeFMUState(data)), "truncated"
+        return _status(lambda: f.slave.deserializeFMUState(data)), "truncated"
 
     def foreign_state(f):
         other = _running(f.md.coSimulation.modelIdentifier)
@@ -366,9 +367,9 @@ def _cases():
     def model_exchange_function(f):
         return _status(lambda: f.slave.fmi3SetTime(f.slave.component, 0.0)), "model exchange"
 
-    fresh = [illegal_do_step, illegal_exit, get_before_init]
+    fresh = [illegal_do_step, illegal_exit, get_before_init, too_few_values, nan_input, inf_input]
     running = [enter_step_mode, enter_event_mode, null_values, null_out_arguments, null_fmu_state, unknown_vr,
-               wrong_type, time_is_not_settable, too_few_values, too_many_values, nan_input, inf_input, set_output,
+               wrong_type, time_is_not_settable, too_many_values, set_output,
                corrupt_state, truncated_state, foreign_state, bad_step, wrong_time, model_exchange_function]
     return [(c.__name__, c, False) for c in fresh] + [(c.__name__, c, True) for c in running]
 
@@ -398,7 +399,7 @@ def test_bad_calls_are_errors_with_a_reason(model, name, case, running):
 
 @pytest.mark.parametrize("model", MODELS)
 def test_refused_instantiations_return_null_and_say_why(model):
-    from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
+    from fmpy.fmi3 import FMU3Slave, fmi3IntermediateUpdateCallback, fmi3LogMessageCallback
 
     if not FMI3[model].is_file():
         pytest.skip(f"{FMI3[model]} missing")
@@ -410,12 +411,12 @@ def test_refused_instantiations_return_null_and_say_why(model):
         res = str(f.dir) + "/resources/"
         for token, event_mode, why in [(b"{wrong}", False, "instantiation token"), (f.md.guid.encode(), True, "event mode"),
                                        (None, False, "token is NULL")]:
-            c = s.fmi3InstantiateCoSimulation(b"x", token, res.encode(), False, False, event_mode, False, None, 0, None, log, None)
+            c = s.fmi3InstantiateCoSimulation(b"x", token, res.encode(), False, False, event_mode, False, None, 0, None, log, fmi3IntermediateUpdateCallback())
             assert not c, why
             assert any(why in m for m in seen), (why, seen)
         c = s.fmi3InstantiateModelExchange(b"x", f.md.guid.encode(), res.encode(), False, False, None, log)
         assert not c and "co-simulation only" in seen[-1]
-        ok = s.fmi3InstantiateCoSimulation(b"x", f.md.guid.encode(), res.encode(), False, False, False, False, None, 0, None, log, None)
+        ok = s.fmi3InstantiateCoSimulation(b"x", f.md.guid.encode(), res.encode(), False, False, False, False, None, 0, None, log, fmi3IntermediateUpdateCallback())
         assert ok, "the same call with the right token works"
         s.fmi3FreeInstance(ok)
     finally:
@@ -437,7 +438,7 @@ def test_fmu_state_replays_bit_identically_and_reset_restarts(model):
         for k in range(5, 10):
             f.slave.doStep(k * 1e-3, 1e-3)
         first = f.slave.getFloat64(outs, n)
-        f.slave.setFMUState(f.slave.deSerializeFMUState(data))
+        f.slave.setFMUState(f.slave.deserializeFMUState(data))
         for k in range(5, 10):
             f.slave.doStep(k * 1e-3, 1e-3)
         assert f.slave.getFloat64(outs, n) == first
