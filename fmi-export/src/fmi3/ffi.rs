@@ -85,11 +85,24 @@ struct Slot {
     refs: Vec<u32>,
 }
 
+/// The start of every FMI 3.0 handle of this exporter, the same in every model's library: the
+/// tag, the importer's logger and the model's name, so that a function given another model's
+/// instance refuses it through that instance's own logger.
+#[repr(C)]
+struct Header {
+    /// [`tag`]`::<M>()` while live, 0 once freed.
+    tag: u64,
+    callback: Option<Fmi3LogMessageCallback>,
+    environment: Fmi3InstanceEnvironment,
+    /// NUL-terminated model identifier (a `'static` C string of the model's library).
+    model: *const c_char,
+}
+
 /// One instance behind an `fmi3Instance`.
 #[repr(C)]
 struct Handle<M: Model> {
-    /// [`tag`]`::<M>()` while live, 0 once freed; first, so that a foreign pointer is told apart.
-    tag: u64,
+    header: Header,
+    model: CString,
     slots: Vec<Slot>,
     /// The live FMU states of this instance, freed with it.
     states: Vec<*mut Snapshot<M>>,
@@ -111,6 +124,36 @@ impl<M: Model> Drop for Handle<M> {
     }
 }
 
+/// Whether `instance` is a live instance of `M`; another model's instance (two FMUs in one
+/// process, a confused importer) is refused with the reason logged through its own logger.
+///
+/// # Safety
+/// `instance` must be non-NULL and returned by an instantiate function of this exporter.
+unsafe fn is_own<M: Model>(instance: Fmi3Instance, function: &str) -> bool {
+    // SAFETY: every live instance of this exporter starts with a Header.
+    let header = unsafe { &*instance.cast::<Header>() };
+    if header.tag == tag::<M>() {
+        return true;
+    }
+    if header.tag & !0xffff_ffff == FAMILY {
+        let model = unsafe { CStr::from_ptr(header.model) }.to_string_lossy();
+        Logger {
+            callback: header.callback,
+            environment: header.environment,
+        }
+        .log(
+            Status::Error,
+            "logStatusError",
+            &format!(
+                "{function}: the instance is an instance of `{model}`, not of `{}`: it was passed \
+                 to another FMU's functions",
+                M::MODEL_IDENTIFIER
+            ),
+        );
+    }
+    false
+}
+
 /// Runs `body` on the handle behind `instance` with the FMI 3.0 state check, catching panics.
 ///
 /// # Safety
@@ -125,8 +168,7 @@ unsafe fn with<M: Model>(
     if instance.is_null() {
         return Status::Error as Fmi3Status;
     }
-    // SAFETY: every live instance of this exporter starts with its tag.
-    if unsafe { *instance.cast::<u64>() } != tag::<M>() {
+    if unsafe { !is_own::<M>(instance, function) } {
         return Status::Error as Fmi3Status;
     }
     let handle = instance.cast::<Handle<M>>();
@@ -284,8 +326,15 @@ pub unsafe fn instantiate<M: Model>(
     });
     match result {
         Ok(Some((instance, slots))) => {
-            let handle = Box::new(Handle {
-                tag: tag::<M>(),
+            let model = c_string(M::MODEL_IDENTIFIER);
+            let mut handle = Box::new(Handle {
+                header: Header {
+                    tag: tag::<M>(),
+                    callback: log_message,
+                    environment,
+                    model: std::ptr::null(),
+                },
+                model,
                 slots,
                 states: Vec::new(),
                 refs: Vec::new(),
@@ -294,6 +343,7 @@ pub unsafe fn instantiate<M: Model>(
                 booleans: Vec::new(),
                 instance,
             });
+            handle.header.model = handle.model.as_ptr();
             Box::into_raw(handle).cast()
         }
         Ok(None) => std::ptr::null_mut(),
@@ -353,11 +403,11 @@ pub unsafe fn refuse_instantiation(
 /// # Safety
 /// `instance` must be NULL or a live instance of this exporter.
 pub unsafe fn free_instance<M: Model>(instance: Fmi3Instance) {
-    if instance.is_null() || unsafe { *instance.cast::<u64>() } != tag::<M>() {
+    if instance.is_null() || unsafe { !is_own::<M>(instance, "fmi3FreeInstance") } {
         return;
     }
     let handle = instance.cast::<Handle<M>>();
-    unsafe { (*handle).tag = 0 };
+    unsafe { (*handle).header.tag = 0 };
     let _ = guarded(|| drop(unsafe { Box::from_raw(handle) }));
 }
 

@@ -245,3 +245,83 @@ fn messages_name_the_fmi3_functions() {
     );
     let _ = GAIN;
 }
+
+/// The test model under another identifier: a second FMU in the same process.
+#[derive(Clone, serde::Serialize, serde::Deserialize)]
+struct Other(Integrator);
+
+impl crate::Model for Other {
+    const MODEL_IDENTIFIER: &'static str = "Other";
+    type Config = ();
+    fn configure(_: Option<&std::path::Path>) -> Result<(), crate::ModelError> {
+        Ok(())
+    }
+    fn interface(config: &()) -> crate::Interface {
+        Integrator::interface(config)
+    }
+    fn new(config: &()) -> Self {
+        Other(Integrator::new(config))
+    }
+    fn initialize(&mut self, values: &mut crate::Values, t: f64) -> Result<(), crate::ModelError> {
+        self.0.initialize(values, t)
+    }
+    fn calculate(&mut self, values: &mut crate::Values) -> Result<(), crate::ModelError> {
+        self.0.calculate(values)
+    }
+    fn do_step(
+        &mut self,
+        t: f64,
+        h: f64,
+        values: &mut crate::Values,
+    ) -> Result<(), crate::ModelError> {
+        self.0.do_step(t, h, values)
+    }
+}
+
+static LOGGED: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
+
+unsafe extern "C" fn collect(
+    _: *mut std::ffi::c_void,
+    _: i32,
+    _: *const std::ffi::c_char,
+    message: *const std::ffi::c_char,
+) {
+    let text = unsafe { std::ffi::CStr::from_ptr(message) }
+        .to_string_lossy()
+        .into_owned();
+    LOGGED.lock().unwrap().push(text);
+}
+
+#[test]
+fn another_models_instance_is_refused_through_its_own_logger() {
+    let token = CString::new(super::layout_and_token::<Other>(&()).unwrap().1).unwrap();
+    unsafe {
+        let c = instantiate::<Other>(
+            c"o".as_ptr(),
+            token.as_ptr(),
+            std::ptr::null(),
+            false,
+            false,
+            false,
+            false,
+            std::ptr::null(),
+            0,
+            std::ptr::null_mut(),
+            Some(collect),
+        );
+        assert!(!c.is_null());
+        assert_eq!(reset::<M>(c), 3);
+        free_instance::<M>(c);
+        assert_eq!(
+            reset::<Other>(c),
+            0,
+            "not freed by the other model's fmi3FreeInstance"
+        );
+        free_instance::<Other>(c);
+    }
+    let logged = LOGGED.lock().unwrap().join("\n");
+    assert!(
+        logged.contains("fmi3Reset: the instance is an instance of `Other`"),
+        "{logged}"
+    );
+}
