@@ -412,5 +412,24 @@ macro_rules! allocation_test {
                 "bytes still allocated after 20 life cycles"
             );
         }
+
+        /// The same through the FMI 3.0 functions of the same library.
+        #[test]
+        fn an_fmi3_communication_step_allocates_nothing() {
+            assert_eq!(
+                $crate::fmi3::testing::allocations_per_1000_steps::<$model>(),
+                0,
+                "allocations in 1000 FMI 3.0 steps"
+            );
+        }
+
+        #[test]
+        fn fmi3_life_cycles_leave_nothing_allocated() {
+            assert_eq!(
+                $crate::fmi3::testing::live_bytes_after_life_cycles::<$model>(20),
+                0,
+                "bytes still allocated after 20 FMI 3.0 life cycles"
+            );
+        }
     };
 }

@@ -17,6 +17,7 @@
 mod export;
 pub mod ffi;
 pub mod fsm;
+pub mod testing;
 
 use std::path::Path;
 
