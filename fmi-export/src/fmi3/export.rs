@@ -518,7 +518,7 @@ macro_rules! export_fmi3 {
                 unsafe { ffi::unsupported::<M>(c, "fmi3EvaluateDiscreteStates", fsm::DISCRETE_STATES, "this FMU has no event mode (hasEventMode=\"false\")") }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi3UpdateDiscreteStates(c: Fmi3Instance, _a: *mut Fmi3Boolean, _b: *mut Fmi3Boolean, _c: *mut Fmi3Boolean, _d: *mut Fmi3Boolean, _e: *mut Fmi3Boolean, _f: *mut f64) -> Fmi3Status {
+            pub unsafe extern "C" fn fmi3UpdateDiscreteStates(c: Fmi3Instance, _a: *mut Fmi3Boolean, _b: *mut Fmi3Boolean, _cs: *mut Fmi3Boolean, _d: *mut Fmi3Boolean, _e: *mut Fmi3Boolean, _f: *mut f64) -> Fmi3Status {
                 unsafe { ffi::unsupported::<M>(c, "fmi3UpdateDiscreteStates", fsm::DISCRETE_STATES, "this FMU has no event mode (hasEventMode=\"false\")") }
             }
             #[unsafe(no_mangle)]
@@ -546,7 +546,7 @@ macro_rules! export_fmi3 {
                 unsafe { ffi::unsupported::<M>(c, "fmi3GetIntervalDecimal", fsm::CLOCKS, "this FMU has no clocks") }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi3GetIntervalFraction(c: Fmi3Instance, _vr: Vr, _nvr: usize, _c: *mut u64, _r: *mut u64, _q: *mut i32) -> Fmi3Status {
+            pub unsafe extern "C" fn fmi3GetIntervalFraction(c: Fmi3Instance, _vr: Vr, _nvr: usize, _cs: *mut u64, _r: *mut u64, _q: *mut i32) -> Fmi3Status {
                 unsafe { ffi::unsupported::<M>(c, "fmi3GetIntervalFraction", fsm::CLOCKS, "this FMU has no clocks") }
             }
             #[unsafe(no_mangle)]
@@ -554,7 +554,7 @@ macro_rules! export_fmi3 {
                 unsafe { ffi::unsupported::<M>(c, "fmi3GetShiftDecimal", fsm::CLOCKS, "this FMU has no clocks") }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi3GetShiftFraction(c: Fmi3Instance, _vr: Vr, _nvr: usize, _c: *mut u64, _r: *mut u64) -> Fmi3Status {
+            pub unsafe extern "C" fn fmi3GetShiftFraction(c: Fmi3Instance, _vr: Vr, _nvr: usize, _cs: *mut u64, _r: *mut u64) -> Fmi3Status {
                 unsafe { ffi::unsupported::<M>(c, "fmi3GetShiftFraction", fsm::CLOCKS, "this FMU has no clocks") }
             }
             #[unsafe(no_mangle)]
@@ -562,7 +562,7 @@ macro_rules! export_fmi3 {
                 unsafe { ffi::unsupported::<M>(c, "fmi3SetIntervalDecimal", fsm::CLOCKS, "this FMU has no clocks") }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi3SetIntervalFraction(c: Fmi3Instance, _vr: Vr, _nvr: usize, _c: *const u64, _r: *const u64) -> Fmi3Status {
+            pub unsafe extern "C" fn fmi3SetIntervalFraction(c: Fmi3Instance, _vr: Vr, _nvr: usize, _cs: *const u64, _r: *const u64) -> Fmi3Status {
                 unsafe { ffi::unsupported::<M>(c, "fmi3SetIntervalFraction", fsm::CLOCKS, "this FMU has no clocks") }
             }
             #[unsafe(no_mangle)]
@@ -570,7 +570,7 @@ macro_rules! export_fmi3 {
                 unsafe { ffi::unsupported::<M>(c, "fmi3SetShiftDecimal", fsm::CLOCKS, "this FMU has no clocks") }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi3SetShiftFraction(c: Fmi3Instance, _vr: Vr, _nvr: usize, _c: *const u64, _r: *const u64) -> Fmi3Status {
+            pub unsafe extern "C" fn fmi3SetShiftFraction(c: Fmi3Instance, _vr: Vr, _nvr: usize, _cs: *const u64, _r: *const u64) -> Fmi3Status {
                 unsafe { ffi::unsupported::<M>(c, "fmi3SetShiftFraction", fsm::CLOCKS, "this FMU has no clocks") }
             }
             #[unsafe(no_mangle)]
