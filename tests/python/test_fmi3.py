@@ -448,3 +448,23 @@ def test_fmu_state_replays_bit_identically_and_reset_restarts(model):
         assert f.slave.getFloat64([0], 1) == [0.0]
     finally:
         f.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# the call-sequence fuzzer over the FMI 3.0 entry points
+# ---------------------------------------------------------------------------------------------
+
+
+@_present(*MODELS)
+def test_a_short_fmi3_fuzzing_run_finds_nothing(tmp_path):
+    """About 20 s of random FMI 3.0 call sequences (tests/python/fmi3_fuzz.py) on the four FMUs in
+    one process: no crash, hang, panic, bad status, non-finite value with fmi3OK or stderr output."""
+    import os
+
+    import fmi3_fuzz
+
+    folders = [fmi3_fuzz.extract(FMI3[m], tmp_path / m) for m in MODELS]
+    stats = fmi3_fuzz.fuzz(folders, float(os.environ.get("FJR_FUZZ_SECONDS", "20")), seed=3)
+    assert stats["sequences"] > 0 and stats["calls"] > 1000, stats
+    found = {k: stats[k] for k in ("crashes", "hangs", "nonfinite_ok", "panic", "bad_status", "stderr")}
+    assert not any(found.values()) and not stats["findings"], stats
