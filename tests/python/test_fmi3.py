@@ -468,3 +468,42 @@ def test_a_short_fmi3_fuzzing_run_finds_nothing(tmp_path):
     assert stats["sequences"] > 0 and stats["calls"] > 1000, stats
     found = {k: stats[k] for k in ("crashes", "hangs", "nonfinite_ok", "panic", "bad_status", "stderr")}
     assert not any(found.values()) and not stats["findings"], stats
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_an_fmu_state_of_the_fmi2_fmu_restores_in_the_fmi3_fmu(model):
+    """The two standards share the instance core and its versioned state format: a state
+    serialized by <Name>.fmu after 20 steps, restored in <Name>-fmi3.fmu, continues bit for bit as
+    the FMI 2.0 instance does."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    fmi2_path = FMU_DIR / f"{model}.fmu"
+    if not (fmi2_path.is_file() and FMI3[model].is_file()):
+        pytest.skip("FMUs missing")
+    md2 = read_model_description(str(fmi2_path))
+    d2 = extract(str(fmi2_path))
+    f3 = _running(model)
+    try:
+        s2 = FMU2Slave(guid=md2.guid, unzipDirectory=d2, modelIdentifier=model, instanceName="x")
+        s2.instantiate()
+        s2.setupExperiment(startTime=0.0, stopTime=10.0)
+        s2.enterInitializationMode()
+        s2.exitInitializationMode()
+        for k in range(20):
+            s2.doStep(k * 1e-3, 1e-3)
+        data = s2.serializeFMUstate(s2.getFMUstate())
+        f3.slave.setFMUState(f3.slave.deserializeFMUState(data))
+        for k in range(20, 30):
+            s2.doStep(k * 1e-3, 1e-3)
+            f3.slave.doStep(k * 1e-3, 1e-3)
+        names = [n for n in f3.element_names("output")]
+        out2 = s2.getReal([next(v for v in md2.modelVariables if v.name == n).valueReference for n in names])
+        out3 = Io(f3, names).get()
+        assert [x.hex() for x in out2] == [float(x).hex() for x in out3]
+        assert math.isclose(f3.slave.getFloat64([0], 1)[0], 0.03)
+        s2.terminate()
+        s2.freeInstance()
+    finally:
+        f3.close()
+        shutil.rmtree(d2, ignore_errors=True)
