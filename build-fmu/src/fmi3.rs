@@ -42,8 +42,39 @@ pub fn file_name(model_identifier: &str) -> String {
     format!("{model_identifier}-fmi3.fmu")
 }
 
-/// Packages `fmu` as an FMI 3.0 co-simulation FMU in `out`; returns its path.
-pub fn package(fmu: &Fmu, robot_toml: &str, target: &Path, out: &Path) -> Result<PathBuf, Failure> {
+/// The FMI 3.0 platform tuple (FMI 3.0 §2.5.1.1, `<arch>-<os>`) of an FMI 2.0 binaries folder.
+pub fn platform_folder(fmi2_folder: &str) -> Option<&'static str> {
+    match fmi2_folder {
+        "linux64" => Some("x86_64-linux"),
+        "win64" => Some("x86_64-windows"),
+        "darwin64" => Some("x86_64-darwin"),
+        "aarch64-darwin" => Some("aarch64-darwin"),
+        _ => None,
+    }
+}
+
+/// The binary of the host build: `(built library, entry in the FMU)`.
+pub fn host_binary(fmu: &Fmu, target: &Path) -> (PathBuf, String) {
+    let library = target
+        .join("release")
+        .join(format!("lib{}.so", fmu.crate_name.replace('-', "_")));
+    let folder = platform_folder("linux64").expect("linux64 has a tuple");
+    (
+        library,
+        format!("binaries/{folder}/{}.so", fmu.model_identifier),
+    )
+}
+
+/// Packages `fmu` as an FMI 3.0 co-simulation FMU in `out`, with `binaries` (built library, entry
+/// name under `binaries/<platform tuple>/`, the same libraries as the FMI 2.0 FMU); returns its
+/// path.
+pub fn package(
+    fmu: &Fmu,
+    robot_toml: &str,
+    target: &Path,
+    out: &Path,
+    binaries: &[(PathBuf, String)],
+) -> Result<PathBuf, Failure> {
     let release = target.join("release");
     let stage = target.join("fmu-stage").join(format!(
         "{}-fmi3-{}",
@@ -75,7 +106,6 @@ pub fn package(fmu: &Fmu, robot_toml: &str, target: &Path, out: &Path) -> Result
         });
     }
 
-    let library = release.join(format!("lib{}.so", fmu.crate_name.replace('-', "_")));
     let fmu_path = out.join(file_name(fmu.model_identifier));
     let partial = out.join(format!(
         ".{}.{}",
@@ -94,14 +124,15 @@ pub fn package(fmu: &Fmu, robot_toml: &str, target: &Path, out: &Path) -> Result
         options,
         &fmu_path,
     )?;
-    // FMI 3.0 platform tuple (§2.5.1.1): architecture-os.
-    add_file(
-        &mut zip,
-        &library,
-        &format!("binaries/x86_64-linux/{}.so", fmu.model_identifier),
-        options.unix_permissions(0o755),
-        &fmu_path,
-    )?;
+    for (library, entry) in binaries {
+        add_file(
+            &mut zip,
+            library,
+            entry,
+            options.unix_permissions(0o755),
+            &fmu_path,
+        )?;
+    }
     add_folder(&mut zip, &resources, "resources", options, &fmu_path)?;
     let documentation = stage.join("documentation");
     if documentation.is_dir() {

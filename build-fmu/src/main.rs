@@ -381,7 +381,8 @@ fn run(args: Args) -> Result<(), Failure> {
     let mut built: Vec<(&str, Packaged)> = Vec::new();
     for fmu in selected {
         if args.fmi.fmi3() {
-            let path = fmi3::package(fmu, &robot_toml, &target, &out)?;
+            let binaries = [fmi3::host_binary(fmu, &target)];
+            let path = fmi3::package(fmu, &robot_toml, &target, &out, &binaries)?;
             println!("{}", path.display());
         }
         if !args.fmi.fmi2() {
