@@ -601,7 +601,8 @@ def problems(stats) -> int:
 
 
 def extracted_dirs(fmu_dir: Path, into: Path) -> list[Path]:
-    fmus = sorted(Path(fmu_dir).glob("*.fmu"))
+    # <Name>-fmi3.fmu are FMI 3.0 (tests/python/fmi3_fuzz.py fuzzes those).
+    fmus = sorted(p for p in Path(fmu_dir).glob("*.fmu") if not p.stem.endswith("-fmi3"))
     if not fmus:
         raise SystemExit(f"no .fmu files in {fmu_dir} (build them: cargo run --release -p build-fmu -- --out target/fmu)")
     return [fh.extract(f, into / f.stem) for f in fmus]
