@@ -18,6 +18,7 @@
 //! them.
 #![forbid(unsafe_code)]
 
+mod fmi3;
 mod interface;
 mod platform;
 mod ssp;
@@ -100,6 +101,9 @@ struct Args {
     /// whose toolchain is present (`scripts/setup-cross.sh` installs them), naming the missing.
     #[arg(long, value_name = "LIST")]
     platforms: Option<String>,
+    /// Which standards to package: 2 (`Plant.fmu`), 3 (`Plant-fmi3.fmu`) or both.
+    #[arg(long, value_enum, default_value = "both")]
+    fmi: fmi3::Standards,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -718,6 +722,28 @@ fn run(args: Args) -> Result<(), Failure> {
     fs::create_dir_all(&out).map_err(io(&out))?;
     let mut built: Vec<(&str, Packaged)> = Vec::new();
     for fmu in selected {
+        if args.fmi.fmi3() {
+            // The same libraries as the FMI 2.0 FMU, under FMI 3.0's platform tuples.
+            let binaries: Vec<(PathBuf, String)> = platforms
+                .iter()
+                .map(|&platform| {
+                    let tuple = fmi3::platform_folder(platform.folder())
+                        .expect("every platform has an FMI 3.0 tuple");
+                    (
+                        built_library(&target, platform, fmu.crate_name),
+                        format!(
+                            "binaries/{tuple}/{}",
+                            platform.library_file(fmu.model_identifier)
+                        ),
+                    )
+                })
+                .collect();
+            let path = fmi3::package(fmu, &robot_toml, &target, &out, &binaries)?;
+            println!("{}", path.display());
+        }
+        if !args.fmi.fmi2() {
+            continue;
+        }
         let packaged = package(fmu, &robot_toml, &target, &out, &platforms)?;
         println!("{}", packaged.path.display());
         built.push((fmu.model_identifier, packaged));

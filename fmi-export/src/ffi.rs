@@ -184,7 +184,7 @@ fn quiet_panics() {
 }
 
 /// Runs `body` with panics caught and kept off stderr; `Err` holds the panic's message.
-fn guarded<T>(body: impl FnOnce() -> T) -> Result<T, String> {
+pub(crate) fn guarded<T>(body: impl FnOnce() -> T) -> Result<T, String> {
     quiet_panics();
     let outer = IN_FMI_CALL.with(|f| f.replace(true));
     let result = catch_unwind(AssertUnwindSafe(body));
@@ -1091,7 +1091,8 @@ pub unsafe fn get_string_status<M: Model>(
     }
 }
 
-/// Exports every `fmi2*` function of the FMI 2.0 co-simulation interface for a model type.
+/// Exports every `fmi2*` function of the FMI 2.0 co-simulation interface for a model type, and
+/// every `fmi3*` function of FMI 3.0 ([`export_fmi3!`](crate::export_fmi3)).
 ///
 /// ```ignore
 /// fmi_export::export_fmu!(crate::Trajectory);
@@ -1392,6 +1393,8 @@ macro_rules! export_fmu {
                 unsafe { ffi::get_string_status::<M>(c, kind, value) }
             }
         }
+        // The same model under FMI 3.0: one library carries both function sets.
+        $crate::export_fmi3!($model);
     };
 }
 
