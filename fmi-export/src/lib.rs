@@ -14,6 +14,7 @@ mod built;
 pub mod describe;
 mod error;
 pub mod ffi;
+pub mod fmi3;
 pub mod fsm;
 mod instance;
 mod model;
@@ -23,6 +24,10 @@ pub mod snapshot;
 mod test_model;
 pub mod testing;
 mod values;
+
+#[cfg(test)]
+#[global_allocator]
+static COUNTING: testing::CountingAllocator = testing::CountingAllocator;
 
 pub use built::{Built, Rebuild};
 pub use error::ModelError;

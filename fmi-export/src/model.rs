@@ -45,6 +45,22 @@ pub trait Model: Clone + Serialize + DeserializeOwned + 'static {
     /// the outputs at `time + step`.
     fn do_step(&mut self, time: f64, step: f64, values: &mut Values) -> Result<(), ModelError>;
 
+    /// Checks a model state restored from an FMU state (`fmi2SetFMUstate`,
+    /// `fmi2DeSerializeFMUstate`) before it is used, by the rules the setters and
+    /// [`Model::initialize`] apply: sizes that fit the variables, finite numbers, settings within
+    /// their declared ranges, agreement with the instance's configuration and with the parameter
+    /// values in `values`. The layer has already checked `values` themselves (finite, within the
+    /// declared ranges) and that initialization accepts them. `initialized`: the state is from
+    /// after `fmi2ExitInitializationMode`.
+    fn check_restored(
+        &self,
+        _config: &Self::Config,
+        _values: &Values,
+        _initialized: bool,
+    ) -> Result<(), ModelError> {
+        Ok(())
+    }
+
     /// Plain-text documentation for the FMU's `documentation/` folder.
     fn documentation(_config: &Self::Config) -> Option<String> {
         None
@@ -149,6 +165,7 @@ pub struct Variables {
     real_index: Vec<usize>,
     integer_index: Vec<usize>,
     boolean_index: Vec<usize>,
+    arrays: Vec<model_description::fmi3::ArrayDecl>,
 }
 
 /// How a Real variable is declared.
@@ -260,6 +277,12 @@ impl Variables {
     ) -> RealVector {
         assert!(len > 0, "the vector `{name}` has no elements");
         let first = RealRef(self.counts[0]);
+        self.arrays.push(model_description::fmi3::ArrayDecl {
+            name: name.into(),
+            description: description.replace("{i}", "i"),
+            first: self.list.len(),
+            dimensions: vec![len],
+        });
         for k in 0..len {
             let i = (k + 1).to_string();
             self.real_bounded(
@@ -286,6 +309,12 @@ impl Variables {
     ) -> RealVector {
         assert!(rows > 0 && cols > 0, "the matrix `{name}` has no elements");
         let first = RealRef(self.counts[0]);
+        self.arrays.push(model_description::fmi3::ArrayDecl {
+            name: name.into(),
+            description: description.replace("{i}", "i").replace("{j}", "j"),
+            first: self.list.len(),
+            dimensions: vec![rows, cols],
+        });
         for i in 1..=rows {
             for j in 1..=cols {
                 let text = description
@@ -433,6 +462,13 @@ impl Variables {
     /// All variables, in declaration order.
     pub fn list(&self) -> &[ScalarVariable] {
         &self.list
+    }
+
+    /// The vectors and matrices declared with [`real_vector`](Self::real_vector),
+    /// [`per_joint`](Self::per_joint) and [`real_matrix`](Self::real_matrix), which FMI 3.0
+    /// describes as array variables (FMI 2.0 as their scalar elements).
+    pub fn arrays(&self) -> &[model_description::fmi3::ArrayDecl] {
+        &self.arrays
     }
 
     pub(crate) fn real_variable(&self, vr: u32) -> Option<&ScalarVariable> {

@@ -68,6 +68,13 @@ impl Model for Integrator {
         Ok(())
     }
 
+    fn check_restored(&self, _: &(), _: &Values, _: bool) -> Result<(), crate::ModelError> {
+        if !self.x.is_finite() {
+            return Err(format!("the integrator state x is {}", self.x).into());
+        }
+        Ok(())
+    }
+
     fn do_step(&mut self, _: f64, step: f64, values: &mut Values) -> Result<(), crate::ModelError> {
         self.x += step * values.real(U);
         self.calculate(values)

@@ -272,12 +272,14 @@ def test_zip_layout(fmu):
 @pytest.mark.parametrize("fmu", fmu_params())
 def test_exported_symbols(fmu, extracted):
     so = H.binary_path(extracted[fmu], INFOS[fmu])
-    with record(fmu, "nm -D --defined-only: exactly the fmi2* CS functions") as r:
+    from fmi3_names import FMI3_FUNCTIONS
+
+    with record(fmu, "nm -D --defined-only: exactly the fmi2* CS and the fmi3* functions") as r:
         p = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True)
         assert p.returncode == 0, p.stderr
         symbols = {line.split()[-1].split("@")[0] for line in p.stdout.splitlines() if len(line.split()) >= 3}
-        foreign = sorted(s for s in symbols if not s.startswith("fmi2"))
-        missing = sorted(set(H.FMI2_CS_FUNCTIONS) - symbols)
+        foreign = sorted(s for s in symbols if not s.startswith("fmi2") and s not in FMI3_FUNCTIONS)
+        missing = sorted((set(H.FMI2_CS_FUNCTIONS) | set(FMI3_FUNCTIONS)) - symbols)
         unknown = sorted(s for s in symbols if s.startswith("fmi2") and s not in H.FMI2_CS_FUNCTIONS)
         assert not foreign, f"non-fmi2 symbols exported: {foreign}"
         assert not missing, f"missing FMI 2.0 CS functions: {missing}"
@@ -807,15 +809,17 @@ def test_two_instances_are_independent(fmu, extracted):
 
 
 @pytest.mark.parametrize("fmu", fmu_params())
-def test_instantiate_free_200_times(fmu, extracted):
-    with record(fmu, "instantiate/free 200 times") as r:
-        res = child(extracted, fmu, "churn", n=200)
-        assert res["count"] == 200
+def test_instantiate_free_600_times(fmu, extracted):
+    # Normal growth is about 12 kB over the 580 measured cycles; an FMU state left to
+    # fmi2FreeInstance and not freed there (a quarter of the cycles) grows it by about 600 kB.
+    with record(fmu, "instantiate/free 600 times") as r:
+        res = child(extracted, fmu, "churn", n=600)
+        assert res["count"] == 600
         rss = res.get("rss_kb") or []
-        if len(rss) == 2 and None not in rss:
-            growth = rss[1] - rss[0]
-            assert growth < 32 * 1024, f"resident memory grew by {growth} kB over 180 cycles"
-            r.detail = f"RSS growth {growth} kB over 180 cycles"
+        assert len(rss) == 2 and None not in rss, f"resident memory could not be measured: {rss}"
+        growth = rss[1] - rss[0]
+        assert growth < 256, f"resident memory grew by {growth} kB over 580 cycles"
+        r.detail = f"RSS growth {growth} kB over 580 cycles"
 
 
 @pytest.mark.parametrize("fmu", fmu_params())
