@@ -490,6 +490,7 @@ mod tests {
                 max: None,
             },
             depends_on: vec![],
+            initial_depends_on: None,
         }
     }
 
@@ -508,6 +509,8 @@ mod tests {
             description: "test & <check>".into(),
             author: "a".into(),
             version: "1".into(),
+            copyright: "c".into(),
+            license: "MIT".into(),
             generation_tool: "g".into(),
             co_simulation: CoSimulation {
                 model_identifier: "T".into(),
