@@ -38,8 +38,9 @@ def test_a_copied_checkout_packages_its_own_code(tmp_path):
             shutil.copy2(source, copy / name)
     layer = copy / "fmi-export" / "src" / "lib.rs"
     text = layer.read_text()
-    assert 'author: "fjr-fmi project".into()' in text
-    layer.write_text(text.replace('author: "fjr-fmi project".into()', f'author: "{MARK}".into()'))
+    author = """author: env!("CARGO_PKG_AUTHORS").replace(':', ", "),"""
+    assert author in text
+    layer.write_text(text.replace(author, f'author: "{MARK}".into(),'))
     target = copy / "target" / "release"
     target.mkdir(parents=True)
     for part in ("deps", "build", ".fingerprint"):

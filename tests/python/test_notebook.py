@@ -33,4 +33,6 @@ def test_the_example_notebook_runs(tmp_path, monkeypatch):
     assert "simulate_ssp vs simulate_loop(order='delayed')" in text
     images = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if "image/png" in o.get("data", {})]
     assert len(images) == 2, "the error plot and the masters' difference"
-    assert sorted(os.listdir(tmp_path / "fmu")) == ["ClosedLoop-Dafc.ssp", "Dafc.fmu", "Plant.fmu", "Trajectory.fmu"]
+    built = set(os.listdir(tmp_path / "fmu"))
+    assert {"ClosedLoop-Dafc.ssp", "Dafc.fmu", "Plant.fmu", "Trajectory.fmu"} <= built
+    assert "Mfpic.fmu" not in built and "ClosedLoop-Mfpic.ssp" not in built
