@@ -263,6 +263,9 @@ fn write_variable(out: &mut String, description: &ModelDescription, variable: &V
         Kind::Real { unit, min, max, .. } => {
             if let Some(unit) = unit {
                 attribute(out, "unit", unit);
+                if let Some(display) = crate::display_unit(unit) {
+                    attribute(out, "displayUnit", &display.name);
+                }
             }
             if let Some(min) = min {
                 attribute(out, "min", &number(*min));
@@ -388,7 +391,14 @@ pub fn write(
                 let _ = write!(out, " {symbol}=\"{exponent}\"");
             }
         }
-        out.push_str("/>\n    </Unit>\n");
+        out.push_str("/>\n");
+        if let Some(display) = crate::display_unit(name) {
+            out.push_str("      <DisplayUnit");
+            attribute(&mut out, "name", &display.name);
+            attribute(&mut out, "factor", &number(display.factor));
+            out.push_str("/>\n");
+        }
+        out.push_str("    </Unit>\n");
     }
     out.push_str("  </UnitDefinitions>\n  <LogCategories>\n");
     for category in &description.log_categories {
@@ -490,6 +500,7 @@ mod tests {
                 max: None,
             },
             depends_on: vec![],
+            initial_depends_on: None,
         }
     }
 
@@ -559,6 +570,27 @@ mod tests {
         assert!(xml.contains("<InitialUnknown valueReference=\"3\"/>"));
         assert!(xml.contains("description=\"test &amp; &lt;check&gt;\""));
         assert!(xml.contains("causality=\"independent\""));
+    }
+
+    #[test]
+    fn angles_are_displayed_in_degrees() {
+        let (md, arrays) = description();
+        let xml = to_xml(&md, &arrays).unwrap();
+        assert!(
+            xml.contains(
+                "<Unit name=\"rad\">\n      <BaseUnit rad=\"1\"/>\n      \
+                 <DisplayUnit name=\"deg\" factor=\"57.29577951308232\"/>\n    </Unit>"
+            ),
+            "{xml}"
+        );
+        assert!(
+            xml.contains(
+                "name=\"y[1]\" valueReference=\"2\" description=\"y[1] [eq. 1]\" \
+                 causality=\"output\" variability=\"continuous\" unit=\"rad\" displayUnit=\"deg\""
+            ),
+            "{xml}"
+        );
+        assert_eq!(xml.matches("displayUnit=").count(), 1, "{xml}");
     }
 
     #[test]

@@ -4,7 +4,8 @@
 //! its binary uses; this crate derives everything an importer checks from that one table:
 //! - `ModelStructure` (`Outputs` with their direct dependencies, `InitialUnknowns`) is derived from
 //!   the variables' causality, initial and `depends_on`, never written by hand;
-//! - `UnitDefinitions` come from the units the variables use (each mapped to SI base units);
+//! - `UnitDefinitions` come from the units the variables use (each mapped to SI base units, angles
+//!   with a `deg` display unit that each angle-valued variable names as its `displayUnit`);
 //! - the GUID is a UUID v5 of the description's own content, so a changed interface changes it.
 //!
 //! The XML itself is written by quick-xml's serde serializer from the types in [`xml`].
@@ -14,7 +15,7 @@ pub mod fmi3;
 mod units;
 pub mod xml;
 
-pub use units::{BaseUnit, base_unit};
+pub use units::{BaseUnit, DisplayUnit, base_unit, display_unit};
 
 /// Errors in a description that would give an invalid `modelDescription.xml`.
 #[non_exhaustive]

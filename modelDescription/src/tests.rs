@@ -196,6 +196,37 @@ fn units_are_declared_and_text_is_escaped() {
 }
 
 #[test]
+fn angles_are_displayed_in_degrees() {
+    let xml = example().to_xml().unwrap();
+    let parsed = xml::parse(&xml).unwrap();
+    let units = parsed.unit_definitions.unwrap().units;
+    let rad = units.iter().find(|u| u.name == "rad").unwrap();
+    let display = rad.display_unit.as_ref().unwrap();
+    assert_eq!(display.name, "deg");
+    assert_eq!(
+        display.factor.parse::<f64>().unwrap(),
+        180.0 / std::f64::consts::PI
+    );
+    let xml::KindXml::Real(angle) = &parsed.model_variables.variables[0].kind else {
+        panic!("variable 0 is a Real");
+    };
+    assert_eq!(angle.unit.as_deref(), Some("rad"));
+    assert_eq!(angle.display_unit.as_deref(), Some("deg"));
+    // A unit other than an angle has no display unit, on the unit or on the variable.
+    let mut description = example();
+    for variable in &mut description.variables {
+        if let Kind::Real { unit, .. } = &mut variable.kind {
+            *unit = Some("N.m/rad".into());
+        }
+    }
+    let xml = description.to_xml().unwrap();
+    assert!(
+        !xml.contains("DisplayUnit") && !xml.contains("displayUnit"),
+        "{xml}"
+    );
+}
+
+#[test]
 fn unknown_units_are_rejected() {
     let mut description = example();
     description.variables[0].kind = Kind::Real {

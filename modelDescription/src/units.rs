@@ -3,6 +3,10 @@
 //! A unit name is a product of symbols joined by `.`, with an optional `/` and a denominator of the
 //! same form; a symbol may carry an integer exponent (`kg.m2`, `m/s2`, `N.m.s/rad`). `1` is the
 //! dimensionless unit.
+//!
+//! A unit whose numerator is `rad` (an angle, an angular velocity or acceleration) also gets a
+//! display unit in degrees (`deg`, `deg/s`, `deg/s2`), so a tool shows joint angles as a user reads
+//! them; the values the FMU exchanges stay in radians.
 
 /// Exponents of the SI base units (and `rad`, which FMI lists as a base unit of its own).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -111,6 +115,29 @@ pub fn base_unit(name: &str) -> Option<BaseUnit> {
     }
 }
 
+/// A `DisplayUnit` of a unit (FMI 2.0 §2.2.2, FMI 3.0 §2.4.3): value in the display unit =
+/// `factor` × value in the unit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DisplayUnit {
+    pub name: String,
+    pub factor: f64,
+}
+
+/// Degrees per radian.
+const DEGREES_PER_RADIAN: f64 = 180.0 / std::f64::consts::PI;
+
+/// The display unit of a unit name, or `None` where the unit is shown as it is: a unit whose
+/// numerator is `rad` is shown in degrees (`rad` → `deg`, `rad/s` → `deg/s`, `rad/s2` → `deg/s2`).
+/// `None` as well for a name that is not a unit.
+pub fn display_unit(name: &str) -> Option<DisplayUnit> {
+    base_unit(name)?;
+    let rest = name.strip_prefix("rad")?;
+    (rest.is_empty() || rest.starts_with('/')).then(|| DisplayUnit {
+        name: format!("deg{rest}"),
+        factor: DEGREES_PER_RADIAN,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -129,6 +156,32 @@ mod tests {
             Some(BaseUnit::new(1, 2, -3, 0, -1))
         );
         assert_eq!(base_unit("N/(m.s)"), Some(BaseUnit::new(1, 0, -3, 0, 0)));
+    }
+
+    #[test]
+    fn angles_and_their_rates_are_shown_in_degrees() {
+        let deg = |name: &str| {
+            Some(DisplayUnit {
+                name: name.into(),
+                factor: 57.29577951308232,
+            })
+        };
+        assert_eq!(display_unit("rad"), deg("deg"));
+        assert_eq!(display_unit("rad/s"), deg("deg/s"));
+        assert_eq!(display_unit("rad/s2"), deg("deg/s2"));
+        // Per radian is not an angle; `rad2` is not a rate of an angle; nor are other units.
+        for name in [
+            "N.m/rad",
+            "N.m.s/rad",
+            "rad2",
+            "m",
+            "1",
+            "rad.s",
+            "rad/",
+            "radx",
+        ] {
+            assert_eq!(display_unit(name), None, "{name}");
+        }
     }
 
     #[test]

@@ -80,6 +80,17 @@ pub struct UnitXml {
     pub name: String,
     #[serde(rename = "BaseUnit", skip_serializing_if = "Option::is_none")]
     pub base_unit: Option<BaseUnitXml>,
+    #[serde(rename = "DisplayUnit", skip_serializing_if = "Option::is_none")]
+    pub display_unit: Option<DisplayUnitXml>,
+}
+
+/// `value in the display unit = factor * value in the unit`.
+#[derive(Debug, Serialize, Deserialize)]
+pub struct DisplayUnitXml {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "@factor")]
+    pub factor: String,
 }
 
 /// Exponents, each omitted where zero.
@@ -165,6 +176,8 @@ pub enum KindXml {
 pub struct RealXml {
     #[serde(rename = "@unit", skip_serializing_if = "Option::is_none")]
     pub unit: Option<String>,
+    #[serde(rename = "@displayUnit", skip_serializing_if = "Option::is_none")]
+    pub display_unit: Option<String>,
     #[serde(rename = "@min", skip_serializing_if = "Option::is_none")]
     pub min: Option<String>,
     #[serde(rename = "@max", skip_serializing_if = "Option::is_none")]
@@ -285,6 +298,10 @@ fn unit_definitions(description: &ModelDescription) -> Option<UnitDefinitions> {
                     cd: nonzero(base.cd),
                     rad: nonzero(base.rad),
                 }),
+                display_unit: crate::display_unit(name).map(|d| DisplayUnitXml {
+                    name: d.name,
+                    factor: number(d.factor),
+                }),
             }
         })
         .collect();
@@ -389,6 +406,10 @@ pub fn to_xml_types(description: &ModelDescription, guid: &str) -> FmiModelDescr
                             max,
                         } => KindXml::Real(RealXml {
                             unit: unit.clone(),
+                            display_unit: unit
+                                .as_deref()
+                                .and_then(crate::display_unit)
+                                .map(|d| d.name),
                             min: min.map(number),
                             max: max.map(number),
                             start: start.map(number),
