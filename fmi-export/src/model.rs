@@ -199,7 +199,9 @@ impl Variables {
         vr
     }
 
-    /// A Real variable with a unit (`None`: dimensionless without declared unit).
+    /// A Real variable with a unit (`None`: dimensionless without declared unit). An angle
+    /// (`rad`, `rad/s`, `rad/s2`) is shown to a tool's user in degrees: the model description gives
+    /// it the display unit `deg` (`deg/s`, `deg/s2`) from the unit alone.
     pub fn real(
         &mut self,
         name: &str,
@@ -581,6 +583,35 @@ mod tests {
             r#"<Unknown index="7" dependencies=""/>"#,
         ] {
             assert!(xml.contains(unknown), "{unknown} missing in {xml}");
+        }
+    }
+
+    #[test]
+    fn angles_declared_in_radians_are_displayed_in_degrees() {
+        let mut v = Variables::new();
+        v.per_joint(
+            "q",
+            &["rad", "m"],
+            Some,
+            |_| Role::Output,
+            "position of joint {i}",
+        );
+        v.real("w", Some("rad/s"), Role::Input(0.0), "an angular velocity");
+        v.real("k", Some("N.m/rad"), Role::Parameter(1.0), "a stiffness");
+        let description = model_description::ModelDescription {
+            variables: v.list().to_vec(),
+            ..crate::model_description::<crate::test_model::Integrator>(&())
+        };
+        let xml = description.to_xml().unwrap();
+        for expected in [
+            r#"<Real unit="rad" displayUnit="deg"/>"#,
+            r#"<Real unit="m"/>"#,
+            r#"<Real unit="rad/s" displayUnit="deg/s" start="0"/>"#,
+            r#"<Real unit="N.m/rad" start="1"/>"#,
+            r#"<DisplayUnit name="deg" factor="57.29577951308232"/>"#,
+            r#"<DisplayUnit name="deg/s" factor="57.29577951308232"/>"#,
+        ] {
+            assert!(xml.contains(expected), "{expected} missing in {xml}");
         }
     }
 
