@@ -11,9 +11,11 @@ cd "$root"
 scripts/setup.sh test
 echo "== Rust tests"
 cargo test --workspace --release
-echo "== Rust tests for Windows, under wine"
-tests/wine/cargo-test-windows.sh
 echo "== Python tests"
 # The valgrind leak check (tests/python/test_fmi_valgrind.py) must run here, not be skipped.
 FJR_REQUIRE_VALGRIND=1 FJR_REQUIRE_FMUS=1 FJR_EXPECT_PLATFORMS=linux64,win64,darwin64,aarch64-darwin \
     FJR_FMU_DIR="${FJR_FMU_DIR:-$root/target/fmu}" .venv/bin/python -m pytest -q "$@"
+# After the Python tests: cargo test for Windows rebuilds the win64 libraries without build-fmu's
+# strip flags, and the Python tests check the packaged ones byte for byte against target/.
+echo "== Rust tests for Windows, under wine"
+tests/wine/cargo-test-windows.sh

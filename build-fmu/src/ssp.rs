@@ -3,7 +3,7 @@
 //! package (a zip with the `.ssd` at the root and the FMUs under `resources/`).
 //!
 //! Connections by name, exactly as the Python masters wire the loop (python/fjrobot/wiring.py,
-//! SPEC §7):
+//! docs/MODEL.md §7):
 //!
 //! ```text
 //! controller input X  <- trajectory output X if the trajectory has one, else plant output X

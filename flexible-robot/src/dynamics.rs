@@ -2,14 +2,14 @@
 //! [`Robot`] (constants) and a [`Workspace`] (every buffer they write).
 //!
 //! They give the terms of the link equation (1) of the paper,
-//! `D(q) q'' + C(q,q') q' + g(q) = τ`, with τ = K (r θm − q) in the plant (SPEC §1):
+//! `D(q) q'' + C(q,q') q' + g(q) = τ`, with τ = K (r θm − q) in the plant (docs/MODEL.md §1):
 //!
 //! * [`rnea`]: inverse dynamics τ = D q'' + C q' + g (recursive Newton–Euler);
-//! * [`crba`]: D(q) (composite rigid-body algorithm); rotor inertia is NOT in D (SPEC §1);
+//! * [`crba`]: D(q) (composite rigid-body algorithm); rotor inertia is NOT in D (docs/MODEL.md §1);
 //! * [`nonlinear_effects`] = C q' + g, [`coriolis_vector`] = C q', [`gravity_vector`] = g;
 //! * [`forward_dynamics`]: q'' = D⁻¹(τ − C q' − g) by Cholesky in the workspace.
 //!
-//! Conventions (SPEC §1): standard DH `A_i = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i)`; joint i moves
+//! Conventions (docs/MODEL.md §1): standard DH `A_i = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i)`; joint i moves
 //! link i about/along z_{i−1}; link i's centre of mass and inertia (about the centre of mass)
 //! are given in frame i; gravity is a vector in frame 0. Nothing here allocates.
 
@@ -454,7 +454,7 @@ pub fn rnea<'a>(
 }
 
 /// The link inertia matrix D(q) of eq. (1) (composite rigid-body algorithm). Rotor inertia
-/// is not included (SPEC §1).
+/// is not included (docs/MODEL.md §1).
 pub fn crba<'a>(robot: &Robot, ws: &'a mut Workspace, q: &[f64]) -> &'a DMatrix<f64> {
     update_kinematics(robot, ws, q);
     crba_from_kinematics(robot, ws);
@@ -809,7 +809,7 @@ mod tests {
         let robot = Robot::scara();
         let mut ws = robot.workspace();
         let g = gravity_vector(&robot, &mut ws, &[0.3, -0.2, 0.1, 0.5]).clone();
-        // SPEC §1: z2 points down, so g3 = −(m3 + m4) 9.81 N; the other axes are vertical.
+        // docs/MODEL.md §1: z2 points down, so g3 = −(m3 + m4) 9.81 N; the other axes are vertical.
         assert_relative_eq!(g[2], -(2.35 + 0.38) * 9.81, epsilon = 1e-12);
         for i in [0, 1, 3] {
             assert!(g[i].abs() < 1e-12, "g[{i}] = {}", g[i]);

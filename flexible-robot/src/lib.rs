@@ -1,5 +1,5 @@
 //! Electrically driven flexible-joint serial robots, after "Decentralized Direct Adaptive
-//! Fuzzy Control for Flexible-Joint Robots" (eqs. (1)–(6)), with the conventions of SPEC.md §1.
+//! Fuzzy Control for Flexible-Joint Robots" (eqs. (1)–(6)), with the conventions of docs/MODEL.md §1.
 //!
 //! * [`RobotDescription`]: the TOML robot description (DH table, link inertias, motors),
 //!   validated with field-naming errors; [`RobotDescription::scara`] is the paper's robot.

@@ -1,4 +1,4 @@
-//! The 5n-state flexible-joint plant of eqs. (1)–(6) (SPEC §1).
+//! The 5n-state flexible-joint plant of eqs. (1)–(6) (docs/MODEL.md §1).
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -105,7 +105,7 @@ pub struct Linearization {
 /// buffers (allocated once in [`new`](Self::new)).
 ///
 /// Inputs v (motor voltages) and φ (voltage disturbances) are held constant over each
-/// [`advance`](Self::advance) (zero-order hold, SPEC §1).
+/// [`advance`](Self::advance) (zero-order hold, docs/MODEL.md §1).
 #[derive(Debug, Clone)]
 pub struct FlexibleJointPlant {
     robot: Robot,
@@ -228,7 +228,7 @@ fn plant_rhs(
 }
 
 impl FlexibleJointPlant {
-    /// A plant at t = 0 in the default initial state (everything zero, SPEC §1).
+    /// A plant at t = 0 in the default initial state (everything zero, docs/MODEL.md §1).
     pub fn new(robot: Robot, settings: IntegratorSettings) -> Result<Self, Error> {
         settings.validate()?;
         let n = robot.joint_count();
@@ -330,13 +330,13 @@ impl FlexibleJointPlant {
         Ok(())
     }
 
-    /// The default initial state of SPEC §1: everything zero.
+    /// The default initial state of docs/MODEL.md §1: everything zero.
     pub fn set_initial_state_at_rest(&mut self) {
         self.state.x.fill(0.0);
         self.ddq_valid = false;
     }
 
-    /// The static equilibrium at q0 (SPEC §1): q = q0, θm = (q0 + g(q0)/K)/r,
+    /// The static equilibrium at q0 (docs/MODEL.md §1): q = q0, θm = (q0 + g(q0)/K)/r,
     /// Ia = r g(q0)/Km, velocities zero. It stays at rest only under the
     /// [`holding_voltage`](Self::holding_voltage) (with φ = 0).
     pub fn set_initial_state_at_equilibrium(&mut self, q0: &[f64]) -> Result<(), Error> {
@@ -502,7 +502,7 @@ impl FlexibleJointPlant {
         &self.state.x.as_slice()[o..o + n]
     }
 
-    /// q: joint positions (rad or m), SPEC §7 `q[i]`.
+    /// q: joint positions (rad or m), docs/MODEL.md §7 `q[i]`.
     pub fn q(&self) -> &[f64] {
         self.block(StateBlock::Q)
     }
@@ -766,7 +766,7 @@ mod tests {
         );
     }
 
-    /// SPEC §1: ±4176j, ≈ −1350, flexible modes near 6.5, 16.6, 36.7 rad/s, at the rest
+    /// docs/MODEL.md §1: ±4176j, ≈ −1350, flexible modes near 6.5, 16.6, 36.7 rad/s, at the rest
     /// equilibrium at q = 0 (gravity on joint 3 is constant, so this is where to linearise).
     #[test]
     fn scara_linearisation_has_the_spec_eigenvalues() {
@@ -779,7 +779,7 @@ mod tests {
         let find = |pred: &dyn Fn(f64, f64) -> bool| {
             eigenvalues.iter().filter(|e| pred(e.re, e.im)).count()
         };
-        // Within ±0.5 % of the SPEC value, i.e. agreeing to its 3 significant figures.
+        // Within ±0.5 % of the value in docs/MODEL.md, i.e. agreeing to its 3 significant figures.
         let near = |value: f64, target: f64| (value - target).abs() < 0.005 * target;
         assert_eq!(
             find(&|re, im| near(im.abs(), 4176.0) && re.abs() < 1.0),
@@ -812,7 +812,7 @@ mod tests {
         let q0 = [0.3, -0.4, 0.05, 0.2];
         plant.set_initial_state_at_equilibrium(&q0).unwrap();
         let v = plant.holding_voltage(&q0).unwrap();
-        // SPEC §1: motor 3 pushes upwards, its current is negative.
+        // docs/MODEL.md §1: motor 3 pushes upwards, its current is negative.
         assert!(plant.armature_current()[2] < -1.0 && v[2] < 0.0);
         let x0 = plant.state().x.clone();
         assert!(plant.ddq().unwrap().iter().all(|a| a.abs() < 1e-9));

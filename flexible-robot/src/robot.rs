@@ -121,7 +121,7 @@ impl Robot {
         })
     }
 
-    /// The paper's SCARA (SPEC §1), the default robot.
+    /// The paper's SCARA (docs/MODEL.md §1), the default robot.
     pub fn scara() -> Self {
         Self::new(RobotDescription::scara()).expect("shipped SCARA is valid")
     }

@@ -2,7 +2,7 @@
 
 use crate::description::*;
 
-/// SPEC §1 motor (Table 3) with stiffness K.
+/// docs/MODEL.md §1 motor (Table 3) with stiffness K.
 pub(crate) fn spec_motor(k: f64) -> MotorDescription {
     MotorDescription {
         rotor_inertia: 0.0002,

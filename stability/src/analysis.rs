@@ -1,4 +1,4 @@
-//! The whole analysis of SPEC §6: paper gains, windows, uniform scale, stable design.
+//! The whole analysis of docs/MODEL.md §6: paper gains, windows, uniform scale, stable design.
 
 use controllers::dafc::{DafcParams, Symmetric2, linearised_gains};
 use flexible_robot::{Robot, RobotDescription};
@@ -31,9 +31,9 @@ stable, otherwise by the resolved-band criterion";
 pub struct AnalysisConfig {
     /// The robot (default: the paper's SCARA).
     pub robot: RobotDescription,
-    /// Trajectory start q0 (SPEC §3: 0), where the plant is linearised in equilibrium.
+    /// Trajectory start q0 (docs/MODEL.md §3: 0), where the plant is linearised in equilibrium.
     pub q0: Vec<f64>,
-    /// Communication step h (s), SPEC §2: 1 ms.
+    /// Communication step h (s), docs/MODEL.md §2: 1 ms.
     pub step: f64,
     /// k_p of (28).
     pub kp: f64,
@@ -43,11 +43,11 @@ pub struct AnalysisConfig {
     pub k1: f64,
     /// Q of (28).
     pub q: Symmetric2,
-    /// The nominal adaptation gains α (default: the paper's, SPEC §2).
+    /// The nominal adaptation gains α (default: the paper's, docs/MODEL.md §2).
     pub alpha: Vec<f64>,
     /// How each gain axis is scanned.
     pub scan: ScanSettings,
-    /// T (s) of the resolved-band criterion: the scenario's duration (SPEC §3: t_f = 15 s).
+    /// T (s) of the resolved-band criterion: the scenario's duration (docs/MODEL.md §3: t_f = 15 s).
     pub horizon: f64,
     /// A of the resolved-band criterion: the largest growth of an unresolved resonance
     /// accepted over T.
@@ -61,7 +61,7 @@ pub struct AnalysisConfig {
 }
 
 impl AnalysisConfig {
-    /// SPEC §2 defaults on the paper's SCARA: kp = kd = 1, k1 = 0.4, Q = I,
+    /// docs/MODEL.md §2 defaults on the paper's SCARA: kp = kd = 1, k1 = 0.4, Q = I,
     /// α = (200, 600, 500, 400), h = 1 ms, q0 = 0; T = 15 s, A = 2; the step sensitivity at
     /// h = 0.1, 0.15, …, 2 ms.
     pub fn paper() -> Self {
@@ -292,7 +292,7 @@ impl StabilityAnalysis {
     /// The stable design ([`DESIGN_RULE`]).
     ///
     /// Why the geometric centre: near zero error the DAFC is a linear controller whose gain is
-    /// α·P (SPEC §6), but its effective gain moves away from there (ψ5 < 1 when other rules
+    /// α·P (docs/MODEL.md §6), but its effective gain moves away from there (ψ5 < 1 when other rules
     /// fire, saturation) and the plant's parameters are uncertain; a window has an unstable
     /// edge on each side (too little gain: the triple integrator of plant + ŷ5 + ∫e is not
     /// stabilised; too much: the flexible modes and the sampling), so the design that tolerates
@@ -689,8 +689,8 @@ fn notes() -> Vec<String> {
     [
         MODEL_STATEMENT,
         "operating point: the start of the trajectory, q0 = q_start at rest in static equilibrium \
-         (SPEC 1) under its holding voltage, which the DAFC supplies as the Z-Z centre yhat5*",
-        "sampled-data loop of SPEC 2: plant discretised exactly with zero-order hold over h; \
+         (docs/MODEL.md §1) under its holding voltage, which the DAFC supplies as the Z-Z centre yhat5*",
+        "sampled-data loop of docs/MODEL.md §2: plant discretised exactly with zero-order hold over h; \
          each DAFC by its forward-Euler update (states int_e and yhat5), v_k = yhat5_k with no \
          added delay (the master sets inputs, reads v, passes it to the plant, then steps)",
         "near zero error only the Z-Z rule fires: v = yhat5, yhat5' = alpha (P12 x1 + P22 x2); \

@@ -1,4 +1,4 @@
-//! The sampled-data closed loop of SPEC §2, linearised: plant (exact ZOH) + n decentralised
+//! The sampled-data closed loop of docs/MODEL.md §2, linearised: plant (exact ZOH) + n decentralised
 //! DAFCs (forward Euler), z_{k+1} = Φ z_k.
 
 use controllers::dafc::{DafcParams, LinearisedStateSpace, Symmetric2};
@@ -7,7 +7,7 @@ use nalgebra::DMatrix;
 use crate::eigen::spectral_radius;
 use crate::{Error, OperatingPoint, ZohDiscretisation};
 
-/// The gains shared by every joint's DAFC (SPEC §2): kp, kd of (23)–(28), k1 of (14)–(15),
+/// The gains shared by every joint's DAFC (docs/MODEL.md §2): kp, kd of (23)–(28), k1 of (14)–(15),
 /// Q and the Lyapunov solution P of (28).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DafcGains {
@@ -38,7 +38,7 @@ impl DafcGains {
     }
 }
 
-/// The linearised sampled-data loop of SPEC §2 about an [`OperatingPoint`].
+/// The linearised sampled-data loop of docs/MODEL.md §2 about an [`OperatingPoint`].
 ///
 /// State z (7n), blocks of n in this order:
 /// `δq, δq', δθm, δθm', δIa` (the plant, eq. (6)), `∫e` and `δŷ5` (each joint's DAFC).
@@ -49,7 +49,7 @@ impl DafcGains {
 ///
 /// ```text
 /// x_{k+1}    = Ad x_k + Bd ŷ5_k
-/// ∫e_{k+1}   = ∫e_k + h e_k                                             SPEC §2
+/// ∫e_{k+1}   = ∫e_k + h e_k                                             docs/MODEL.md §2
 /// ŷ5_{k+1}   = ŷ5_k + h α [P22 e'_k + (P12 + k1 P22) e_k + k1 P12 ∫e_k]  (31) with ψ5 = 1
 /// ```
 ///
@@ -105,7 +105,7 @@ impl SampledLoop {
         phi.view_mut((0, 0), (5 * n, 5 * n)).copy_from(&self.zoh.ad);
         for (j, &a) in alpha.iter().enumerate() {
             // The controller crate's own linearisation and its forward-Euler sampling, the
-            // update Dafc::advance runs (SPEC §2): z = (∫e, ŷ5), w = (e, e').
+            // update Dafc::advance runs (docs/MODEL.md §2): z = (∫e, ŷ5), w = (e, e').
             let ss = LinearisedStateSpace::new(a, self.gains.k1, self.gains.p);
             let (ad, bd) = ss.forward_euler(h);
             let (q, dq) = (j, n + j);

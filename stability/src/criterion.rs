@@ -70,7 +70,7 @@ pub enum Criterion {
     ResolvedBand {
         /// The resonances left out of the strict test.
         resonances: Vec<Resonance>,
-        /// T (s): the scenario's duration (SPEC §3: t_f = 15 s).
+        /// T (s): the scenario's duration (docs/MODEL.md §3: t_f = 15 s).
         horizon: f64,
         /// A: the largest growth factor of a resonance accepted over T.
         max_amplification: f64,

@@ -13,7 +13,7 @@ pub enum Error {
     /// positive definite).
     #[error(transparent)]
     Controller(#[from] controllers::dafc::Error),
-    /// The communication step h of SPEC §2 is not positive and finite.
+    /// The communication step h of docs/MODEL.md §2 is not positive and finite.
     #[error("the communication step h must be positive and finite (got {h})")]
     Step {
         /// The offending step (s).

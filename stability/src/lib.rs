@@ -1,5 +1,5 @@
 //! Linear stability of the flexible-joint robot under n decentralised DAFCs, in the
-//! sampled-data form the FMUs run (SPEC §2, §6).
+//! sampled-data form the FMUs run (docs/MODEL.md §2, §6).
 //!
 //! * [`OperatingPoint`]: the plant of eqs. (1)–(6) at rest in static equilibrium at the
 //!   trajectory's start, linearised by the Rust plant model (flexible-robot), the same code the

@@ -1,4 +1,4 @@
-//! `stability`: the linear stability analysis of SPEC §6 as a command.
+//! `stability`: the linear stability analysis of docs/MODEL.md §6 as a command.
 //!
 //! ```text
 //! cargo run --release -p stability                       # table on stdout
@@ -14,7 +14,7 @@ use flexible_robot::RobotDescription;
 use stability::{AnalysisConfig, Error, StabilityAnalysis};
 
 /// Linear stability of the flexible-joint robot under decentralised DAFCs, sampled as the FMUs
-/// run it (SPEC §2, §6): paper-gain eigenvalues, per-joint and uniform windows of the
+/// run it (docs/MODEL.md §2, §6): paper-gain eigenvalues, per-joint and uniform windows of the
 /// adaptation gain, and a stable design.
 #[derive(Debug, Parser)]
 #[command(version)]
@@ -52,10 +52,10 @@ struct Cli {
     /// SCARA; required for a robot with another number of joints).
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     alpha: Option<Vec<f64>>,
-    /// Trajectory start q0, one per joint (default: 0, SPEC §3).
+    /// Trajectory start q0, one per joint (default: 0, docs/MODEL.md §3).
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     q0: Option<Vec<f64>>,
-    /// T (s): horizon of the resolved-band criterion (SPEC §3: t_f = 15 s).
+    /// T (s): horizon of the resolved-band criterion (docs/MODEL.md §3: t_f = 15 s).
     #[arg(long, default_value_t = 15.0, allow_hyphen_values = true)]
     horizon: f64,
     /// A: largest growth of an unresolved resonance accepted over T (resolved-band criterion).

@@ -1,4 +1,4 @@
-//! The plant linearised about the start of the trajectory (SPEC §1 equilibrium start, §6).
+//! The plant linearised about the start of the trajectory (docs/MODEL.md §1 equilibrium start, §6).
 
 use flexible_robot::{FlexibleJointPlant, IntegratorSettings, Robot};
 use nalgebra::DMatrix;
@@ -12,9 +12,9 @@ use crate::Error;
 /// the Plant FMU runs) by its central-difference [`FlexibleJointPlant::linearize`].
 #[derive(Debug, Clone)]
 pub struct OperatingPoint {
-    /// Joint positions q0 of the equilibrium (the trajectory's start, SPEC §3: q_start = 0).
+    /// Joint positions q0 of the equilibrium (the trajectory's start, docs/MODEL.md §3: q_start = 0).
     pub q0: Vec<f64>,
-    /// x0 = (q0, 0, (q0 + g(q0)/K)/r, 0, r g(q0)/Km) of SPEC §1.
+    /// x0 = (q0, 0, (q0 + g(q0)/K)/r, 0, r g(q0)/Km) of docs/MODEL.md §1.
     pub x0: Vec<f64>,
     /// The holding voltage v0 = R r g(q0)/Km; near zero error the DAFC supplies it as ŷ5* (the
     /// Z–Z rule's centre), so δv = δŷ5.
@@ -28,7 +28,7 @@ pub struct OperatingPoint {
 }
 
 impl OperatingPoint {
-    /// The equilibrium at `q0` (SPEC §1) and the plant's linearisation there.
+    /// The equilibrium at `q0` (docs/MODEL.md §1) and the plant's linearisation there.
     pub fn equilibrium(robot: Robot, q0: &[f64]) -> Result<Self, Error> {
         let n = robot.joint_count();
         if q0.len() != n {

@@ -65,7 +65,7 @@ pub struct Report {
     pub design_error: Option<String>,
 }
 
-/// The equilibrium start of SPEC §1.
+/// The equilibrium start of docs/MODEL.md §1.
 #[derive(Debug, Clone, Serialize)]
 pub struct OperatingPointReport {
     /// q0.
@@ -78,7 +78,7 @@ pub struct OperatingPointReport {
     pub equilibrium_residual: f64,
 }
 
-/// The DAFC gains (SPEC §2).
+/// The DAFC gains (docs/MODEL.md §2).
 #[derive(Debug, Clone, Serialize)]
 pub struct GainsReport {
     /// k_p.
@@ -98,7 +98,7 @@ pub struct GainsReport {
     pub linearised: Vec<LinearisedGainsReport>,
 }
 
-/// v = α [P22 e + (P12 + k1 P22) ∫e + k1 P12 ∫∫e] (SPEC §6).
+/// v = α [P22 e + (P12 + k1 P22) ∫e + k1 P12 ∫∫e] (docs/MODEL.md §6).
 #[derive(Debug, Clone, Serialize)]
 pub struct LinearisedGainsReport {
     /// 1-based joint.
@@ -282,7 +282,7 @@ impl Margin {
     }
 }
 
-/// The stable design of SPEC §5/§6.
+/// The stable design of docs/MODEL.md §5/§6.
 #[derive(Debug, Clone, Serialize)]
 pub struct DesignReport {
     /// The rule that chose α.
@@ -316,7 +316,10 @@ impl Report {
     /// The human-readable table (`cargo run --release -p stability`).
     pub fn write_table(&self, w: &mut impl Write) -> io::Result<()> {
         let g = &self.gains;
-        writeln!(w, "Stability of the linearised sampled-data loop (SPEC §6)")?;
+        writeln!(
+            w,
+            "Stability of the linearised sampled-data loop [docs/MODEL.md §6]"
+        )?;
         writeln!(w, "  model: {}", self.model)?;
         writeln!(
             w,

@@ -1,4 +1,4 @@
-//! Stability windows of a gain: where on a log axis the spectral radius is below 1 (SPEC §6).
+//! Stability windows of a gain: where on a log axis the spectral radius is below 1 (docs/MODEL.md §6).
 
 use serde::Serialize;
 

@@ -1,4 +1,4 @@
-//! Exact zero-order-hold discretisation (SPEC §1, §2: the plant integrates each communication
+//! Exact zero-order-hold discretisation (docs/MODEL.md §1, §2: the plant integrates each communication
 //! step with the voltage held constant).
 
 use nalgebra::DMatrix;

@@ -1,4 +1,4 @@
-//! The paper's SCARA (SPEC §1, §2 defaults): reproducible paper-gain result, α/Q equivalence,
+//! The paper's SCARA (docs/MODEL.md §1, §2 defaults): reproducible paper-gain result, α/Q equivalence,
 //! consistency of the windows, and the design at h = 1 ms.
 
 use approx::assert_relative_eq;
@@ -34,7 +34,7 @@ fn paper_gain_spectral_radius_is_reproducible() {
     let rb = b.loop_report(&PAPER_ALPHA).unwrap();
     // Bit for bit from run to run.
     assert_eq!(ra.spectral_radius.to_bits(), rb.spectral_radius.to_bits());
-    // The value this model gives (SPEC §2 defaults, h = 1 ms), recorded when the analysis was
+    // The value this model gives (docs/MODEL.md §2 defaults, h = 1 ms), recorded when the analysis was
     // written; it moves only if the plant, the controller or the sampling changes.
     assert_relative_eq!(ra.spectral_radius, 1.008_704_131, max_relative = 2e-9);
     assert!(!ra.stable);

@@ -102,7 +102,7 @@ fn plant_polynomial() -> (f64, Vec<f64>) {
 /// G_dq(z) = a + Σ c_i p_i (z − 1)/(z − e^{p_i h})
 /// ```
 ///
-/// and the forward-Euler DAFC of SPEC §2 (I = h E/(z − 1), V = Ŷ5 with
+/// and the forward-Euler DAFC of docs/MODEL.md §2 (I = h E/(z − 1), V = Ŷ5 with
 /// Ŷ5 = h α/(z − 1) [(P12 + k1 P22) E + P22 E' + k1 P12 I], E = −Q, E' = −Q'):
 ///
 /// ```text

@@ -1,6 +1,6 @@
 """Tiny FMI 2.0 co-simulation FMUs written in C, built with gcc, to test the cosim master now.
 
-They carry the SPEC §7 variable names but trivial, exactly reproducible dynamics (2 joints):
+They carry the docs/MODEL.md §7 variable names but trivial, exactly reproducible dynamics (2 joints):
 
 MockTrajectory  outputs q_ref[i] = q_end[i]*s, dq_ref[i] = q_end[i]/t_f (0 after t_f),
                 ddq_ref[i] = 0, s = min(t/t_f, 1); parameters q_end[i], t_f.

@@ -1,5 +1,5 @@
 """Plant FMUs for tests/python/test_plant_fmu.py: building them with build-fmu, and a thin fmpy
-wrapper that sets parameters in initialization mode and reads outputs by their SPEC §7 names.
+wrapper that sets parameters in initialization mode and reads outputs by their docs/MODEL.md §7 names.
 
 Fixtures (session scope, import them into the test module):
 - `scara_plant`: $FJR_FMU_DIR/Plant.fmu (default <repo>/target/fmu) if it holds the shipped SCARA

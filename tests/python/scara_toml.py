@@ -1,4 +1,4 @@
-"""The SCARA of the paper (Tables 1-3, SPEC §1) as a robot description, the tests' own copy."""
+"""The SCARA of the paper (Tables 1-3, docs/MODEL.md §1) as a robot description, the tests' own copy."""
 
 import math
 

@@ -2,12 +2,12 @@
 
 Skips unless $FJR_FMU_DIR (default <repo>/target/fmu) holds Trajectory.fmu, Dafc.fmu and
 Plant.fmu; the MFPIC tests also need Mfpic.fmu. Checks:
-- model descriptions validate (fmpy) and carry the SPEC §7 names;
+- model descriptions validate (fmpy) and carry the docs/MODEL.md §7 names;
 - trajectory outputs == transcriptions.Trajectory;
 - controller outputs == transcriptions.Dafc / Mfpic fed with the inputs the master recorded,
   in both exchange orders (the delayed order with its one-step-delay semantics);
 - plant outputs: tau_s = K(r theta_m - q), ddq == Pinocchio's D^-1(tau_s - C dq - g), and one
-  communication step of the plant == a tight stiff integration (scipy Radau) of the SPEC model
+  communication step of the plant == a tight stiff integration (scipy Radau) of the model of docs/MODEL.md
   with the voltage held;
 - the full 15 s paper scenario S1 runs (marked slow).
 """

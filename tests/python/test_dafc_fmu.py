@@ -1,4 +1,4 @@
-"""The Dafc FMU alone, through fmpy's FMU2Slave with explicit set / get / doStep (SPEC §2, §7).
+"""The Dafc FMU alone, through fmpy's FMU2Slave with explicit set / get / doStep (docs/MODEL.md §2, §7).
 
 Skips unless $FJR_FMU_DIR (default <repo>/target/fmu) holds Dafc.fmu. Checks:
 - driven with a recorded input sequence (the paper's trajectory plus a synthetic, noisy plant

@@ -14,7 +14,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 CONSTRAINTS = REPO / "scripts" / "constraints.txt"
-PIN = re.compile(r"([A-Za-z0-9_.\-]+)==([A-Za-z0-9_.+\-]+)")
+PIN = re.compile(r"([A-Za-z0-9_.\-]+)(?:\[[A-Za-z0-9_,\-]+\])?==([A-Za-z0-9_.+\-]+)")  # extras allowed
 
 
 def norm(name: str) -> str:

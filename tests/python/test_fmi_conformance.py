@@ -739,7 +739,7 @@ def test_fmu_state_serialized_across_processes(fmu, fresh, extracted, tmp_path):
         r.detail = f"{a['nbytes']} bytes; {len(a['continued'])} steps bit-identical"
 
 
-# Parameters to try first for the two-instance test (SPEC §7 names); any other Real parameter
+# Parameters to try first for the two-instance test (docs/MODEL.md §7 names); any other Real parameter
 # that changes the outputs is used when none of these does.
 PREFERRED_PARAMETERS = ["t_f", "q0[1]", "kp", "K[1]", "q_end[1]"]
 

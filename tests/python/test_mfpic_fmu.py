@@ -1,4 +1,4 @@
-"""The Mfpic FMU alone, through fmpy's FMU2Slave with explicit set / get / doStep (SPEC §4, §7).
+"""The Mfpic FMU alone, through fmpy's FMU2Slave with explicit set / get / doStep (docs/MODEL.md §4, §7).
 
 Skips unless $FJR_FMU_DIR (default <repo>/target/fmu) holds Mfpic.fmu. Checks:
 - driven with a recorded input sequence (1,000 steps at h = 1 ms, errors large enough to
@@ -34,7 +34,7 @@ H = 1e-3
 N_STEPS = 1000
 TOL = 1e-12
 INPUTS = ("q_ref", "dq_ref", "q", "dq", "tau_s", "dtheta_m")
-MOTOR = {"R": 1.6, "Km": 0.26, "Kb": 0.26, "r": 0.01, "u_max": 42.0}  # SPEC §1, every joint
+MOTOR = {"R": 1.6, "Km": 0.26, "Kb": 0.26, "r": 0.01, "u_max": 42.0}  # docs/MODEL.md §1, every joint
 
 pytestmark = pytest.mark.skipif(not MFPIC_FMU.is_file(), reason=f"{MFPIC_FMU} missing (run build-fmu)")
 

@@ -1,4 +1,4 @@
-"""The Plant FMU (SPEC §1, §7) against the independent Pinocchio reference (oracles.refdyn) and
+"""The Plant FMU (docs/MODEL.md §1, §7) against the independent Pinocchio reference (oracles.refdyn) and
 against scipy's solve_ivp on the reference's state derivative.
 
 FMUs: the SCARA plant is $FJR_FMU_DIR/Plant.fmu (rebuilt into a tmp dir if that is missing or
@@ -480,7 +480,7 @@ def test_equilibrium_start_stays_at_rest(which, q0, request):
     q0 = np.array(q0)
     g = ref.gravity(q0)
     assert np.abs(g).max() > 1.0, "the pose should load the joints"
-    # Independent of the FMU and of refdyn.equilibrium_state: SPEC §1.
+    # Independent of the FMU and of refdyn.equilibrium_state: docs/MODEL.md §1.
     theta_m0 = (q0 + g / ref.K) / ref.r
     i_a0 = ref.r * g / ref.Km
     v_hold = ref.R * i_a0
@@ -546,7 +546,7 @@ def test_scara_joint3_falls_under_gravity_with_zero_voltage(scara_plant):
     assert len(t) == 1001 and t[0] == 0.0 and t[-1] == pytest.approx(1.0)
     y = {b: np.array([res[f"{b}[{i}]"] for i in range(1, n + 1)]).T for b in OUTPUTS}  # (1001, n)
 
-    # What the reference says about the rest state (SPEC §1: z2 points down, so joint 3 carries
+    # What the reference says about the rest state (docs/MODEL.md §1: z2 points down, so joint 3 carries
     # links 3 and 4 and g3 = -(m3 + m4) 9.81).
     m34 = scara_plant.robot.joints[2].link.mass + scara_plant.robot.joints[3].link.mass
     z = np.zeros(n)

@@ -34,6 +34,7 @@ import numpy as np
 import pytest
 
 import fmu_harness as H
+from fmi3_names import FMI3_FUNCTIONS
 import macho
 
 REPO = Path(__file__).resolve().parents[2]
@@ -43,6 +44,9 @@ if not TARGET.is_absolute():
 FMUS = {"Trajectory": "fmu-trajectory", "Plant": "fmu-plant", "Dafc": "fmu-dafc", "Mfpic": "fmu-mfpic"}
 EXT = {"linux64": "so", "win64": "dll", "darwin64": "dylib", "aarch64-darwin": "dylib"}
 EXPECTED = [p for p in os.environ.get("FJR_EXPECT_PLATFORMS", "").split(",") if p]
+# Every library exports exactly the FMI 2.0 co-simulation functions and the FMI 3.0 function list
+# (one binary serves Plant.fmu and Plant-fmi3.fmu).
+EXPORTS = set(H.FMI2_CS_FUNCTIONS) | set(FMI3_FUNCTIONS)
 LINUX_SYSTEM_LIBS = {"libc.so.6", "libm.so.6", "libpthread.so.0", "libdl.so.2", "ld-linux-x86-64.so.2"}
 WINDOWS_SYSTEM_DLLS = {
     "kernel32.dll", "ntdll.dll", "msvcrt.dll", "ws2_32.dll", "userenv.dll", "advapi32.dll",
@@ -169,9 +173,7 @@ def test_win64_exports_and_imports(model, tmp_path):
     assert imports and imports <= WINDOWS_SYSTEM_DLLS, f"non-system imports: {sorted(imports - WINDOWS_SYSTEM_DLLS)}"
     table = text.split("[Ordinal/Name Pointer] Table", 1)[1]
     exports = set(re.findall(r"\]\s+(\w+)", table.split("\n\n", 1)[0]))
-    assert exports == set(H.FMI2_CS_FUNCTIONS), (
-        f"extra {sorted(exports - set(H.FMI2_CS_FUNCTIONS))}, missing {sorted(set(H.FMI2_CS_FUNCTIONS) - exports)}"
-    )
+    assert exports == EXPORTS, f"extra {sorted(exports - EXPORTS)}, missing {sorted(EXPORTS - exports)}"
 
 
 class Wine:
@@ -348,7 +350,7 @@ def test_darwin_binaries(model, platform, tmp_path):
         check_slice(s, model, s.cpu)
         assert s.install_name == f"@rpath/{model}.dylib", s.install_name
         exports = darwin_exports(dylib, s.cpu)
-        assert exports == {"_" + f for f in H.FMI2_CS_FUNCTIONS}, sorted(exports ^ {"_" + f for f in H.FMI2_CS_FUNCTIONS})
+        assert exports == {"_" + f for f in EXPORTS}, sorted(exports ^ {"_" + f for f in EXPORTS})
 
 
 @pytest.mark.parametrize("model", FMUS)
@@ -357,3 +359,24 @@ def test_the_universal_arm64_slice_is_the_aarch64_darwin_binary(model):
     arm64 = library_or_skip(model, "aarch64-darwin")
     [slice_] = [s for s in macho.parse(universal) if s.cpu == "arm64"]
     assert slice_.data == arm64
+
+
+FMI3_TUPLES = {"linux64": "x86_64-linux", "win64": "x86_64-windows", "darwin64": "x86_64-darwin",
+               "aarch64-darwin": "aarch64-darwin"}
+
+
+@pytest.mark.parametrize("model", FMUS)
+def test_the_fmi3_fmu_carries_the_same_libraries_under_fmi3_platform_tuples(model):
+    """<Model>-fmi3.fmu holds, for every platform of <Model>.fmu, the same library bytes in the
+    FMI 3.0 folder of that platform (binaries/<arch>-<os>/)."""
+    fmi2 = platforms_in(fmu_path(model))
+    path = H.fmu_dir_from_env() / f"{model}-fmi3.fmu"
+    assert path.is_file(), f"{path} missing"
+    with zipfile.ZipFile(path) as z:
+        fmi3 = {name.split("/")[1]: z.read(name) for name in z.namelist()
+                if name.startswith("binaries/") and not name.endswith("/")}
+    assert set(fmi3) == {FMI3_TUPLES[p] for p in fmi2}, sorted(fmi3)
+    for platform, data in fmi2.items():
+        assert fmi3[FMI3_TUPLES[platform]] == data, f"{model}-fmi3.fmu {FMI3_TUPLES[platform]} differs from {platform}"
+    for platform in EXPECTED:
+        assert FMI3_TUPLES[platform] in fmi3, f"{model}-fmi3.fmu has no binaries/{FMI3_TUPLES[platform]}"

@@ -188,7 +188,7 @@ def test_scara_gravity_on_joint_3(scara_ref, rng):
     for _ in range(10):
         q = rng.uniform(-3, 3, 4)
         g = scara_ref.gravity(q)
-        # SPEC §1: alpha2 = pi, z2 points down, g3 = -(m3 + m4) 9.81 N; vertical axes for 1, 2, 4
+        # docs/MODEL.md §1: alpha2 = pi, z2 points down, g3 = -(m3 + m4) 9.81 N; vertical axes for 1, 2, 4
         assert g[2] == pytest.approx(-(m3 + m4) * 9.81, rel=1e-12)
         np.testing.assert_allclose(g[[0, 1, 3]], 0.0, atol=1e-12)
 
@@ -286,7 +286,7 @@ def test_equilibrium_start_is_an_equilibrium(scara_ref, rng):
         x0 = scara_ref.equilibrium_state(q0)
         v0 = scara_ref.equilibrium_voltage(q0)
         np.testing.assert_allclose(scara_ref.state_derivative(x0, v0), 0.0, atol=1e-9)
-        # joint 3 holds the vertical links: negative current (SPEC §1)
+        # joint 3 holds the vertical links: negative current (docs/MODEL.md §1)
         assert x0[16 + 2] == pytest.approx(0.01 * -(2.35 + 0.38) * 9.81 / 0.26, rel=1e-12)
         assert x0[16 + 2] < 0
 

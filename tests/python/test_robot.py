@@ -12,7 +12,7 @@ from scara_toml import SCARA_TOML
 
 SHIPPED_SCARA = Path(__file__).resolve().parents[2] / "flexible-robot" / "robots" / "scara.toml"
 
-# SPEC §1 tables, as (kind, theta, d, a, alpha), (m, com, xx, yy, zz, xy, xz, yz)
+# docs/MODEL.md §1 tables, as (kind, theta, d, a, alpha), (m, com, xx, yy, zz, xy, xz, yz)
 TABLE1 = [
     ("revolute", 0.0, 0.0, 0.6, 0.0),
     ("revolute", 0.0, 0.0, 0.4, math.pi),

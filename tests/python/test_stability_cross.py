@@ -1,8 +1,8 @@
-"""Independent cross-check of the Rust stability analysis (crate `stability`, SPEC §6).
+"""Independent cross-check of the Rust stability analysis (crate `stability`, docs/MODEL.md §6).
 
 The closed-loop sampled-data matrix is rebuilt here from scratch: the plant's Jacobian by central
 differences of the Python/Pinocchio reference dynamics (oracles.refdyn, not the Rust plant), its
-zero-order-hold discretisation with scipy.linalg.expm, and each joint's DAFC from SPEC §2 linearised
+zero-order-hold discretisation with scipy.linalg.expm, and each joint's DAFC from docs/MODEL.md §2 linearised
 about zero error with P from oracles.transcriptions.lyapunov_P. The spectral radius must agree with
 the Rust JSON to 1e-6 relative, for the paper's gains and for the project's stable design.
 
@@ -73,7 +73,7 @@ def zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]
 
 
 def closed_loop(Ad: np.ndarray, Bd: np.ndarray, alpha, h: float, P: np.ndarray) -> np.ndarray:
-    """z_{k+1} = Phi z_k, z = (plant x (5n), then per joint (int_e_j, yhat5_j)), from SPEC §2:
+    """z_{k+1} = Phi z_k, z = (plant x (5n), then per joint (int_e_j, yhat5_j)), from docs/MODEL.md §2:
 
     e = -dq_j, e' = -ddq_j (q_ref = q0, dq_ref = 0); x1 = e + k1 int_e; x2 = e' + k1 e;
     int_e <- int_e + h e;  yhat5 <- yhat5 + h alpha (P12 x1 + P22 x2)  (31), psi5 = 1;

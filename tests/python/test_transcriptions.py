@@ -1,4 +1,4 @@
-"""SPEC transcriptions: membership functions vs scikit-fuzzy, psi, P, sampling semantics, MFPIC, trajectory."""
+"""transcriptions of docs/MODEL.md: membership functions vs scikit-fuzzy, psi, P, sampling semantics, MFPIC, trajectory."""
 
 import math
 

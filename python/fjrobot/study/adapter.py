@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from .. import cosim
+from ..ssp import loop_ssp
 from ..wiring import ROLES, ModelDesc
 
 __all__ = ["CosimResult", "LoopSession", "RunError", "fmu_digest", "scenario_paths"]
@@ -34,9 +35,10 @@ _PATCH_LOCK = threading.Lock()  # simulate_loop looks _Fmu up as a module global
 
 
 def scenario_paths(controller: str, fmu_dir: str | Path) -> dict[str, Path]:
-    """{"trajectory", "controller", "plant"} -> .fmu path for controller "dafc" or "mfpic"."""
+    """{"trajectory", "controller", "plant"} -> .fmu path for controller "dafc" or "mfpic", and
+    "ssp" -> the closed loop's SSP beside them (the loop's wiring, fjrobot.ssp)."""
     traj, ctrl, plant = cosim.scenario_fmus(controller, fmu_dir)
-    return {"trajectory": traj, "controller": ctrl, "plant": plant}
+    return {"trajectory": traj, "controller": ctrl, "plant": plant, "ssp": loop_ssp(ctrl)}
 
 
 def fmu_digest(data: bytes) -> str:
@@ -138,7 +140,9 @@ class _ReusedFmu(cosim._Fmu):
 class LoopSession:
     """Three FMUs unpacked once into `workdir`, instantiated on the first run and reset for
     every further one. fmus: role -> .fmu path, or role -> the .fmu's bytes (a worker that has
-    no access to the client's files). Not thread-safe by itself; runs are serialised by a lock."""
+    no access to the client's files), and optionally "ssp" -> the loop's SSP (path or bytes; by
+    default the SSP beside the controller FMU). Not thread-safe by itself; runs are serialised by
+    a lock."""
 
     def __init__(self, fmus: Mapping[str, str | Path | bytes], workdir: str | Path | None = None) -> None:
         self._own_dir = workdir is None
@@ -154,14 +158,15 @@ class LoopSession:
                 if not unzipdir.is_dir():
                     extract(str(path), unzipdir=str(unzipdir))
                 self.slots[role] = _Slot(ModelDesc(path, role), str(unzipdir))
+            self.ssp = self._materialise("ssp", fmus["ssp"], ".ssp") if fmus.get("ssp") is not None else None
         except BaseException:
             self.close()
             raise
 
-    def _materialise(self, role: str, src: str | Path | bytes) -> Path:
+    def _materialise(self, role: str, src: str | Path | bytes, suffix: str = ".fmu") -> Path:
         if not isinstance(src, (bytes, bytearray)):
             return Path(src)
-        path = self.workdir / f"{role}-{fmu_digest(bytes(src))}.fmu"
+        path = self.workdir / f"{role}-{fmu_digest(bytes(src))}{suffix}"
         if not path.is_file():
             tmp = path.with_suffix(".part")
             tmp.write_bytes(bytes(src))
@@ -178,6 +183,8 @@ class LoopSession:
                 slot.log.clear()
             try:
                 paths = [self.slots[r].desc.path for r in ROLES]
+                if self.ssp is not None:
+                    kwargs.setdefault("ssp", self.ssp)
                 result = cosim.simulate_loop(*paths, **kwargs)
             except Exception as e:
                 log = "; ".join(f"{role}: {m}" for role, slot in self.slots.items() for m in slot.log)

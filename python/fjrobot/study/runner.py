@@ -20,6 +20,7 @@ from typing import Any, Callable, Mapping
 
 import pyarrow as pa
 
+from ..ssp import loop_ssp
 from .adapter import fmu_digest
 from .linear import default_stability_binary, design_alpha
 from .metrics import metric_columns
@@ -86,6 +87,11 @@ def prepare(study: Study, stability: str | Path | None = None) -> Prepared:
             raise StudyError(f"FMU not found: {path} (build them: cargo run --release -p build-fmu -- --out target/fmu)")
         blobs[role] = path.read_bytes()
         starts[role] = _starts(path)
+    for kind in kinds:  # the loop's wiring travels with the FMUs
+        ssp = loop_ssp(study.fmu_dir / FMU_FILES[kind])
+        if not ssp.is_file():
+            raise StudyError(f"SSP not found: {ssp} (build-fmu writes it beside the FMUs)")
+        blobs[f"ssp-{kind}"] = ssp.read_bytes()
     n = sum(1 for nm in starts["plant"] if nm.startswith("q0["))
     presets = _presets(study, stability)
     runs = expand_runs(study, starts, presets, n)

@@ -41,7 +41,8 @@ class RunnerState:
 
     def session(self, kind: str) -> LoopSession:
         if kind not in self.sessions:
-            fmus = {"trajectory": self.blobs["trajectory"], "controller": self.blobs[kind], "plant": self.blobs["plant"]}
+            fmus = {"trajectory": self.blobs["trajectory"], "controller": self.blobs[kind], "plant": self.blobs["plant"],
+                    "ssp": self.blobs.get(f"ssp-{kind}")}
             self.sessions[kind] = LoopSession(fmus, self.workdir)
         return self.sessions[kind]
 

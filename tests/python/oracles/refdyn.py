@@ -16,7 +16,7 @@ times post_i. Link i's inertia (mass, COM and tensor about the COM, both in DH f
 joint i with body placement post_i, so Pinocchio sees exactly the DH body frame. An operational frame
 "dh_i" is also added at post_i so tests can compare Pinocchio's kinematics with the plain DH product.
 
-Motor rotor inertias are not included (SPEC §1: the rotors are separate states of the plant).
+Motor rotor inertias are not included (docs/MODEL.md §1: the rotors are separate states of the plant).
 Gravity is the description's gravity vector, in base frame 0 (Pinocchio's world frame).
 """
 
@@ -73,7 +73,7 @@ def build_model(robot: Robot) -> pin.Model:
 
 
 class RigidBodyReference:
-    """D(q), C(q,dq)dq + g(q), g(q) and the flexible-joint plant equations of SPEC §1 via Pinocchio."""
+    """D(q), C(q,dq)dq + g(q), g(q) and the flexible-joint plant equations of docs/MODEL.md §1 via Pinocchio."""
 
     def __init__(self, robot: Robot) -> None:
         self.robot = robot
@@ -141,7 +141,7 @@ class RigidBodyReference:
             out.append(np.array(self.data.oMf[fid].homogeneous, copy=True))
         return out
 
-    # ---- flexible-joint plant of SPEC §1 -------------------------------------------------
+    # ---- flexible-joint plant of docs/MODEL.md §1 -------------------------------------------------
     def spring_torque(self, q: Any, theta_m: Any) -> np.ndarray:
         """tau_s = K (r theta_m - q)."""
         return self.K * (self.r * self._vec(theta_m, "theta_m") - self._vec(q, "q"))
@@ -166,7 +166,7 @@ class RigidBodyReference:
         return np.concatenate([dq, ddq, dth, ddth, dia])
 
     def equilibrium_state(self, q0: Any) -> np.ndarray:
-        """Static equilibrium at q0 (SPEC §1): theta_m = (q0 + g/K)/r, i_a = r g / Km, rest."""
+        """Static equilibrium at q0 (docs/MODEL.md §1): theta_m = (q0 + g/K)/r, i_a = r g / Km, rest."""
         q0 = self._vec(q0, "q0")
         g = self.gravity(q0)
         th = (q0 + g / self.K) / self.r

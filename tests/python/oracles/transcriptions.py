@@ -1,7 +1,7 @@
-"""Direct transcriptions of SPEC §2 (DAFC), §3 (trajectory) and §4 (MFPIC) as test oracles.
+"""Direct transcriptions of docs/MODEL.md §2 (DAFC), §3 (trajectory) and §4 (MFPIC) as test oracles.
 
 Written for obviousness, not speed: scalar Python loops, one joint at a time, the equations in the
-order the SPEC states them. Each controller is a class with
+order docs/MODEL.md states them. Each controller is a class with
 
     outputs(...)  -> dict      outputs at communication point t_k from the inputs set at t_k and
                                the state as it stands at t_k (direct feedthrough; no state change)
@@ -151,7 +151,7 @@ def lyapunov_P(kp: float, kd: float, Q: Any) -> np.ndarray:
 
 
 class Dafc:
-    """n independent DAFC joint controllers, SPEC §2, sampled at step h."""
+    """n independent DAFC joint controllers, docs/MODEL.md §2, sampled at step h."""
 
     def __init__(
         self,
@@ -275,7 +275,7 @@ def fuzzy_bank(x: float) -> float:
 
 
 class Mfpic:
-    """n MFPIC joint controllers with inner torque loop, SPEC §4, sampled at step h."""
+    """n MFPIC joint controllers with inner torque loop, docs/MODEL.md §4, sampled at step h."""
 
     def __init__(
         self,
@@ -374,7 +374,7 @@ class Mfpic:
 class Trajectory:
     """Rest-to-rest cubic q_ref = q_start + (q_end - q_start)(3 tau^2 - 2 tau^3), tau = clamp(t/t_f).
 
-    dq_ref and ddq_ref are the derivatives of q_ref. Convention at the ends (SPEC leaves it open):
+    dq_ref and ddq_ref are the derivatives of q_ref. Convention at the ends (the paper leaves it open; docs/MODEL.md §3):
     the cubic's derivatives on the closed interval 0 <= t <= t_f, zero outside it; so
     ddq_ref(0) = 6 dq / t_f^2 and ddq_ref(t_f) = -6 dq / t_f^2 (one-sided limits from inside).
     """
