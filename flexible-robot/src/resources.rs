@@ -25,6 +25,18 @@ impl RobotDescription {
         }
         Self::from_file(&file).map_err(|e| format!("{}: {e}", file.display()))
     }
+
+    /// The kind of each joint of the robot in the resources folder (as [`Self::from_resources`]):
+    /// what fixes a controller's or trajectory's interface.
+    pub fn joint_kinds_from_resources(
+        resources: Option<&Path>,
+    ) -> Result<Vec<crate::JointKind>, String> {
+        Ok(Self::from_resources(resources)?
+            .joints
+            .iter()
+            .map(|j| j.kind)
+            .collect())
+    }
 }
 
 #[cfg(test)]

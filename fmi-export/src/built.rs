@@ -78,6 +78,31 @@ impl<R: Rebuild> Built<R> {
     pub fn as_ref(&self) -> Option<&R::Part> {
         self.0.as_ref()
     }
+
+    /// Checks a restored part against the instance state it came with (for
+    /// [`Model::check_restored`](crate::Model::check_restored)): none before initialization, one
+    /// after, and then `matches` the part that `rebuild` builds from the restored parameter values.
+    pub fn check_restored(
+        &self,
+        initialized: bool,
+        rebuild: impl FnOnce() -> Result<Built<R>, ModelError>,
+        matches: impl FnOnce(&R::Part, &R::Part) -> bool,
+    ) -> Result<(), ModelError> {
+        let refuse = |why: &str| Err(ModelError::invalid(why));
+        match (self.0.as_ref(), initialized) {
+            (None, false) => Ok(()),
+            (None, true) => refuse("it is initialized but holds no built part"),
+            (Some(_), false) => refuse("it is not initialized but holds a built part"),
+            (Some(restored), true) => {
+                let built = rebuild()?;
+                if matches(restored, built.get()?) {
+                    Ok(())
+                } else {
+                    refuse("its built part does not match its parameter values (a crafted state?)")
+                }
+            }
+        }
+    }
 }
 
 impl<R: Rebuild> Default for Built<R> {
@@ -119,6 +144,45 @@ impl<'de, R: Rebuild> Deserialize<'de> for Built<R> {
             None => Ok(Built(None)),
         }
     }
+}
+
+/// [`Model::new`](crate::Model::new) and [`Model::check_restored`](crate::Model::check_restored)
+/// for a controller FMU whose state is a `layout` (from the model's `declare(config).0`) and a
+/// `controller: Built<_>` part with `n_joints()` and `params()`: a new model has this FMU's
+/// layout and no controller; a restored one must have this FMU's layout, and the controller the
+/// restored parameter values build. Use inside `impl Model for ...`.
+#[macro_export]
+macro_rules! controller_model_state {
+    () => {
+        fn new(config: &Self::Config) -> Self {
+            Self {
+                layout: declare(config).0,
+                controller: $crate::Built::none(),
+            }
+        }
+
+        fn check_restored(
+            &self,
+            config: &Self::Config,
+            values: &$crate::Values,
+            initialized: bool,
+        ) -> Result<(), $crate::ModelError> {
+            if self.layout != declare(config).0 {
+                return Err($crate::ModelError::invalid(
+                    "its controller layout does not match this FMU's variables",
+                ));
+            }
+            let rebuild = || {
+                let mut probe = <Self as $crate::Model>::new(config);
+                $crate::Model::initialize(&mut probe, &mut values.clone(), 0.0)?;
+                Ok(probe.controller)
+            };
+            self.controller
+                .check_restored(initialized, rebuild, |restored, built| {
+                    restored.n_joints() == self.layout.joints && restored.params() == built.params()
+                })
+        }
+    };
 }
 
 #[cfg(test)]

@@ -354,8 +354,7 @@ impl Model for DafcFmu {
     type Config = Vec<JointKind>;
 
     fn configure(resources: Option<&Path>) -> Result<Self::Config, ModelError> {
-        let robot = RobotDescription::from_resources(resources)?;
-        Ok(robot.joints.iter().map(|j| j.kind).collect())
+        Ok(RobotDescription::joint_kinds_from_resources(resources)?)
     }
 
     fn interface(kinds: &Self::Config) -> Interface {
@@ -366,53 +365,12 @@ impl Model for DafcFmu {
                  for {} joints: one nine-rule voltage controller per joint",
                 kinds.len()
             ),
-            default_experiment: DefaultExperiment {
-                start_time: 0.0,
-                stop_time: 15.0,
-                tolerance: None,
-                step_size: 1e-3,
-            },
+            default_experiment: DefaultExperiment::PAPER,
             variables: declare(kinds).1,
         }
     }
 
-    fn check_restored(
-        &self,
-        config: &Self::Config,
-        values: &Values,
-        initialized: bool,
-    ) -> Result<(), ModelError> {
-        let refuse = |why: &str| Err(ModelError::invalid(why));
-        if self.layout != declare(config).0 {
-            return refuse("its controller layout does not match this FMU's variables");
-        }
-        match (self.controller.as_ref(), initialized) {
-            (None, false) => Ok(()),
-            (None, true) => refuse("it is initialized but holds no controller"),
-            (Some(_), false) => refuse("it is not initialized but holds a controller"),
-            (Some(controller), true) => {
-                // The controller must be the one these parameter values build.
-                let mut probe = Self::new(config);
-                probe.initialize(&mut values.clone(), 0.0)?;
-                let built = probe.controller.get()?;
-                if controller.n_joints() != self.layout.joints
-                    || controller.params() != built.params()
-                {
-                    return refuse(
-                        "its controller does not match its parameter values (a crafted state?)",
-                    );
-                }
-                Ok(())
-            }
-        }
-    }
-
-    fn new(kinds: &Self::Config) -> Self {
-        DafcFmu {
-            layout: declare(kinds).0,
-            controller: Built::none(),
-        }
-    }
+    fmi_export::controller_model_state!();
 
     fn initialize(&mut self, values: &mut Values, _start_time: f64) -> Result<(), ModelError> {
         let l = &self.layout;

@@ -422,53 +422,12 @@ impl Model for MfpicFmu {
                  comparison, in the project's interpretation, docs/MODEL.md §4) for {} joints",
                 robot.joints.len()
             ),
-            default_experiment: DefaultExperiment {
-                start_time: 0.0,
-                stop_time: 15.0,
-                tolerance: None,
-                step_size: 1e-3,
-            },
+            default_experiment: DefaultExperiment::PAPER,
             variables: declare(robot).1,
         }
     }
 
-    fn check_restored(
-        &self,
-        config: &Self::Config,
-        values: &Values,
-        initialized: bool,
-    ) -> Result<(), ModelError> {
-        let refuse = |why: &str| Err(ModelError::invalid(why));
-        if self.layout != declare(config).0 {
-            return refuse("its controller layout does not match this FMU's variables");
-        }
-        match (self.controller.as_ref(), initialized) {
-            (None, false) => Ok(()),
-            (None, true) => refuse("it is initialized but holds no controller"),
-            (Some(_), false) => refuse("it is not initialized but holds a controller"),
-            (Some(controller), true) => {
-                // The controller must be the one these parameter values build.
-                let mut probe = Self::new(config);
-                probe.initialize(&mut values.clone(), 0.0)?;
-                let built = probe.controller.get()?;
-                if controller.n_joints() != self.layout.joints
-                    || controller.params() != built.params()
-                {
-                    return refuse(
-                        "its controller does not match its parameter values (a crafted state?)",
-                    );
-                }
-                Ok(())
-            }
-        }
-    }
-
-    fn new(robot: &Self::Config) -> Self {
-        MfpicFmu {
-            layout: declare(robot).0,
-            controller: Built::none(),
-        }
-    }
+    fmi_export::controller_model_state!();
 
     fn initialize(&mut self, values: &mut Values, _start_time: f64) -> Result<(), ModelError> {
         let controller = Mfpic::new(self.layout.params(values)).map_err(fmu_error)?;

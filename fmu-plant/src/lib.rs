@@ -503,12 +503,7 @@ impl Model for Plant {
                 robot.joint_count(),
                 5 * robot.joint_count()
             ),
-            default_experiment: DefaultExperiment {
-                start_time: 0.0,
-                stop_time: 15.0,
-                tolerance: None,
-                step_size: 1e-3,
-            },
+            default_experiment: DefaultExperiment::PAPER,
             variables: declare(robot).1,
         }
     }

@@ -153,8 +153,7 @@ impl Model for Trajectory {
     type Config = Vec<JointKind>;
 
     fn configure(resources: Option<&Path>) -> Result<Self::Config, ModelError> {
-        let robot = RobotDescription::from_resources(resources)?;
-        Ok(robot.joints.iter().map(|j| j.kind).collect())
+        Ok(RobotDescription::joint_kinds_from_resources(resources)?)
     }
 
     fn interface(kinds: &Self::Config) -> Interface {
@@ -164,12 +163,7 @@ impl Model for Trajectory {
                 "Rest-to-rest cubic reference trajectory (eqs. (41)-(42)) for {} joints",
                 kinds.len()
             ),
-            default_experiment: DefaultExperiment {
-                start_time: 0.0,
-                stop_time: 15.0,
-                tolerance: None,
-                step_size: 1e-3,
-            },
+            default_experiment: DefaultExperiment::PAPER,
             variables: declare(kinds).1,
         }
     }

@@ -167,6 +167,16 @@ pub struct DefaultExperiment {
     pub step_size: f64,
 }
 
+impl DefaultExperiment {
+    /// The paper's experiment (docs/MODEL.md §5): 0 to 15 s at the 1 ms sampling period.
+    pub const PAPER: DefaultExperiment = DefaultExperiment {
+        start_time: 0.0,
+        stop_time: 15.0,
+        tolerance: None,
+        step_size: 1e-3,
+    };
+}
+
 /// A logging category the FMU understands.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LogCategory {
