@@ -3,13 +3,11 @@
 (a) Every "docs/MODEL.md §N" or "§N.M" cited anywhere in the repository's tracked text files, and
     every "§N.M" that docs/MODEL.md cites of itself, names a section that exists in docs/MODEL.md.
 (b) Citation hygiene: no tracked file other than docs/MODEL.md cites the project's brief ("SPEC",
-    as a word) or links into `shared/` (a directory outside the repository). The forms are
-    rewritten by scripts/cite-model-doc.py; these tests fail until it has been run.
+    as a word) or links into `shared/` (a directory outside the repository).
 """
 
 from __future__ import annotations
 
-import importlib.util
 import re
 import subprocess
 from pathlib import Path
@@ -18,11 +16,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 DOC = ROOT / "docs" / "MODEL.md"
-SCRIPT = ROOT / "scripts" / "cite-model-doc.py"
 THIS = Path(__file__).resolve()
 
-# The files that state the old citation forms on purpose: this test and the rewriting script.
-SELF_REFERENCES = {THIS.relative_to(ROOT).as_posix(), SCRIPT.relative_to(ROOT).as_posix()}
+# The file that states the forbidden citation forms on purpose: this test.
+SELF_REFERENCES = {THIS.relative_to(ROOT).as_posix()}
 
 # A section heading of docs/MODEL.md: "## 1. The plant ...", "### 1.3 Initial state ...".
 HEADING = re.compile(r"^(#{2,6})\s+(\d+(?:\.\d+)*)\.?\s+\S", re.MULTILINE)
@@ -117,8 +114,7 @@ def test_citation_pattern_reads_lists_and_line_breaks():
 
 def test_no_file_cites_the_brief_outside_the_repository():
     """(b) Citation hygiene: "SPEC" as a word (the brief's name; the identifier SPEC_DEFAULTS is not
-    a citation) and links into shared/ appear in no tracked file but docs/MODEL.md. Fails until
-    scripts/cite-model-doc.py has rewritten the old citations."""
+    a citation) and links into shared/ appear in no tracked file but docs/MODEL.md."""
     bad = []
     for rel, text in tracked_text_files().items():
         if rel == "docs/MODEL.md" or rel in SELF_REFERENCES:
@@ -126,51 +122,10 @@ def test_no_file_cites_the_brief_outside_the_repository():
         for pattern, what in ((SPEC_WORD, "cites SPEC"), (SHARED_LINK, "links shared/")):
             for m in pattern.finditer(text):
                 bad.append(f"{rel}:{line_of(text, m.start())}: {what}")
-    assert not bad, "run scripts/cite-model-doc.py:\n" + "\n".join(bad)
+    assert not bad, "cite docs/MODEL.md §N instead:\n" + "\n".join(bad)
 
 
 def test_model_doc_itself_links_nothing_outside_the_repository():
     text = DOC.read_text(encoding="utf-8")
     assert not SHARED_LINK.search(text)
     assert not re.search(r"\]\((?:\.\./)+", text), "a link that leaves the repository"
-
-
-def _script():
-    spec = importlib.util.spec_from_file_location("cite_model_doc", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_rewriting_script_is_idempotent_and_keeps_lines():
-    script = _script()
-    sample = (
-        '//! The plant (SPEC.md §1, §7): eqs. (1)-(6)\n'
-        '        "Error scaling s_e, E = e / s_e (SPEC 4 interpretation); positive",\n'
-        '        "Measured velocity q\'; e\' = dq_ref - dq (SPEC 2)",\n'
-        '        "Start at the static equilibrium at q0 (SPEC §1): theta_m(0) = (q0 + g(q0)/K)/r, \\\n'
-        '         Ia(0) = r g(q0)/Km",\n'
-        'as fixed by the project\'s SPEC.md\nsection 2. See [`SPEC.md`](../shared/SPEC.md), the SPEC.\n'
-        'const SPEC_DEFAULTS: u8 = 0;\n'
-        'assert!(!v.description.contains("SPEC"));\n'
-    )
-    once = script.rewrite(sample)
-    assert script.rewrite(once) == once
-    assert once.count("\n") == sample.count("\n")
-    assert not SPEC_WORD.search(once) and "shared/" not in once
-    assert "SPEC_DEFAULTS" in once
-    assert 'assert!(!v.description.contains("SPEC"));' in once
-    assert '"Measured velocity q\'; e\' = dq_ref - dq [docs/MODEL.md §2]"' in once
-    assert '"Error scaling s_e, E = e / s_e; positive [docs/MODEL.md §4, interpretation]"' in once
-    assert 'Ia(0) = r g(q0)/Km [docs/MODEL.md §1.3]"' in once
-    assert "//! The plant (docs/MODEL.md §1, §7)" in once
-    assert "[`docs/MODEL.md`](docs/MODEL.md)" in once
-
-
-def test_rewriting_script_finds_nothing_left_to_do():
-    """The repository is in the state the script leaves it in (the same fact as the hygiene test,
-    through the script: a form the script rewrites would show here first)."""
-    script = _script()
-    left = [rel for rel, text in tracked_text_files().items()
-            if rel not in script.EXCLUDED and script.rewrite(text) != text]
-    assert not left, "run scripts/cite-model-doc.py; it would still change: " + ", ".join(left)
