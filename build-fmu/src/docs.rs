@@ -1,8 +1,9 @@
 //! The documentation a tool's user sees inside each FMU, generated from its model description:
 //! `documentation/index.html` (what the model is, its equations and conventions as the model
 //! crate states them, a table of every variable with causality, unit, start, min and max and
-//! description, and a figure of a reference result) and `model.png` (FMI 2.0 §2.3: an icon at the
-//! root of the archive).
+//! description, and a figure of a reference result) and the icon (FMI 2.0 §2.3 `model.png` at the
+//! root of the archive, FMI 3.0 §2.5 `terminalsAndIcons/icon.png`). The FMI 3.0 page says which
+//! variables are arrays and how they are read and written (fmi3GetFloat64 with nValues).
 //!
 //! The equations are the text the model's describe tool wrote (`Model::documentation`, the same
 //! code the binary runs); the table is read from the staged `modelDescription.xml`. The reference
@@ -37,6 +38,8 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
 
 #[derive(Deserialize)]
 struct Md {
+    #[serde(rename = "@fmiVersion", default)]
+    fmi_version: String,
     #[serde(rename = "@modelName")]
     model_name: String,
     #[serde(rename = "@description", default)]
@@ -55,9 +58,102 @@ struct Md {
 
 #[derive(Deserialize)]
 struct Variables {
-    #[serde(rename = "ScalarVariable", default)]
-    list: Vec<Variable>,
+    #[serde(rename = "$value", default)]
+    list: Vec<Entry>,
 }
+
+/// A variable of `ModelVariables`: FMI 2.0 `ScalarVariable` (the type an element inside), FMI 3.0
+/// one element per type (the attributes on it, `Dimension`s inside for an array).
+#[derive(Deserialize)]
+enum Entry {
+    ScalarVariable(Variable),
+    Float64(Variable3),
+    Int32(Variable3),
+    Boolean(Variable3),
+}
+
+#[derive(Deserialize)]
+struct Variable3 {
+    #[serde(rename = "@name")]
+    name: String,
+    #[serde(rename = "@causality", default)]
+    causality: Option<String>,
+    #[serde(rename = "@variability", default)]
+    variability: Option<String>,
+    #[serde(rename = "@description", default)]
+    description: String,
+    #[serde(flatten)]
+    attributes: TypeAttributes,
+    #[serde(rename = "Dimension", default)]
+    dimensions: Vec<Dimension>,
+}
+
+#[derive(Deserialize)]
+struct Dimension {
+    #[serde(rename = "@start")]
+    start: String,
+}
+
+/// One row of the table, from either standard.
+struct Row<'a> {
+    name: String,
+    causality: &'a Option<String>,
+    variability: &'a Option<String>,
+    kind: &'static str,
+    attributes: &'a TypeAttributes,
+    description: &'a str,
+}
+
+impl Entry {
+    fn row(&self) -> Row<'_> {
+        let (kind, v) = match self {
+            Entry::ScalarVariable(v) => {
+                let (kind, attributes) = match (&v.real, &v.integer, &v.boolean) {
+                    (Some(a), _, _) => ("Real", a),
+                    (_, Some(a), _) => ("Integer", a),
+                    (_, _, Some(a)) => ("Boolean", a),
+                    _ => ("", &NO_ATTRIBUTES),
+                };
+                return Row {
+                    name: v.name.clone(),
+                    causality: &v.causality,
+                    variability: &v.variability,
+                    kind,
+                    attributes,
+                    description: &v.description,
+                };
+            }
+            Entry::Float64(v) => ("Float64", v),
+            Entry::Int32(v) => ("Int32", v),
+            Entry::Boolean(v) => ("Boolean", v),
+        };
+        let extents: Vec<&str> = v.dimensions.iter().map(|d| d.start.as_str()).collect();
+        Row {
+            name: if extents.is_empty() {
+                v.name.clone()
+            } else {
+                format!("{}[{}]", v.name, extents.join(","))
+            },
+            causality: &v.causality,
+            variability: &v.variability,
+            kind,
+            attributes: &v.attributes,
+            description: &v.description,
+        }
+    }
+
+    fn is_array(&self) -> bool {
+        matches!(self, Entry::Float64(v) | Entry::Int32(v) | Entry::Boolean(v) if !v.dimensions.is_empty())
+    }
+}
+
+const NO_ATTRIBUTES: TypeAttributes = TypeAttributes {
+    unit: None,
+    display_unit: None,
+    start: None,
+    min: None,
+    max: None,
+};
 
 #[derive(Deserialize)]
 struct Variable {
@@ -77,7 +173,7 @@ struct Variable {
     boolean: Option<TypeAttributes>,
 }
 
-#[derive(Deserialize, Default)]
+#[derive(Deserialize)]
 struct TypeAttributes {
     #[serde(rename = "@unit")]
     unit: Option<String>,
@@ -105,12 +201,41 @@ fn model_text(index_html: &str) -> Option<&str> {
     Some(&index_html[start..end])
 }
 
-/// The page for `model_description`, with the describe tool's text and whether a reference
-/// figure `reference.png` sits beside it.
+/// What the FMI 3.0 page says about the standard: which FMU this is and how its arrays are used.
+fn fmi3_note(md: &Md) -> String {
+    let arrays: Vec<String> = md
+        .variables
+        .list
+        .iter()
+        .filter(|e| e.is_array())
+        .map(|e| format!("<code>{}</code>", escape(&e.row().name)))
+        .collect();
+    let arrays = if arrays.is_empty() {
+        "This model has no array variables.".to_owned()
+    } else {
+        format!(
+            "Its array variables are {}: a per-joint vector whose elements share a unit is one \
+             FMI 3.0 array (<code>v[4]</code>: elements v[1]..v[4], row-major for a matrix), read and \
+             written whole with <code>fmi3GetFloat64</code> / <code>fmi3SetFloat64</code>, \
+             <code>nValues</code> = the number of elements; a vector with mixed units (q of a robot \
+             with revolute and prismatic joints) stays scalars q[1]..q[n].",
+            arrays.join(", ")
+        )
+    };
+    format!(
+        "<p>This is the FMI 3.0 co-simulation FMU of the model (the FMI 2.0 one, with the same \
+         library and scalars only, is the FMU without <code>-fmi3</code>). {arrays} Value \
+         references differ from the FMI 2.0 FMU's; <code>time</code> is value reference 0.</p>\n"
+    )
+}
+
+/// The page for `model_description` (FMI 2.0 or 3.0), with the describe tool's text, whether a
+/// reference figure `reference.png` sits beside it, and where the icon is (relative to the page).
 pub fn page(
     model_description: &str,
     equations: Option<&str>,
     figure: bool,
+    icon: &str,
 ) -> Result<String, Error> {
     let md: Md = quick_xml::de::from_str(model_description)
         .map_err(|e| Error::ModelDescription(e.to_string()))?;
@@ -120,14 +245,18 @@ pub fn page(
          <style>body{{font-family:sans-serif;max-width:72em;margin:2em auto;padding:0 1em}}\
          table{{border-collapse:collapse;font-size:90%}}td,th{{border:1px solid #ccc;padding:2px 6px;vertical-align:top}}\
          th{{background:#eee}}pre{{background:#f6f6f6;padding:1em;overflow-x:auto}}</style></head>\n<body>\n\
-         <h1><img src=\"../model.png\" alt=\"\" width=\"48\" height=\"48\" style=\"vertical-align:middle\"> {name}</h1>\n\
-         <p>{}</p>\n<p>Version {}, {}. Author: {}. License: {} (LICENSE-MIT, LICENSE-APACHE of the source).</p>\n",
+         <h1><img src=\"{icon}\" alt=\"\" width=\"48\" height=\"48\" style=\"vertical-align:middle\"> {name}</h1>\n\
+         <p>{}</p>\n<p>FMI {} co-simulation. Version {}, {}. Author: {}. License: {} (LICENSE-MIT, LICENSE-APACHE of the source).</p>\n",
         escape(&md.description),
+        escape(&md.fmi_version),
         escape(&md.version),
         escape(&md.copyright),
         escape(&md.author),
         escape(&md.license),
     );
+    if md.fmi_version.starts_with('3') {
+        html += &fmi3_note(&md);
+    }
     if let Some(text) = equations {
         html += &format!("<h2>The model: equations and conventions</h2>\n<pre>{text}</pre>\n");
     }
@@ -144,13 +273,9 @@ pub fn page(
     }
     html += "<h2>Variables</h2>\n<table>\n<tr><th>name</th><th>causality</th><th>variability</th><th>type</th>\
              <th>unit</th><th>start</th><th>min</th><th>max</th><th>description</th></tr>\n";
-    for v in &md.variables.list {
-        let (kind, attrs) = match (&v.real, &v.integer, &v.boolean) {
-            (Some(a), _, _) => ("Real", a),
-            (_, Some(a), _) => ("Integer", a),
-            (_, _, Some(a)) => ("Boolean", a),
-            _ => ("", &TypeAttributes::default()),
-        };
+    for entry in &md.variables.list {
+        let v = entry.row();
+        let (kind, attrs) = (v.kind, v.attributes);
         let cell = |x: &Option<String>| x.as_deref().map(escape).unwrap_or_default();
         let unit = match (&attrs.unit, &attrs.display_unit) {
             (Some(u), Some(d)) if d != u => format!("{} (display {})", escape(u), escape(d)),
@@ -159,12 +284,12 @@ pub fn page(
         html += &format!(
             "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{kind}</td><td>{unit}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
             escape(&v.name),
-            cell(&v.causality),
-            cell(&v.variability),
+            cell(v.causality),
+            cell(v.variability),
             cell(&attrs.start),
             cell(&attrs.min),
             cell(&attrs.max),
-            escape(&v.description),
+            escape(v.description),
         );
     }
     html += "</table>\n</body></html>\n";
@@ -173,11 +298,12 @@ pub fn page(
 
 /// Writes `stage/documentation/index.html` (replacing the describe tool's plain page, whose text
 /// it keeps as the equations), `stage/documentation/reference.png` when `reference_figure` is
-/// given, and `stage/model.png`.
+/// given, and the icon where `version` puts it.
 pub fn write(
     stage: &Path,
     model_identifier: &str,
     reference_figure: Option<&Path>,
+    version: crate::fmi3::Version,
 ) -> Result<(), Error> {
     let md_path = stage.join("modelDescription.xml");
     let model_description = fs::read_to_string(&md_path).map_err(io(&md_path))?;
@@ -193,9 +319,18 @@ pub fn write(
         }
         _ => false,
     };
-    let html = page(&model_description, model_text(&old), figure)?;
+    let entry = version.icon_entry();
+    let html = page(
+        &model_description,
+        model_text(&old),
+        figure,
+        &format!("../{entry}"),
+    )?;
     fs::write(&index, html).map_err(io(&index))?;
-    let icon = stage.join("model.png");
+    let icon = stage.join(entry);
+    if let Some(parent) = icon.parent() {
+        fs::create_dir_all(parent).map_err(io(parent))?;
+    }
     fs::write(&icon, crate::icon::model_png(model_identifier)).map_err(io(&icon))?;
     Ok(())
 }
@@ -215,7 +350,7 @@ mod tests {
 
     #[test]
     fn the_page_has_the_description_the_equations_and_a_row_per_variable() {
-        let html = page(MD, Some("x' = f(x) (1)"), false).unwrap();
+        let html = page(MD, Some("x' = f(x) (1)"), false, "../model.png").unwrap();
         assert!(html.contains("<h1>"));
         assert!(html.contains("A &lt;robot&gt;"));
         assert!(html.contains("License: MIT OR Apache-2.0"));
@@ -225,7 +360,45 @@ mod tests {
         assert!(html.contains("<td>Boolean</td><td></td><td>false</td>"));
         assert_eq!(html.matches("<tr><td>").count(), 3);
         assert!(html.contains("No reference figure"));
-        assert!(page(MD, None, true).unwrap().contains("reference.png"));
+        assert!(
+            page(MD, None, true, "../model.png")
+                .unwrap()
+                .contains("reference.png")
+        );
+        assert!(
+            html.contains("<img src=\"../model.png\"") && html.contains("FMI 2.0 co-simulation")
+        );
+        assert!(!html.contains("FMI 3.0"));
+    }
+
+    const MD3: &str = r#"<?xml version="1.0"?>
+<fmiModelDescription fmiVersion="3.0" modelName="Dafc" instantiationToken="{x}" description="d">
+  <ModelVariables>
+    <Float64 name="time" valueReference="0" causality="independent" variability="continuous" description="t"/>
+    <Float64 name="alpha" valueReference="1" causality="parameter" variability="fixed" description="gain" unit="1" start="1 2">
+      <Dimension start="2"/>
+    </Float64>
+    <Float64 name="yhat" valueReference="2" causality="output" variability="continuous" description="y">
+      <Dimension start="2"/>
+      <Dimension start="9"/>
+    </Float64>
+    <Int32 name="n" valueReference="3" causality="parameter" variability="fixed" description="count" start="4"/>
+  </ModelVariables>
+</fmiModelDescription>"#;
+
+    #[test]
+    fn the_fmi3_page_names_the_standard_and_its_arrays() {
+        let html = page(MD3, None, false, "../terminalsAndIcons/icon.png").unwrap();
+        assert!(html.contains("FMI 3.0 co-simulation"));
+        assert!(html.contains("<img src=\"../terminalsAndIcons/icon.png\""));
+        assert!(
+            html.contains("<code>alpha[2]</code>, <code>yhat[2,9]</code>"),
+            "{html}"
+        );
+        assert!(html.contains("fmi3GetFloat64"));
+        assert!(html.contains("<tr><td><code>alpha[2]</code></td><td>parameter</td><td>fixed</td><td>Float64</td><td>1</td><td>1 2</td>"), "{html}");
+        assert!(html.contains("<td>Int32</td><td></td><td>4</td>"), "{html}");
+        assert_eq!(html.matches("<tr><td>").count(), 4);
     }
 
     #[test]

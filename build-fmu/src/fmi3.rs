@@ -1,18 +1,14 @@
 //! The FMI 3.0 packages: `<modelIdentifier>-fmi3.fmu` beside each FMI 2.0 `<modelIdentifier>.fmu`.
 //!
 //! Both hold the same shared library (it exports the `fmi2*` and the `fmi3*` functions, see
-//! `fmi_export::fmi3`) and the same resources and documentation; they differ in
-//! `modelDescription.xml`, written by the crate's describe tool with `--fmi3` (array variables,
-//! an instantiation token). One binary for both standards keeps one build per platform and makes
-//! a model's FMI 2.0 and FMI 3.0 FMUs compute the same thing by construction.
+//! `fmi_export::fmi3`), the same resources, documentation page and icon, packaged by the one
+//! packager (`crate::package`); they differ in what [`Version`] says: `modelDescription.xml`,
+//! written by the crate's describe tool with `--fmi3` (array variables, an instantiation token),
+//! the platform folders and where the icon goes. One binary for both standards keeps one build
+//! per platform and makes a model's FMI 2.0 and FMI 3.0 FMUs compute the same thing by
+//! construction.
 
-use std::fs;
-use std::path::{Path, PathBuf};
-use std::process::Command;
-
-use flexible_robot::RESOURCE_FILE;
-
-use super::{Failure, Fmu, add_file, add_folder, io};
+use crate::platform::Platform;
 
 /// Which standards `build-fmu` packages (`--fmi`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -53,90 +49,55 @@ pub fn platform_folder(fmi2_folder: &str) -> Option<&'static str> {
     }
 }
 
-/// Packages `fmu` as an FMI 3.0 co-simulation FMU in `out`, with `binaries` (built library, entry
-/// name under `binaries/<platform tuple>/`, the same libraries as the FMI 2.0 FMU); returns its
-/// path.
-pub fn package(
-    fmu: &Fmu,
-    robot_toml: &str,
-    target: &Path,
-    out: &Path,
-    binaries: &[(PathBuf, String)],
-) -> Result<PathBuf, Failure> {
-    let release = target.join("release");
-    let stage = target.join("fmu-stage").join(format!(
-        "{}-fmi3-{}",
-        fmu.model_identifier,
-        std::process::id()
-    ));
-    if stage.exists() {
-        fs::remove_dir_all(&stage).map_err(io(&stage))?;
-    }
-    let resources = stage.join("resources");
-    fs::create_dir_all(&resources).map_err(io(&resources))?;
-    let robot_file = resources.join(RESOURCE_FILE);
-    fs::write(&robot_file, robot_toml).map_err(io(&robot_file))?;
+/// The standard one package is built for: what differs between `Plant.fmu` and
+/// `Plant-fmi3.fmu` (everything else is [`crate::package`], written once).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Version {
+    Fmi2,
+    Fmi3,
+}
 
-    let describe = release.join(format!("{}-describe", fmu.crate_name));
-    let output = Command::new(&describe)
-        .arg(&resources)
-        .arg(&stage)
-        .arg("--fmi3")
-        .output()
-        .map_err(|source| Failure::Spawn {
-            program: describe.display().to_string(),
-            source,
-        })?;
-    if !output.status.success() {
-        return Err(Failure::Describe {
-            fmu: format!("{} (FMI 3.0)", fmu.model_identifier),
-            message: String::from_utf8_lossy(&output.stderr).trim().to_owned(),
-        });
+impl Version {
+    /// The FMU's file name.
+    pub fn file_name(self, model_identifier: &str) -> String {
+        match self {
+            Version::Fmi2 => format!("{model_identifier}.fmu"),
+            Version::Fmi3 => file_name(model_identifier),
+        }
     }
 
-    let fmu_path = out.join(file_name(fmu.model_identifier));
-    let partial = out.join(format!(
-        ".{}.{}",
-        file_name(fmu.model_identifier),
-        std::process::id()
-    ));
-    let file = fs::File::create(&partial).map_err(io(&partial))?;
-    let mut zip = zip::ZipWriter::new(file);
-    let options = zip::write::SimpleFileOptions::default()
-        .compression_method(zip::CompressionMethod::Deflated)
-        .unix_permissions(0o644);
-    add_file(
-        &mut zip,
-        &stage.join("modelDescription.xml"),
-        "modelDescription.xml",
-        options,
-        &fmu_path,
-    )?;
-    for (library, entry) in binaries {
-        add_file(
-            &mut zip,
-            library,
-            entry,
-            options.unix_permissions(0o755),
-            &fmu_path,
-        )?;
+    /// The binaries folder of `platform` (FMI 2.0: `linux64`, FMI 3.0: `x86_64-linux`).
+    pub fn binaries_folder(self, platform: Platform) -> &'static str {
+        match self {
+            Version::Fmi2 => platform.folder(),
+            Version::Fmi3 => {
+                platform_folder(platform.folder()).expect("every platform has an FMI 3.0 tuple")
+            }
+        }
     }
-    add_folder(&mut zip, &resources, "resources", options, &fmu_path)?;
-    let documentation = stage.join("documentation");
-    if documentation.is_dir() {
-        add_folder(
-            &mut zip,
-            &documentation,
-            "documentation",
-            options,
-            &fmu_path,
-        )?;
+
+    /// The describe tool's arguments after the folders.
+    pub fn describe_args(self) -> &'static [&'static str] {
+        match self {
+            Version::Fmi2 => &[],
+            Version::Fmi3 => &["--fmi3"],
+        }
     }
-    zip.finish().map_err(|source| Failure::Zip {
-        path: fmu_path.clone(),
-        source,
-    })?;
-    fs::rename(&partial, &fmu_path).map_err(io(&fmu_path))?;
-    fs::remove_dir_all(&stage).map_err(io(&stage))?;
-    Ok(fmu_path)
+
+    /// Where the icon goes in the archive: FMI 2.0 §2.3 `model.png`, FMI 3.0 §2.5
+    /// `terminalsAndIcons/icon.png`.
+    pub fn icon_entry(self) -> &'static str {
+        match self {
+            Version::Fmi2 => "model.png",
+            Version::Fmi3 => "terminalsAndIcons/icon.png",
+        }
+    }
+
+    /// "2.0" or "3.0".
+    pub fn number(self) -> &'static str {
+        match self {
+            Version::Fmi2 => "2.0",
+            Version::Fmi3 => "3.0",
+        }
+    }
 }

@@ -33,6 +33,7 @@ use std::process::{Command, ExitCode};
 
 use clap::Parser;
 use flexible_robot::{RESOURCE_FILE, RobotDescription};
+use fmi3::Version;
 use platform::{Platform, Tools};
 
 /// One closed loop packaged as SSP: its file and its controller (model identifier).
@@ -297,19 +298,22 @@ struct Packaged {
     model_description: String,
 }
 
+/// Packages `fmu` for one standard: stages the resources, runs the describe tool, writes the
+/// documentation page and the icon, and zips them with the libraries of `platforms`.
 fn package(
     fmu: &Fmu,
     robot_toml: &str,
     target: &Path,
     out: &Path,
     platforms: &[Platform],
+    version: Version,
 ) -> Result<Packaged, Failure> {
     let release = target.join("release");
+    let file_name = version.file_name(fmu.model_identifier);
     // A staging folder of this run only, so that concurrent runs cannot mix robots.
-    let stage =
-        target
-            .join("fmu-stage")
-            .join(format!("{}-{}", fmu.model_identifier, std::process::id()));
+    let stage = target
+        .join("fmu-stage")
+        .join(format!("{file_name}-{}", std::process::id()));
     if stage.exists() {
         fs::remove_dir_all(&stage).map_err(io(&stage))?;
     }
@@ -319,9 +323,11 @@ fn package(
     fs::write(&robot_file, robot_toml).map_err(io(&robot_file))?;
 
     let describe = release.join(format!("{}-describe", fmu.crate_name));
+    let label = format!("{} (FMI {})", fmu.model_identifier, version.number());
     let output = Command::new(&describe)
         .arg(&resources)
         .arg(&stage)
+        .args(version.describe_args())
         .output()
         .map_err(|source| Failure::Spawn {
             program: describe.display().to_string(),
@@ -329,7 +335,7 @@ fn package(
         })?;
     if !output.status.success() {
         return Err(Failure::Describe {
-            fmu: fmu.model_identifier.into(),
+            fmu: label,
             message: String::from_utf8_lossy(&output.stderr).trim().to_owned(),
         });
     }
@@ -338,44 +344,30 @@ fn package(
         &stage,
         fmu.model_identifier,
         reference_figure(robot_toml).as_deref(),
+        version,
     )
     .map_err(|e| Failure::Describe {
-        fmu: fmu.model_identifier.into(),
+        fmu: label.clone(),
         message: e.to_string(),
     })?;
-    let fmu_path = out.join(format!("{}.fmu", fmu.model_identifier));
+    let fmu_path = out.join(&file_name);
     // Written beside the target and renamed at the end: a reader never sees half a zip.
-    let partial = out.join(format!(
-        ".{}.fmu.{}",
-        fmu.model_identifier,
-        std::process::id()
-    ));
+    let partial = out.join(format!(".{file_name}.{}", std::process::id()));
     let file = fs::File::create(&partial).map_err(io(&partial))?;
     let mut zip = zip::ZipWriter::new(file);
     let options = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated)
         .unix_permissions(0o644);
-    add_file(
-        &mut zip,
-        &stage.join("modelDescription.xml"),
-        "modelDescription.xml",
-        options,
-        &fmu_path,
-    )?;
-    add_file(
-        &mut zip,
-        &stage.join("model.png"),
-        "model.png",
-        options,
-        &fmu_path,
-    )?;
+    for entry in ["modelDescription.xml", version.icon_entry()] {
+        add_file(&mut zip, &stage.join(entry), entry, options, &fmu_path)?;
+    }
     for &platform in platforms {
         add_file(
             &mut zip,
             &built_library(target, platform, fmu.crate_name),
             &format!(
                 "binaries/{}/{}",
-                platform.folder(),
+                version.binaries_folder(platform),
                 platform.library_file(fmu.model_identifier)
             ),
             options.unix_permissions(0o755),
@@ -383,16 +375,13 @@ fn package(
         )?;
     }
     add_folder(&mut zip, &resources, "resources", options, &fmu_path)?;
-    let documentation = stage.join("documentation");
-    if documentation.is_dir() {
-        add_folder(
-            &mut zip,
-            &documentation,
-            "documentation",
-            options,
-            &fmu_path,
-        )?;
-    }
+    add_folder(
+        &mut zip,
+        &stage.join("documentation"),
+        "documentation",
+        options,
+        &fmu_path,
+    )?;
     zip.finish().map_err(|source| Failure::Zip {
         path: fmu_path.clone(),
         source,
@@ -759,28 +748,13 @@ fn run(args: Args) -> Result<(), Failure> {
     let mut built: Vec<(&str, Packaged)> = Vec::new();
     for fmu in selected {
         if args.fmi.fmi3() {
-            // The same libraries as the FMI 2.0 FMU, under FMI 3.0's platform tuples.
-            let binaries: Vec<(PathBuf, String)> = platforms
-                .iter()
-                .map(|&platform| {
-                    let tuple = fmi3::platform_folder(platform.folder())
-                        .expect("every platform has an FMI 3.0 tuple");
-                    (
-                        built_library(&target, platform, fmu.crate_name),
-                        format!(
-                            "binaries/{tuple}/{}",
-                            platform.library_file(fmu.model_identifier)
-                        ),
-                    )
-                })
-                .collect();
-            let path = fmi3::package(fmu, &robot_toml, &target, &out, &binaries)?;
-            println!("{}", path.display());
+            let packaged = package(fmu, &robot_toml, &target, &out, &platforms, Version::Fmi3)?;
+            println!("{}", packaged.path.display());
         }
         if !args.fmi.fmi2() {
             continue;
         }
-        let packaged = package(fmu, &robot_toml, &target, &out, &platforms)?;
+        let packaged = package(fmu, &robot_toml, &target, &out, &platforms, Version::Fmi2)?;
         println!("{}", packaged.path.display());
         built.push((fmu.model_identifier, packaged));
     }

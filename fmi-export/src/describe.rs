@@ -23,24 +23,24 @@ pub fn write_description<M: Model>(resources: &Path, out: &Path) -> Result<(), S
     })?;
     crate::description::xml::parse(&xml)
         .map_err(|e| format!("the written XML does not read back: {e}"))?;
-    write_files::<M>(&config, &xml, out)
+    write_files::<M>(&xml, M::documentation(&config).as_deref(), out)
 }
 
-/// Writes `xml` as `out/modelDescription.xml` and the model's documentation beside it.
+/// Writes `xml` as `out/modelDescription.xml` and the model's documentation text beside it.
 pub(crate) fn write_files<M: Model>(
-    config: &M::Config,
     xml: &str,
+    documentation: Option<&str>,
     out: &Path,
 ) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let file = out.join("modelDescription.xml");
     std::fs::write(&file, xml).map_err(|e| format!("{}: {e}", file.display()))?;
-    if let Some(text) = M::documentation(config) {
+    if let Some(text) = documentation {
         let folder = out.join("documentation");
         std::fs::create_dir_all(&folder).map_err(|e| format!("{}: {e}", folder.display()))?;
         let html = format!(
             "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{id}</title></head>\n<body><h1>{id}</h1>\n<pre>{}</pre>\n</body></html>\n",
-            escape_html(&text),
+            escape_html(text),
             id = M::MODEL_IDENTIFIER,
         );
         let file = folder.join("index.html");

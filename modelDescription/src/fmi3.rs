@@ -19,7 +19,7 @@ use std::fmt::Write as _;
 use quick_xml::escape::escape;
 
 use crate::xml::number;
-use crate::{Causality, Error, Initial, Kind, ModelDescription, ScalarVariable, Variability};
+use crate::{Causality, Dependencies, Error, Kind, ModelDescription, ScalarVariable};
 
 /// A vector or matrix a model declared: its scalar elements are `len` consecutive entries of
 /// [`ModelDescription::variables`] from `first`.
@@ -185,53 +185,56 @@ pub fn layout(description: &ModelDescription, arrays: &[ArrayDecl]) -> Result<La
     })
 }
 
-fn causality(c: Causality) -> &'static str {
-    match c {
-        Causality::Parameter => "parameter",
-        Causality::CalculatedParameter => "calculatedParameter",
-        Causality::Input => "input",
-        Causality::Output => "output",
-        Causality::Local => "local",
-        Causality::Independent => "independent",
-    }
-}
-
-fn variability(v: Variability) -> &'static str {
-    match v {
-        Variability::Constant => "constant",
-        Variability::Fixed => "fixed",
-        Variability::Tunable => "tunable",
-        Variability::Discrete => "discrete",
-        Variability::Continuous => "continuous",
-    }
-}
-
-fn initial(i: Initial) -> &'static str {
-    match i {
-        Initial::Exact => "exact",
-        Initial::Approx => "approx",
-        Initial::Calculated => "calculated",
-    }
-}
-
 fn attribute(out: &mut String, name: &str, value: &str) {
     let _ = write!(out, " {name}=\"{}\"", escape(value));
 }
 
-/// The FMI 3.0 variables that element `index`'s output depends on, sorted.
-fn dependencies(description: &ModelDescription, layout: &Layout, variable: &Variable3) -> String {
-    let mut refs: Vec<u32> = variable
-        .elements
-        .iter()
-        .flat_map(|&e| description.variables[e].depends_on.iter())
-        .map(|&d| layout.owner[d])
-        .collect();
+/// The value references of the FMI 3.0 variables that `variable` (all its elements) depends on,
+/// sorted, from the derivation the FMI 2.0 writer uses ([`ModelDescription::dependencies`]);
+/// `None` if an element may depend on every known.
+fn dependencies(
+    description: &ModelDescription,
+    layout: &Layout,
+    variable: &Variable3,
+    which: Dependencies,
+) -> Option<String> {
+    let mut refs: Vec<u32> = Vec::new();
+    for &e in &variable.elements {
+        refs.extend(
+            description
+                .dependencies(e, which)?
+                .iter()
+                .map(|&d| layout.owner[d]),
+        );
+    }
     refs.sort_unstable();
     refs.dedup();
-    refs.iter()
-        .map(u32::to_string)
-        .collect::<Vec<_>>()
-        .join(" ")
+    Some(
+        refs.iter()
+            .map(u32::to_string)
+            .collect::<Vec<_>>()
+            .join(" "),
+    )
+}
+
+/// One `<Output>` or `<InitialUnknown>` of `ModelStructure`.
+fn write_unknown(
+    out: &mut String,
+    tag: &str,
+    description: &ModelDescription,
+    layout: &Layout,
+    variable: &Variable3,
+    which: Dependencies,
+) {
+    let _ = write!(
+        out,
+        "    <{tag} valueReference=\"{}\"",
+        variable.value_reference
+    );
+    if let Some(deps) = dependencies(description, layout, variable, which) {
+        attribute(out, "dependencies", &deps);
+    }
+    out.push_str("/>\n");
 }
 
 fn write_variable(out: &mut String, description: &ModelDescription, variable: &Variable3) {
@@ -253,10 +256,10 @@ fn write_variable(out: &mut String, description: &ModelDescription, variable: &V
         return;
     }
     let first = &description.variables[variable.elements[0]];
-    attribute(out, "causality", causality(first.causality));
-    attribute(out, "variability", variability(first.variability));
+    attribute(out, "causality", first.causality.as_str());
+    attribute(out, "variability", first.variability.as_str());
     if let Some(i) = first.initial {
-        attribute(out, "initial", initial(i));
+        attribute(out, "initial", i.as_str());
     }
     let elements = variable.elements.iter().map(|&e| &description.variables[e]);
     match &first.kind {
@@ -354,17 +357,10 @@ pub fn write(
     attribute(&mut out, "providesIntermediateUpdate", "false");
     out.push_str("/>\n");
 
-    let mut units: Vec<&str> = description
-        .variables
-        .iter()
-        .filter_map(|v| match &v.kind {
-            Kind::Real { unit: Some(u), .. } => Some(u.as_str()),
-            _ => None,
-        })
-        .chain(["s"])
-        .collect();
-    units.sort_unstable();
-    units.dedup();
+    let mut units = description.units();
+    if let Err(at) = units.binary_search(&"s") {
+        units.insert(at, "s"); // time's unit
+    }
     out.push_str("  <UnitDefinitions>\n");
     for name in units {
         let base = crate::base_unit(name).ok_or_else(|| Error::UnknownUnit {
@@ -423,11 +419,13 @@ pub fn write(
     let first_of = |v: &Variable3| v.elements.first().map(|&e| &description.variables[e]);
     for variable in &layout.variables {
         if first_of(variable).is_some_and(|v| v.causality == Causality::Output) {
-            let _ = writeln!(
-                out,
-                "    <Output valueReference=\"{}\" dependencies=\"{}\"/>",
-                variable.value_reference,
-                dependencies(description, layout, variable)
+            write_unknown(
+                &mut out,
+                "Output",
+                description,
+                layout,
+                variable,
+                Dependencies::Direct,
             );
         }
     }
@@ -439,11 +437,13 @@ pub fn write(
             .first()
             .is_some_and(|e| initial_unknowns.contains(e))
         {
-            // No `dependencies`: an initial unknown may depend on every parameter and input.
-            let _ = writeln!(
-                out,
-                "    <InitialUnknown valueReference=\"{}\"/>",
-                variable.value_reference
+            write_unknown(
+                &mut out,
+                "InitialUnknown",
+                description,
+                layout,
+                variable,
+                Dependencies::Initial,
             );
         }
     }
@@ -473,7 +473,7 @@ pub fn to_xml(description: &ModelDescription, arrays: &[ArrayDecl]) -> Result<St
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{CoSimulation, DefaultExperiment};
+    use crate::{CoSimulation, DefaultExperiment, Variability};
 
     fn real(
         name: &str,
@@ -572,6 +572,37 @@ mod tests {
         assert!(xml.contains("<InitialUnknown valueReference=\"3\"/>"));
         assert!(xml.contains("description=\"test &amp; &lt;check&gt;\""));
         assert!(xml.contains("causality=\"independent\""));
+    }
+
+    #[test]
+    fn initial_unknowns_carry_the_dependencies_of_the_fmi2_derivation() {
+        let (mut md, arrays) = description();
+        md.variables[2].initial_depends_on = Some(vec![4]); // y[1] from k
+        md.variables[3].initial_depends_on = Some(vec![1, 4]); // y[2] from u[2] and k
+        let fmi3 = to_xml(&md, &arrays).unwrap();
+        // u is FMI 3.0 variable 1, k is 4: y[1] (vr 2) <- k, y[2] (vr 3) <- u, k
+        assert!(
+            fmi3.contains("<InitialUnknown valueReference=\"2\" dependencies=\"4\"/>"),
+            "{fmi3}"
+        );
+        assert!(
+            fmi3.contains("<InitialUnknown valueReference=\"3\" dependencies=\"1 4\"/>"),
+            "{fmi3}"
+        );
+        md.log_categories = vec![crate::LogCategory {
+            name: "logAll".into(),
+            description: "d".into(),
+        }];
+        let fmi2 = crate::xml::parse(&md.to_xml().unwrap()).unwrap();
+        let unknowns = fmi2.model_structure.initial_unknowns.unwrap().unknowns;
+        let deps: Vec<Option<&str>> = unknowns.iter().map(|u| u.dependencies.as_deref()).collect();
+        assert_eq!(deps, [Some("5"), Some("2 5")]); // 1-based indices of k and u[2]
+        md.variables[3].initial_depends_on = None; // "every known": no attribute in either
+        let fmi3 = to_xml(&md, &arrays).unwrap();
+        assert!(
+            fmi3.contains("<InitialUnknown valueReference=\"3\"/>"),
+            "{fmi3}"
+        );
     }
 
     #[test]

@@ -69,6 +69,55 @@ pub enum Initial {
     Calculated,
 }
 
+impl Causality {
+    /// The attribute value, the same in FMI 2.0 and 3.0.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Causality::Parameter => "parameter",
+            Causality::CalculatedParameter => "calculatedParameter",
+            Causality::Input => "input",
+            Causality::Output => "output",
+            Causality::Local => "local",
+            Causality::Independent => "independent",
+        }
+    }
+}
+
+impl Variability {
+    /// The attribute value, the same in FMI 2.0 and 3.0.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Variability::Constant => "constant",
+            Variability::Fixed => "fixed",
+            Variability::Tunable => "tunable",
+            Variability::Discrete => "discrete",
+            Variability::Continuous => "continuous",
+        }
+    }
+}
+
+impl Initial {
+    /// The attribute value, the same in FMI 2.0 and 3.0.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Initial::Exact => "exact",
+            Initial::Approx => "approx",
+            Initial::Calculated => "calculated",
+        }
+    }
+}
+
+/// Which dependencies an unknown of `ModelStructure` lists (FMI 2.0 `Outputs` / `InitialUnknowns`,
+/// FMI 3.0 `Output` / `InitialUnknown`): the one derivation both writers use
+/// ([`ModelDescription::dependencies`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Dependencies {
+    /// Direct feedthrough at a communication point.
+    Direct,
+    /// From the knowns at initialization.
+    Initial,
+}
+
 /// The type of a scalar variable with its start value (`None` where FMI forbids one).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Kind {
@@ -340,6 +389,31 @@ impl ModelDescription {
             .enumerate()
             .filter(|(_, v)| self.is_initial_unknown(v))
             .map(|(i, _)| i)
+    }
+
+    /// The variables (indices) the unknown `index` depends on, in the given sense; `None` where
+    /// it may depend on every known (the attribute is then left out, in both standards).
+    pub fn dependencies(&self, index: usize, which: Dependencies) -> Option<&[usize]> {
+        let variable = &self.variables[index];
+        match which {
+            Dependencies::Direct => Some(&variable.depends_on),
+            Dependencies::Initial => variable.initial_depends_on.as_deref(),
+        }
+    }
+
+    /// The units of the Real variables, sorted, each once (for `UnitDefinitions`).
+    pub fn units(&self) -> Vec<&str> {
+        let mut names: Vec<&str> = self
+            .variables
+            .iter()
+            .filter_map(|v| match &v.kind {
+                Kind::Real { unit: Some(u), .. } => Some(u.as_str()),
+                _ => None,
+            })
+            .collect();
+        names.sort_unstable();
+        names.dedup();
+        names
     }
 
     fn is_initial_unknown(&self, variable: &ScalarVariable) -> bool {

@@ -5,7 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::{Causality, Error, Initial, Kind, ModelDescription, Variability};
+use crate::{Dependencies, Error, Kind, ModelDescription};
 
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(rename = "fmiModelDescription")]
@@ -230,35 +230,6 @@ pub struct UnknownXml {
     pub dependencies: Option<String>,
 }
 
-fn causality(c: Causality) -> &'static str {
-    match c {
-        Causality::Parameter => "parameter",
-        Causality::CalculatedParameter => "calculatedParameter",
-        Causality::Input => "input",
-        Causality::Output => "output",
-        Causality::Local => "local",
-        Causality::Independent => "independent",
-    }
-}
-
-fn variability(v: Variability) -> &'static str {
-    match v {
-        Variability::Constant => "constant",
-        Variability::Fixed => "fixed",
-        Variability::Tunable => "tunable",
-        Variability::Discrete => "discrete",
-        Variability::Continuous => "continuous",
-    }
-}
-
-fn initial(i: Initial) -> &'static str {
-    match i {
-        Initial::Exact => "exact",
-        Initial::Approx => "approx",
-        Initial::Calculated => "calculated",
-    }
-}
-
 /// A Real as XML text: the shortest decimal that reads back to the same `f64`, in plain notation
 /// for moderate magnitudes and in exponent notation otherwise (`1e-300`, not 300 zeros).
 pub fn number(x: f64) -> String {
@@ -275,17 +246,8 @@ fn nonzero(x: i32) -> Option<i32> {
 }
 
 fn unit_definitions(description: &ModelDescription) -> Option<UnitDefinitions> {
-    let mut names: Vec<&str> = description
-        .variables
-        .iter()
-        .filter_map(|v| match &v.kind {
-            Kind::Real { unit: Some(u), .. } => Some(u.as_str()),
-            _ => None,
-        })
-        .collect();
-    names.sort_unstable();
-    names.dedup();
-    let units: Vec<UnitXml> = names
+    let units: Vec<UnitXml> = description
+        .units()
         .into_iter()
         .map(|name| {
             let base = crate::base_unit(name).unwrap_or_default();
@@ -312,15 +274,6 @@ fn unit_definitions(description: &ModelDescription) -> Option<UnitDefinitions> {
     (!units.is_empty()).then_some(UnitDefinitions { units })
 }
 
-/// Which dependencies an `Unknown` lists.
-#[derive(Clone, Copy)]
-enum Dependencies {
-    /// Direct feedthrough at a communication point (`Outputs`).
-    Direct,
-    /// From the knowns at initialization (`InitialUnknowns`).
-    Initial,
-}
-
 fn unknowns(
     description: &ModelDescription,
     indices: impl Iterator<Item = usize>,
@@ -333,15 +286,9 @@ fn unknowns(
             .join(" ")
     };
     let unknowns: Vec<UnknownXml> = indices
-        .map(|index| {
-            let variable = &description.variables[index];
-            UnknownXml {
-                index: index + 1,
-                dependencies: match which {
-                    Dependencies::Direct => Some(list(&variable.depends_on)),
-                    Dependencies::Initial => variable.initial_depends_on.as_deref().map(list),
-                },
-            }
+        .map(|index| UnknownXml {
+            index: index + 1,
+            dependencies: description.dependencies(index, which).map(list),
         })
         .collect();
     (!unknowns.is_empty()).then_some(Unknowns { unknowns })
@@ -401,9 +348,9 @@ pub fn to_xml_types(description: &ModelDescription, guid: &str) -> FmiModelDescr
                     name: v.name.clone(),
                     value_reference: v.value_reference,
                     description: v.description.clone(),
-                    causality: causality(v.causality).into(),
-                    variability: variability(v.variability).into(),
-                    initial: v.initial.map(|i| initial(i).into()),
+                    causality: v.causality.as_str().into(),
+                    variability: v.variability.as_str().into(),
+                    initial: v.initial.map(|i| i.as_str().into()),
                     kind: match &v.kind {
                         Kind::Real {
                             unit,

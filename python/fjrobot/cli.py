@@ -23,6 +23,11 @@ def _fmu_dir(arg: str | None) -> Path:
     return Path(arg) if arg else paths.default_fmu_dir()
 
 
+def _add_fmi(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                    help="FMI version of the FMUs: 2 (Plant.fmu, ...; default) or 3 (Plant-fmi3.fmu, ...)")
+
+
 def _add_report(sub: argparse._SubParsersAction) -> None:
     ap = sub.add_parser("report", help="the paper's scenarios through fmpy -> report.md, figures, CSVs, summary.json",
                         description="Run the paper's scenarios (S1 as written, S1 with the stability analysis's design, "
@@ -36,6 +41,7 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
     ap.add_argument("--stability-json", default=None,
                     help="use this stability-analysis JSON (schema stability-report/1) instead of running the stability bin")
     ap.add_argument("--no-stability", action="store_true", help="do not run the stability analysis (S1-stable needs it)")
+    _add_fmi(ap)
     ap.add_argument("--no-diagnostics", action="store_true",
                     help="skip the diagnostic runs (equilibrium start, delayed exchange, the strictly stable design at "
                          f"h = {STRICT_STEP * 1e3:g} ms with its second stability analysis) behind 'Differences from the paper'")
@@ -80,6 +86,7 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
                     help="a plant parameter, e.g. --plant-param start_at_equilibrium=true")
     ap.add_argument("--csv", default=None, help="write every recorded variable here")
     ap.add_argument("--plot", default=None, help="write a PNG of the tracking errors e = q_ref - q here")
+    _add_fmi(ap)
     ap.set_defaults(func=_simulate)
 
 
@@ -88,7 +95,7 @@ def _simulate(a: argparse.Namespace) -> int:
 
     return simulate(a.controller, _fmu_dir(a.fmu_dir), stop_time=a.stop_time, step=a.step, order=a.order,
                     controller_params=dict(a.param), plant_params=dict(a.plant_param), csv=a.csv, plot=a.plot,
-                    preset=a.preset)
+                    preset=a.preset, fmi_version=a.fmi)
 
 
 def _add_build(sub: argparse._SubParsersAction) -> None:

@@ -1,7 +1,9 @@
 """Closed-loop co-simulation of Trajectory -> controller (DAFC or MFPIC) -> plant on fmpy.
 
-Three FMI 2.0 co-simulation FMUs, one `fmpy.fmi2.FMU2Slave` each, coupled by the FMI variable
-names of docs/MODEL.md §7:
+Three FMI 2.0 co-simulation FMUs, one `fmpy.fmi2.FMU2Slave` each, or the three FMI 3.0 ones
+(`fmi_version=3`: <Name>-fmi3.fmu, one `fmpy.fmi3.FMU3Slave` each, array variables read and
+written whole with fmi3GetFloat64/fmi3SetFloat64), coupled by the FMI variable names of
+docs/MODEL.md §7 (under FMI 3.0 the names of the elements: "v[1]" is element 1 of the array v):
 
     controller input X  <- trajectory output X if the trajectory has one, else plant output X
                            (DAFC: q_ref, dq_ref, q, dq; MFPIC also tau_s, dtheta_m)
@@ -29,6 +31,7 @@ outputs recorded at t_k are the ones read before the controller's inputs were se
 Use:
     res = simulate_loop("Trajectory.fmu", "Dafc.fmu", "Plant.fmu", stop_time=15.0, step=1e-3,
                         controller_params={"alpha": [200, 600, 500, 400]})
+    res = run_scenario("dafc", fmi_version=3)   # the same loop over the FMI 3.0 FMUs, bit for bit
     res.time, res["plant.q[1]"], res.vector("plant", "q"), res.matrix("controller", "yhat")
     res.to_csv("out.csv")
 """
@@ -51,6 +54,7 @@ from .wiring import (
     ROLES,
     CosimError,
     ModelDesc,
+    check_fmi_version,
     expand_params,
     indexed_names,
     phi_function,
@@ -75,20 +79,28 @@ __all__ = [
 ]
 
 ORDERS = ("sample-hold", "delayed")
-FMU_FILES = {"trajectory": "Trajectory.fmu", "plant": "Plant.fmu", "dafc": "Dafc.fmu", "mfpic": "Mfpic.fmu"}
+FMU_NAMES = {"trajectory": "Trajectory", "plant": "Plant", "dafc": "Dafc", "mfpic": "Mfpic"}
+FMU_FILES = {k: f"{v}.fmu" for k, v in FMU_NAMES.items()}
 
 
-def fmu_paths(fmu_dir: str | Path | None = None) -> dict[str, Path]:
-    """{"trajectory", "plant", "dafc", "mfpic"} -> path in fmu_dir (existence not checked)."""
+def fmu_file(name: str, fmi_version: int = 2) -> str:
+    """The file build-fmu writes for model `name` ("Plant"): Plant.fmu (FMI 2.0), Plant-fmi3.fmu (3.0)."""
+    check_fmi_version(fmi_version)
+    return f"{name}.fmu" if fmi_version == 2 else f"{name}-fmi3.fmu"
+
+
+def fmu_paths(fmu_dir: str | Path | None = None, fmi_version: int = 2) -> dict[str, Path]:
+    """{"trajectory", "plant", "dafc", "mfpic"} -> path in fmu_dir of the FMI 2.0 or 3.0 FMU
+    (existence not checked)."""
     d = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir()
-    return {k: d / v for k, v in FMU_FILES.items()}
+    return {k: d / fmu_file(v, fmi_version) for k, v in FMU_NAMES.items()}
 
 
-def scenario_fmus(controller: str, fmu_dir: str | Path | None = None) -> tuple[Path, Path, Path]:
+def scenario_fmus(controller: str, fmu_dir: str | Path | None = None, fmi_version: int = 2) -> tuple[Path, Path, Path]:
     """(trajectory, controller, plant) FMU paths in fmu_dir; controller: "dafc" or "mfpic"."""
     if controller not in ("dafc", "mfpic"):
         raise CosimError(f"controller must be 'dafc' or 'mfpic', got {controller!r}")
-    p = fmu_paths(fmu_dir)
+    p = fmu_paths(fmu_dir, fmi_version)
     return p["trajectory"], p[controller], p["plant"]
 
 
@@ -196,11 +208,53 @@ class _RealIO:
             self.slave.fmi2SetReal(self.slave.component, self._vr, self.n, self._buf)
 
 
+class _Float64IO:
+    """The same for FMI 3.0 element names: one fmi3GetFloat64 / fmi3SetFloat64 of the whole
+    variables they belong to (an array is read and written whole); `values` holds the elements
+    asked for, in their order. Elements of an array that are not asked for keep, on set, the
+    values read when this was made."""
+
+    def __init__(self, slave: Any, elements: Sequence[Any]) -> None:
+        from fmpy.fmi3 import fmi3Float64, fmi3ValueReference
+
+        self.slave = slave
+        self.n = len(elements)
+        variables: list[Any] = []
+        for e in elements:
+            if not any(e.variable is v for v in variables):
+                variables.append(e.variable)
+        at, first = 0, {}
+        for v in variables:
+            first[id(v)] = at
+            at += next(e.size for e in elements if e.variable is v)
+        self._nvr, self._n_values = len(variables), at
+        self._vr = (fmi3ValueReference * max(self._nvr, 1))(*[v.valueReference for v in variables])
+        self._buf = (fmi3Float64 * max(at, 1))()
+        self._all = np.ctypeslib.as_array(self._buf)[:at]
+        self._pick = np.array([first[id(e.variable)] + e.offset for e in elements], dtype=np.intp)
+        self.values = np.zeros(self.n)
+        if self._nvr:
+            self.slave.fmi3GetFloat64(self.slave.component, self._vr, self._nvr, self._buf, self._n_values)
+
+    def get(self) -> np.ndarray:
+        """Read into self.values (kept between calls: copy it if kept)."""
+        if self.n:
+            self.slave.fmi3GetFloat64(self.slave.component, self._vr, self._nvr, self._buf, self._n_values)
+            np.take(self._all, self._pick, out=self.values)
+        return self.values
+
+    def set(self) -> None:
+        """Write self.values (fill it first)."""
+        if self.n:
+            self._all[self._pick] = self.values
+            self.slave.fmi3SetFloat64(self.slave.component, self._vr, self._nvr, self._buf, self._n_values)
+
+
 class _Fmu(ModelDesc):
-    def __init__(self, path: str | Path, role: str, instance_name: str) -> None:
+    def __init__(self, path: str | Path, role: str, instance_name: str, fmi_version: int | None = 2) -> None:
         from fmpy import extract
 
-        super().__init__(path, role)
+        super().__init__(path, role, fmi_version)
         self.instance_name = instance_name
         self.unzipdir: str | None = None
         self.slave: Any = None
@@ -210,15 +264,34 @@ class _Fmu(ModelDesc):
 
     def instantiate(self, logging_on: bool) -> None:
         from fmpy.fmi2 import FMU2Slave
+        from fmpy.fmi3 import FMU3Slave
 
-        self.slave = FMU2Slave(
+        self.slave = (FMU2Slave if self.fmi_version == 2 else FMU3Slave)(
             guid=self.md.guid,
             unzipDirectory=self.unzipdir,
             modelIdentifier=self.md.coSimulation.modelIdentifier,
             instanceName=self.instance_name,
         )
-        self.slave.instantiate(visible=False, callbacks=None, loggingOn=logging_on)
+        if self.fmi_version == 2:
+            self.slave.instantiate(visible=False, callbacks=None, loggingOn=logging_on)
+        else:
+            self.slave.instantiate(visible=False, loggingOn=logging_on)
         self.instantiated = True
+
+    def enter_initialization(self, t0: float, t_stop: float) -> None:
+        """FMI 2.0: setupExperiment and enterInitializationMode; FMI 3.0: enterInitializationMode."""
+        if self.fmi_version == 2:
+            self.slave.setupExperiment(startTime=t0, stopTime=t_stop)
+            self.slave.enterInitializationMode()
+        else:
+            self.slave.enterInitializationMode(startTime=t0, stopTime=t_stop)
+
+    def real_io(self, names: Sequence[str]) -> _RealIO | _Float64IO:
+        """One get/set call for these Real variables (FMI 3.0: elements)."""
+        self.real_vrs(names)  # the type check
+        if self.fmi_version == 2:
+            return _RealIO(self.slave, self.real_vrs(names))
+        return _Float64IO(self.slave, [self.var(nm) for nm in names])
 
     def real_vrs(self, names: Sequence[str]) -> list[int]:
         vrs = []
@@ -231,6 +304,9 @@ class _Fmu(ModelDesc):
 
     def set_params(self, params: Mapping[str, Any] | None) -> None:
         """Set parameters (name -> value), grouped by type, one call per type."""
+        if self.fmi_version == 3:
+            self._set_params_fmi3(params)
+            return
         groups: dict[str, tuple[list[int], list[Any]]] = {}
         for v, value in settable_values(self, params):
             t = "Integer" if v.type == "Enumeration" else v.type
@@ -247,6 +323,23 @@ class _Fmu(ModelDesc):
                 s.setBoolean(vrs, vals)
             else:
                 s.setString(vrs, vals)
+
+    def _set_params_fmi3(self, params: Mapping[str, Any] | None) -> None:
+        """FMI 3.0: one set call per variable; an array with some elements given is read first and
+        written whole."""
+        by_var: dict[int, tuple[Any, dict[int, Any]]] = {}
+        for e, value in settable_values(self, params):
+            by_var.setdefault(id(e.variable), (e, {}))[1][e.offset] = value
+        s = self.slave
+        for e, given in by_var.values():
+            vr = [e.variable.valueReference]
+            get, put = {"Real": (s.getFloat64, s.setFloat64), "Integer": (s.getInt32, s.setInt32),
+                        "Enumeration": (s.getInt64, s.setInt64), "Boolean": (s.getBoolean, s.setBoolean),
+                        "String": (s.getString, s.setString)}[e.type]
+            values = list(get(vr, e.size)) if len(given) < e.size else [None] * e.size
+            for k, value in given.items():
+                values[k] = value
+            put(vr, values)
 
     def close(self) -> None:
         """Terminate (if initialized), free, delete the extracted files. Never raises."""
@@ -293,6 +386,7 @@ def simulate_loop(
     time_grid: str = "float",
     ssp: str | Path | None = None,
     preset: str | None = None,
+    fmi_version: int | None = None,
 ) -> CosimResult:
     """Run the closed loop from start_time to stop_time with communication step `step`.
 
@@ -310,7 +404,9 @@ def simulate_loop(
     and doStep(t_k, t_k+1 - t_k) (so the step varies by an ulp); with order="delayed" this
     reproduces libcosim's fixed-step loop bit for bit (see libcosim.py). ssp: the SSP whose
     connections wire the loop (default: ssp.loop_ssp(controller_fmu), the ClosedLoop-*.ssp that
-    build-fmu writes beside the FMUs). Returns a CosimResult.
+    build-fmu writes beside the FMUs; the FMI 3.0 loop is wired from the same SSP, by element
+    names). fmi_version: 2 or 3, the version the three FMUs must be, or None (default) for the
+    version they are (all three the same). Returns a CosimResult (info["fmi_version"]).
     """
     if order not in ORDERS:
         raise CosimError(f"order must be one of {ORDERS}, got {order!r}")
@@ -330,7 +426,7 @@ def simulate_loop(
         raise CosimError(f"record: unknown roles {sorted(unknown_roles)}; roles are {ROLES}")
     loop = _Loop(order, t0, h, n_steps, time_grid)
     try:
-        loop.load({"trajectory": trajectory_fmu, "controller": controller_fmu, "plant": plant_fmu})
+        loop.load({"trajectory": trajectory_fmu, "controller": controller_fmu, "plant": plant_fmu}, fmi_version)
         loop.wire(ssp, phi, record)
         loop.initialise({"trajectory": trajectory_params, "controller": controller_params, "plant": plant_params},
                         logging_on)
@@ -353,9 +449,12 @@ class _Loop:
         self.fmus: dict[str, _Fmu] = {}
         self.wall0 = _time.perf_counter()
 
-    def load(self, paths: Mapping[str, str | Path]) -> None:
+    def load(self, paths: Mapping[str, str | Path], fmi_version: int | None) -> None:
         for role in ROLES:
-            self.fmus[role] = _Fmu(paths[role], role, instance_name=role)
+            self.fmus[role] = _Fmu(paths[role], role, instance_name=role, fmi_version=fmi_version)
+        versions = {role: f.fmi_version for role, f in self.fmus.items()}
+        if len(set(versions.values())) > 1:
+            raise CosimError(f"the three FMUs must be of one FMI version; got {versions}")
 
     def wire(self, ssp: str | Path, phi: Any, record: Mapping[str, Sequence[str]]) -> None:
         """The SSP's connections (ssp.loop_connections) as index arrays, and the get lists."""
@@ -382,15 +481,14 @@ class _Loop:
         for role in ROLES:
             f = self.fmus[role]
             f.instantiate(logging_on)
-            f.slave.setupExperiment(startTime=self.t0, stopTime=self.t_stop)
-            f.slave.enterInitializationMode()
+            f.enter_initialization(self.t0, self.t_stop)
             f.set_params(params[role])
             f.slave.exitInitializationMode()
             f.initialized = True  # terminate() is legal from here on (not in initialization mode)
         traj, ctrl, plant = self.fmus["trajectory"], self.fmus["controller"], self.fmus["plant"]
-        self.g = {role: _RealIO(self.fmus[role].slave, self.fmus[role].real_vrs(self.get_names[role])) for role in ROLES}
-        self.s_ctrl = _RealIO(ctrl.slave, ctrl.real_vrs(self.ctrl_in))
-        self.s_plant = _RealIO(plant.slave, plant.real_vrs(self.plant_in))
+        self.g = {role: self.fmus[role].real_io(self.get_names[role]) for role in ROLES}
+        self.s_ctrl = ctrl.real_io(self.ctrl_in)
+        self.s_plant = plant.real_io(self.plant_in)
         n_pts = self.n_steps + 1
         self.rec = {role: np.empty((n_pts, self.g[role].n)) for role in ROLES}
         self.rec["controller_in"] = np.empty((n_pts, self.s_ctrl.n))
@@ -492,6 +590,7 @@ class _Loop:
             wall_time=_time.perf_counter() - self.wall0,
             info={
                 "time_grid": self.time_grid,
+                "fmi_version": fmus["plant"].fmi_version,
                 "fmus": {role: str(f.path) for role, f in fmus.items()},
                 "model_names": {role: f.md.modelName for role, f in fmus.items()},
                 "controller_inputs_from_trajectory": [self.ctrl_in[p] for p, _ in self.from_traj],
@@ -508,8 +607,10 @@ class _Loop:
 def run_scenario(
     controller: str = "dafc",
     fmu_dir: str | Path | None = None,
+    fmi_version: int = 2,
     **kwargs: Any,
 ) -> CosimResult:
     """simulate_loop with Trajectory.fmu, Dafc.fmu or Mfpic.fmu, Plant.fmu from fmu_dir
-    (default: default_fmu_dir()). controller: "dafc" or "mfpic"."""
-    return simulate_loop(*scenario_fmus(controller, fmu_dir), **kwargs)
+    (default: default_fmu_dir()); fmi_version=3: the <Name>-fmi3.fmu files. controller: "dafc"
+    or "mfpic"."""
+    return simulate_loop(*scenario_fmus(controller, fmu_dir, fmi_version), fmi_version=fmi_version, **kwargs)

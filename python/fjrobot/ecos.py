@@ -94,6 +94,7 @@ from .wiring import (
     ROLES,
     CosimError,
     ModelDesc,
+    only_fmi2,
     indexed_names,
     phi_function,
     positive_step,
@@ -121,6 +122,11 @@ def ecos_available() -> tuple[bool, str]:
         return False, f"ecospy's native library does not load: {exc}"
     return True, repr(EcosLib.version())
 
+
+# Why FMI 3.0 FMUs are refused (checked with ecospy 0.7.2 on Dafc-fmi3.fmu: it loads the FMU, but
+# get_real("c::v") answers one number for the 4-element array v and "c::v[1]" is "No real property")
+FMI3_REFUSAL = ("ecos 0.7.2 loads FMI 3.0 FMUs but reads an array variable as one scalar (the DAFC's v[1..4] "
+                "cannot be connected); use the FMI 2.0 FMUs or cosim.simulate_loop")
 
 # how ecos 0.7.2 logs a non-OK FMI status: "[<fmu path>] fmi2Error fmi2DoStep: <message>" (debug level)
 _FMI_BAD_STATUS = re.compile(r"\] (fmi2Error|fmi2Fatal|fmi2Discard) ")
@@ -192,6 +198,7 @@ def simulate_loop_ecos(
     False, nothing is redirected and `log_level` applies.
     preset: a parameter set of the SSP, as in cosim.simulate_loop.
     """
+    only_fmi2({"trajectory": trajectory_fmu, "controller": controller_fmu, "plant": plant_fmu}, "ecos", FMI3_REFUSAL)
     from ecospy import EcosLib
 
     EcosLib.set_log_level("debug" if check_fmi_status else log_level)

@@ -58,7 +58,10 @@ import numpy as np
 from . import presets
 from .cosim import CosimResult, scenario_fmus
 from .ssp import loop_connections, loop_ssp
-from .wiring import ROLES, CosimError, ModelDesc, settable_values
+from .wiring import ROLES, CosimError, ModelDesc, only_fmi2, settable_values
+
+# Why FMI 3.0 FMUs are refused (checked: libcosimpy 0.0.6 dies with SIGSEGV adding Trajectory-fmi3.fmu)
+FMI3_REFUSAL = "libcosimpy 0.0.6 (FMI Library 2.x) cannot load FMI 3.0 FMUs (the process crashes); use the FMI 2.0 FMUs or cosim.simulate_loop"
 
 __all__ = ["simulate_loop_libcosim", "run_scenario_libcosim", "semantics_note", "load_npz", "NS"]
 
@@ -119,6 +122,7 @@ def simulate_loop_libcosim(
     preset: a named parameter set of the SSP (presets.py), as in cosim.simulate_loop: its values
     under controller_params, its step unless `step` is given (default 1 ms).
     """
+    only_fmi2({"trajectory": trajectory_fmu, "controller": controller_fmu, "plant": plant_fmu}, "libcosim", FMI3_REFUSAL)
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     ssp = ssp if ssp is not None else loop_ssp(controller_fmu)

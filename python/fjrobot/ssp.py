@@ -17,9 +17,14 @@ SSD_NAMESPACE = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 
 
 def loop_ssp(controller_fmu: str | Path) -> Path:
-    """The SSP of the loop around controller_fmu: ClosedLoop-<its file stem>.ssp beside it."""
+    """The SSP of the loop around controller_fmu: ClosedLoop-<its file stem>.ssp beside it. An
+    FMI 3.0 controller (Dafc-fmi3.fmu) has the SSP of its FMI 2.0 twin (ClosedLoop-Dafc.ssp):
+    the connections and presets name the same variables, element names under FMI 3.0 ("v[1]" of
+    the array v); no master here loads an FMI 3.0 SSP (libcosimpy 0.0.6 cannot load FMI 3.0
+    FMUs, ecos 0.7.2 reads an array variable as one scalar), so build-fmu writes none."""
     p = Path(controller_fmu)
-    return p.with_name(f"ClosedLoop-{p.stem}.ssp")
+    stem = p.stem[: -len("-fmi3")] if p.stem.endswith("-fmi3") else p.stem
+    return p.with_name(f"ClosedLoop-{stem}.ssp")
 
 
 def read_connections(ssp: str | Path) -> list[Connection]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import difflib
 import math
 import re
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
@@ -31,33 +32,100 @@ class CosimError(RuntimeError):
 # ---------------------------------------------------------------------------------------------
 
 
-class ModelDesc:
-    """Model description of one FMI 2.0 co-simulation FMU, via fmpy (names, value references,
-    types, causalities, dependencies)."""
+FMI_VERSIONS = (2, 3)
 
-    def __init__(self, path: str | Path, role: str) -> None:
+# FMI 3.0 type names -> the FMI 2.0 names the masters use for both versions
+_FMI3_TYPES = {"Float64": "Real", "Float32": "Real", "Int32": "Integer", "Int64": "Integer", "Boolean": "Boolean",
+               "String": "String", "Enumeration": "Enumeration"}
+
+
+def check_fmi_version(fmi_version: int | None) -> None:
+    if fmi_version is not None and fmi_version not in FMI_VERSIONS:
+        raise CosimError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
+
+
+@dataclass(frozen=True)
+class Element:
+    """One scalar of an FMI 3.0 variable, as the masters see it: a scalar variable is its own
+    element (name "q[1]"), an array variable `v` with <Dimension start="4"/> has the elements
+    "v[1]".."v[4]" (a 4x9 `yhat`: "yhat[i,l]", row-major, as FMI 3.0 serializes arrays). The
+    attributes the masters read of an FMI 2.0 variable, with the FMI 2.0 type names (Float64 ->
+    Real, Int32 -> Integer); `variable` is fmpy's, `offset` the element's index in it."""
+
+    name: str
+    type: str
+    causality: str
+    variability: str
+    valueReference: int
+    start: Any
+    unit: Any
+    declaredType: Any
+    variable: Any
+    offset: int
+    size: int
+
+
+def _dims(v: Any) -> list[int]:
+    return [int(d.start) for d in v.dimensions] if getattr(v, "dimensions", None) else []
+
+
+def fmi3_elements(md: Any) -> dict[str, Element]:
+    """Element name -> Element for every variable of an FMI 3.0 model description (fmpy's). An
+    array's start values are split per element; its dimensions must be fixed (<Dimension start>)."""
+    out: dict[str, Element] = {}
+    for v in md.modelVariables:
+        dims = _dims(v)
+        size = int(np.prod(dims)) if dims else 1
+        starts = str(v.start).split() if dims and v.start is not None else None
+        names = [v.name] if not dims else [f"{v.name}[{','.join(str(i + 1) for i in idx)}]" for idx in np.ndindex(*dims)]
+        for k, nm in enumerate(names):
+            start = v.start if not dims else (starts[k] if starts and k < len(starts) else None)
+            out[nm] = Element(nm, _FMI3_TYPES.get(v.type, v.type), v.causality, v.variability, v.valueReference, start,
+                              getattr(v, "unit", None), getattr(v, "declaredType", None), v, k, size)
+    return out
+
+
+def model_variables(md: Any) -> dict[str, Any]:
+    """Name -> variable of an FMI 2.0 model description, name -> Element of an FMI 3.0 one (array
+    variables expanded, see fmi3_elements): the same names under both versions."""
+    if md.fmiVersion.startswith("3."):
+        return fmi3_elements(md)
+    return {v.name: v for v in md.modelVariables}
+
+
+class ModelDesc:
+    """Model description of one FMI 2.0 or 3.0 co-simulation FMU, via fmpy (names, value
+    references, types, causalities, dependencies). Under FMI 3.0 the variables are its elements
+    (`Element`), so both versions have the same names ("v[1]") and types ("Real").
+
+    fmi_version: 2 or 3 (the FMU must be that version), None (either)."""
+
+    def __init__(self, path: str | Path, role: str, fmi_version: int | None = 2) -> None:
         from fmpy import read_model_description
 
+        check_fmi_version(fmi_version)
         self.path = Path(path)
         self.role = role
         if not self.path.is_file():
             raise CosimError(f"{role}: FMU not found: {self.path}")
         self.md = read_model_description(str(self.path))
-        if self.md.fmiVersion != "2.0":
-            raise CosimError(f"{role}: {self.path.name} is FMI {self.md.fmiVersion}, not 2.0")
+        self.fmi_version = 3 if self.md.fmiVersion.startswith("3.") else 2
+        if fmi_version is not None and self.fmi_version != fmi_version:
+            raise CosimError(f"{role}: {self.path.name} is FMI {self.md.fmiVersion}, not {fmi_version}.0 "
+                             f"(fmi_version={self.fmi_version} runs it)")
         if self.md.coSimulation is None:
             raise CosimError(f"{role}: {self.path.name} has no co-simulation interface")
-        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.vars = model_variables(self.md)
 
     def names(self, causality: str, real_only: bool = True) -> list[str]:
         return [
-            v.name
-            for v in self.md.modelVariables
+            nm
+            for nm, v in self.vars.items()
             if v.causality == causality and (not real_only or v.type == "Real")
         ]
 
     def real_names(self) -> list[str]:
-        return [v.name for v in self.md.modelVariables if v.type == "Real"]
+        return [nm for nm, v in self.vars.items() if v.type == "Real"]
 
     def var(self, name: str) -> Any:
         try:
@@ -71,13 +139,26 @@ class ModelDesc:
 
     @cached_property
     def feedthrough(self) -> set[str]:
-        """Outputs whose ModelStructure lists input dependencies (absent attribute: all inputs)."""
+        """Outputs whose ModelStructure lists input dependencies (absent attribute: all inputs);
+        under FMI 3.0 every element of such an output array."""
         out = set()
         for u in self.md.outputs:
             deps = u.dependencies
             if deps is None or any(d.causality == "input" for d in deps):
-                out.add(u.variable.name)
+                out.update(nm for nm, v in self.vars.items() if v is u.variable or getattr(v, "variable", None) is u.variable)
         return out
+
+
+def only_fmi2(paths: Mapping[str, str | Path], master: str, why: str) -> None:
+    """CosimError naming the first FMU of paths (role -> path) that is not FMI 2.0, for a master
+    that runs FMI 2.0 only (why: the reason, said to the user)."""
+    from fmpy import read_model_description
+
+    for role, p in paths.items():
+        if Path(p).is_file():
+            version = read_model_description(str(p)).fmiVersion
+            if version != "2.0":
+                raise CosimError(f"{master}: {role} {Path(p).name} is FMI {version}; {master} runs FMI 2.0 only: {why}")
 
 
 def indexed_names(names: Iterable[str], base: str) -> list[str]:

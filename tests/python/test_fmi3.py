@@ -5,9 +5,9 @@ Skips unless $FJR_FMU_DIR (default <repo>/target/fmu) holds them. Checks:
   default experiment (shortened to 1 s);
 - per-joint vectors are array variables where their elements agree (e.g. the DAFC's `v`), and the
   FMI 3.0 value references are unique with `time` the independent variable;
-- a test-side FMI 3.0 master (fmpy.fmi3.FMU3Slave) runs the 15 s closed loop Trajectory ->
-  DAFC -> Plant, and Trajectory -> MFPIC -> Plant, in the sample-hold order, and every value it
-  reads is bit-identical to fjrobot.cosim.simulate_loop over the FMI 2.0 FMUs;
+- `fjrobot simulate --fmi 3` (fjrobot.cosim on fmpy.fmi3.FMU3Slave) runs the 15 s closed loop
+  Trajectory -> DAFC -> Plant, and Trajectory -> MFPIC -> Plant, and every value it records is
+  bit-identical to `--fmi 2`; libcosim and ecos refuse FMI 3.0 FMUs, naming them;
 - a bad-call battery over the FMI 3.0 entry points with the classes of cases of the FMI 2.0
   battery: illegal sequences, NULL pointers, bad value references, array-size mismatches,
   non-finite values, corrupt and foreign FMU states, refused instantiations. Each case asserts
@@ -123,50 +123,6 @@ class Io:
         self.fmu.slave.fmi3SetFloat64(self.fmu.slave.component, self.vr, self.nvr, self.buf, self.n)
 
 
-def loop_fmi3(controller, stop, h=1e-3):
-    """The sample-hold loop of fjrobot.cosim over the FMI 3.0 FMUs; returns {"role.name": array}."""
-    n_steps = round(stop / h)
-    t_stop = n_steps * h
-    fmus = {"trajectory": Fmu3(FMI3["Trajectory"], "trajectory"), "controller": Fmu3(FMI3[controller], "controller"),
-            "plant": Fmu3(FMI3["Plant"], "plant")}
-    try:
-        for f in fmus.values():
-            f.instantiate()
-            f.slave.enterInitializationMode(startTime=0.0, stopTime=t_stop)
-            f.slave.exitInitializationMode()
-        traj, ctrl, plant = fmus["trajectory"], fmus["controller"], fmus["plant"]
-        out = {role: f.element_names("output") for role, f in fmus.items()}
-        ctrl_in = ctrl.element_names("input")
-        g = {role: Io(fmus[role], out[role]) for role in fmus}
-        s_ctrl = Io(ctrl, ctrl_in)
-        plant_v = [n for n in plant.element_names("input") if n in out["controller"]]
-        s_plant = Io(plant, plant_v)
-        src = [("trajectory", out["trajectory"].index(n)) if n in out["trajectory"] else ("plant", out["plant"].index(n))
-               for n in ctrl_in]
-        v_src = np.array([out["controller"].index(n) for n in plant_v], dtype=np.intp)
-        rec = {role: np.empty((n_steps + 1, len(out[role]))) for role in fmus}
-
-        def exchange(k):
-            yt, yp = g["trajectory"].get(), g["plant"].get()
-            y = {"trajectory": yt, "plant": yp}
-            s_ctrl.set(np.array([y[r][i] for r, i in src]))
-            yc = g["controller"].get()
-            s_plant.set(yc[v_src])
-            rec["trajectory"][k], rec["plant"][k], rec["controller"][k] = yt, yp, yc
-
-        exchange(0)
-        times = h * np.arange(n_steps + 1)
-        for k in range(n_steps):
-            for role in ("trajectory", "controller", "plant"):
-                event, terminate, early, last = fmus[role].slave.doStep(float(times[k]), h)
-                assert not (event or terminate or early)
-            exchange(k + 1)
-        return {f"{role}.{n}": rec[role][:, j] for role in fmus for j, n in enumerate(out[role])}
-    finally:
-        for f in fmus.values():
-            f.close()
-
-
 # ---------------------------------------------------------------------------------------------
 # fmpy accepts and runs them
 # ---------------------------------------------------------------------------------------------
@@ -210,22 +166,46 @@ def test_vectors_are_arrays_where_their_elements_agree():
 # ---------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("controller", ["Dafc", "Mfpic"])
-def test_closed_loop_over_fmi3_is_bit_identical_to_fmi2(controller):
-    paths = fmu_paths()
-    needed = [FMI3["Trajectory"], FMI3[controller], FMI3["Plant"], paths["trajectory"], paths[controller.lower()], paths["plant"]]
-    if not all(p.is_file() for p in needed):
+@pytest.mark.parametrize("controller", ["dafc", "mfpic"])
+def test_fjrobot_simulate_fmi3_equals_fmi2_bit_for_bit(controller, tmp_path, capsys):
+    """`fjrobot simulate --fmi 3` (fmpy's FMU3Slave, arrays read and written whole) against
+    `--fmi 2` over 15 s: the CSVs (every recorded variable, 17 significant digits, so every bit)
+    and the printed maxima are the same."""
+    from fjrobot.cli import main
+
+    paths2, paths3 = fmu_paths(), fmu_paths(fmi_version=3)
+    if not all(p[k].is_file() for p in (paths2, paths3) for k in ("trajectory", controller, "plant")):
         pytest.skip("FMUs missing")
-    stop = 15.0
-    fmi2 = simulate_loop(paths["trajectory"], paths[controller.lower()], paths["plant"], stop_time=stop, step=1e-3,
-                         order="sample-hold")
-    fmi3 = loop_fmi3(controller, stop)
-    assert len(fmi3) > 20
-    for key, values in fmi3.items():
-        assert key in fmi2, key
-        assert values.shape == fmi2[key].shape
-        assert np.array_equal(values.view(np.uint64), fmi2[key].view(np.uint64)), f"{key} differs"
-    assert np.abs(fmi3["plant.q[1]"]).max() > 0.1, "the robot moved"
+    printed = {}
+    for version in (2, 3):
+        assert main(["simulate", "--controller", controller, "--stop-time", "15", "--fmi", str(version),
+                     "--csv", str(tmp_path / f"fmi{version}.csv")]) == 0
+        printed[version] = capsys.readouterr().out
+    fmi2, fmi3 = (tmp_path / "fmi2.csv").read_text(), (tmp_path / "fmi3.csv").read_text()
+    assert fmi2.splitlines()[0] == fmi3.splitlines()[0] and len(fmi3.splitlines()) == 15001 + 1
+    assert fmi3 == fmi2
+    assert printed[3] == printed[2] and "joint 4" in printed[3]
+    res = simulate_loop(*[paths3[k] for k in ("trajectory", controller, "plant")], stop_time=0.1)
+    assert res.info["fmi_version"] == 3 and np.abs(res["plant.q[1]"]).max() > 0, "the version is the FMUs'"
+
+
+def test_a_master_that_runs_fmi2_only_refuses_fmi3_fmus_by_name():
+    """libcosimpy 0.0.6 crashes loading an FMI 3.0 FMU and ecos 0.7.2 reads an array as one
+    scalar: both refuse before loading, naming the FMU; simulate_loop refuses mixed versions."""
+    from fjrobot.ecos import simulate_loop_ecos
+    from fjrobot.libcosim import simulate_loop_libcosim
+    from fjrobot.wiring import CosimError
+
+    p3, p2 = fmu_paths(fmi_version=3), fmu_paths()
+    if not (p3["trajectory"].is_file() and p2["dafc"].is_file()):
+        pytest.skip("FMUs missing")
+    for master in (simulate_loop_libcosim, simulate_loop_ecos):
+        with pytest.raises(CosimError, match="Trajectory-fmi3.fmu is FMI 3.0; .* runs FMI 2.0 only"):
+            master(p3["trajectory"], p2["dafc"], p2["plant"], stop_time=0.01)
+    with pytest.raises(CosimError, match="one FMI version"):
+        simulate_loop(p3["trajectory"], p2["dafc"], p2["plant"], stop_time=0.01)
+    with pytest.raises(CosimError, match="is FMI 2.0, not 3.0"):
+        simulate_loop(p2["trajectory"], p2["dafc"], p2["plant"], stop_time=0.01, fmi_version=3)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -410,3 +410,29 @@ def test_report_refuses_a_plant_that_is_not_the_papers_robot_at_once(tmp_path):
     assert "built for the robot 'TwoLink' (2 joints), not the paper's SCARA" in proc.stderr
     assert time.perf_counter() - t0 < 30
     assert not (tmp_path / "report" / "report.md").exists()
+
+
+def test_report_over_fmi3_gives_the_same_summary_numbers(tmp_path):
+    """`fjrobot report --fmi 3` runs the scenarios on <Name>-fmi3.fmu: every number of every
+    scenario in summary.json is that of the FMI 2.0 report, to the bit (wall times aside)."""
+    from fjrobot.cosim import fmu_paths
+
+    missing = [p.name for p in fmu_paths(PATHS["plant"].parent, 3).values() if not p.is_file()]
+    if missing:
+        pytest.skip(f"FMI 3.0 FMUs missing: {missing}")
+    fixture = str(FIXTURES / "stability-report-h1ms.json")
+    summary = {}
+    for version in ("2", "3"):
+        out = tmp_path / f"fmi{version}"
+        proc = run_report(out, "--stability-json", fixture, "--no-diagnostics", "--fmi", version)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        summary[version] = json.loads((out / "summary.json").read_text())
+    assert summary["3"]["fmi_version"] == 3 and summary["2"]["fmi_version"] == 2
+    assert "FMI 3.0 FMUs" in (tmp_path / "fmi3" / "report.md").read_text()
+
+    def numbers(s):
+        return {nm: {k: v for k, v in sc.items() if k != "wall_time"} for nm, sc in s["scenarios"].items()}
+
+    assert set(summary["3"]["scenarios"]) == {"S1", "S1-stable", "S2"}
+    assert numbers(summary["3"]) == numbers(summary["2"])
+    assert summary["3"]["holding_point"] == summary["2"]["holding_point"]

@@ -30,7 +30,11 @@ use crate::{ModelDescription, model_description};
 /// variables, units, capabilities) and the FMI 3.0 variables that group its vectors into arrays.
 pub fn description<M: Model>(config: &M::Config) -> (ModelDescription, Vec<md3::ArrayDecl>) {
     let arrays = M::interface(config).variables.arrays().to_vec();
-    (model_description::<M>(config), arrays)
+    let mut description = model_description::<M>(config);
+    for category in &mut description.log_categories {
+        category.description = message(&category.description); // "returned fmi3Error"
+    }
+    (description, arrays)
 }
 
 /// The FMI 3.0 layout and instantiation token of `M` for a configuration, after the description's
@@ -55,7 +59,8 @@ pub fn write_description<M: Model>(resources: &Path, out: &Path) -> Result<(), S
             M::MODEL_IDENTIFIER
         )
     })?;
-    crate::describe::write_files::<M>(&config, &xml, out)
+    let documentation = M::documentation(&config).map(|text| message(&text));
+    crate::describe::write_files::<M>(&xml, documentation.as_deref(), out)
 }
 
 /// The FMI 3.0 name of a function of the shared instance core, which names its calls after
@@ -79,22 +84,23 @@ pub fn function_name(fmi2: &str) -> String {
     renamed.into()
 }
 
-/// A message of the instance core with its leading function name in FMI 3.0 terms, and the
-/// FMI 2.0 status names (`fmi2Error`) as FMI 3.0 ones.
+/// A text of the shared code (a message of the instance core, a log category, the model's
+/// documentation) in FMI 3.0 terms: every FMI 2.0 name in it, a function (`fmi2GetReal`) or a
+/// status (`fmi2Error`), becomes the FMI 3.0 one that was called or returned
+/// ([`function_name`]).
 pub fn message(text: &str) -> String {
-    let (head, rest) = match text.find(':') {
-        Some(at) if text[..at].starts_with("fmi2") && !text[..at].contains(' ') => {
-            (function_name(&text[..at]), &text[at..])
-        }
-        _ => (String::new(), text),
-    };
-    let rest = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
-        .iter()
-        .fold(rest.to_owned(), |s, status| {
-            s.replace(&format!("fmi2{status}"), &format!("fmi3{status}"))
-        })
-        .replace("fmi2DoStep", "fmi3DoStep");
-    head + &rest
+    let mut out = String::with_capacity(text.len());
+    let mut rest = text;
+    while let Some(at) = rest.find("fmi2") {
+        out.push_str(&rest[..at]);
+        let name_end = rest[at..]
+            .find(|c: char| !c.is_ascii_alphanumeric())
+            .map_or(rest.len(), |n| at + n);
+        out.push_str(&function_name(&rest[at..name_end]));
+        rest = &rest[name_end..];
+    }
+    out.push_str(rest);
+    out
 }
 
 #[cfg(test)]

@@ -243,6 +243,11 @@ fn messages_name_the_fmi3_functions() {
         super::message("fmi2DeSerializeFMUstate: Calls that returned fmi2Error"),
         "fmi3DeserializeFMUState: Calls that returned fmi3Error"
     );
+    assert_eq!(
+        super::message("fmi2DoStep(t_k, h) after fmi2ExitInitializationMode, fmi2SetupExperiment."),
+        "fmi3DoStep(t_k, h) after fmi3ExitInitializationMode, fmi3EnterInitializationMode."
+    );
+    assert_eq!(super::message("no fmi2 name: fmi2"), "no fmi3 name: fmi3");
     let _ = GAIN;
 }
 

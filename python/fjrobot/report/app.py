@@ -135,11 +135,16 @@ def _failed(job: Job) -> list[str]:
     return [nm for nm, r in job.runs.items() if r.status != "ok"]
 
 
+def _fmi(args: argparse.Namespace) -> int:
+    """The FMI version the report runs (`fjrobot report --fmi 2|3`)."""
+    return int(getattr(args, "fmi", 2))
+
+
 def _markdown(job: Job, now: str, exit_code: int) -> str:
     a, st, failed = job.args, job.st, _failed(job)
     md = [
         "# Paper report: Decentralized Direct Adaptive Fuzzy Control for Flexible-Joint Robots", "",
-        f"Generated {now} by `fjrobot report` from the FMUs in `{job.fmu_dir}` "
+        f"Generated {now} by `fjrobot report` from the FMI {_fmi(a)}.0 FMUs in `{job.fmu_dir}` "
         f"(stop time {a.stop_time:g} s, h = {a.step * 1e3:g} ms). Every number below was computed by this run; "
         "the paper's values are quoted beside them from its section 4.", "",
         *([f"**{short_run_note(a.stop_time)}**", ""] if short_run_note(a.stop_time) else []),
@@ -184,7 +189,7 @@ def _scenario_summary(r: Run) -> dict[str, Any]:
 def _summary(job: Job, now: str, exit_code: int) -> dict[str, Any]:
     a = job.args
     return {
-        "generated": now, "fmu_dir": str(job.fmu_dir), "stop_time": a.stop_time, "step": a.step,
+        "generated": now, "fmu_dir": str(job.fmu_dir), "fmi_version": _fmi(a), "stop_time": a.stop_time, "step": a.step,
         "order": "sample-hold", "units": job.units, "paper": PAPER,
         "stability": job.st.to_json() if job.st is not None else None,
         "scenarios": {nm: _scenario_summary(r) for nm, r in job.runs.items()},
@@ -207,7 +212,7 @@ def run_report(args: argparse.Namespace) -> int:
         return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    paths = fmu_paths(args.fmu_dir)
+    paths = fmu_paths(args.fmu_dir, _fmi(args))
     why, robot_file = refusal(paths["plant"], out)
     if why is not None:
         print(f"fjrobot report: {why}", file=sys.stderr)

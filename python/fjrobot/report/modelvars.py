@@ -7,9 +7,12 @@ from typing import Any, Mapping
 
 
 def model_vars(path: Path) -> dict[str, Any]:
+    """Name -> variable; of an FMI 3.0 FMU the elements of its arrays ("alpha[1]"), as FMI 2.0 names them."""
     from fmpy import read_model_description
 
-    return {v.name: v for v in read_model_description(str(path)).modelVariables}
+    from ..wiring import model_variables
+
+    return model_variables(read_model_description(str(path)))
 
 
 def start_value(vars_: Mapping[str, Any], name: str, default: float | None = None) -> float | None:
