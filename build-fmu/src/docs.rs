@@ -66,14 +66,15 @@ struct Variables {
 /// one element per type (the attributes on it, `Dimension`s inside for an array).
 #[derive(Deserialize)]
 enum Entry {
-    ScalarVariable(Variable),
+    ScalarVariable(Box<Variable>),
     Float64(Variable3),
     Int32(Variable3),
     Boolean(Variable3),
 }
 
+/// What every variable declares, in both standards.
 #[derive(Deserialize)]
-struct Variable3 {
+struct Common {
     #[serde(rename = "@name")]
     name: String,
     #[serde(rename = "@causality", default)]
@@ -82,6 +83,12 @@ struct Variable3 {
     variability: Option<String>,
     #[serde(rename = "@description", default)]
     description: String,
+}
+
+#[derive(Deserialize)]
+struct Variable3 {
+    #[serde(flatten)]
+    common: Common,
     #[serde(flatten)]
     attributes: TypeAttributes,
     #[serde(rename = "Dimension", default)]
@@ -94,14 +101,12 @@ struct Dimension {
     start: String,
 }
 
-/// One row of the table, from either standard.
+/// One row of the table, from either standard: the name with an array's extents.
 struct Row<'a> {
     name: String,
-    causality: &'a Option<String>,
-    variability: &'a Option<String>,
+    common: &'a Common,
     kind: &'static str,
     attributes: &'a TypeAttributes,
-    description: &'a str,
 }
 
 impl Entry {
@@ -115,12 +120,10 @@ impl Entry {
                     _ => ("", &NO_ATTRIBUTES),
                 };
                 return Row {
-                    name: v.name.clone(),
-                    causality: &v.causality,
-                    variability: &v.variability,
+                    name: v.common.name.clone(),
+                    common: &v.common,
                     kind,
                     attributes,
-                    description: &v.description,
                 };
             }
             Entry::Float64(v) => ("Float64", v),
@@ -130,15 +133,13 @@ impl Entry {
         let extents: Vec<&str> = v.dimensions.iter().map(|d| d.start.as_str()).collect();
         Row {
             name: if extents.is_empty() {
-                v.name.clone()
+                v.common.name.clone()
             } else {
-                format!("{}[{}]", v.name, extents.join(","))
+                format!("{}[{}]", v.common.name, extents.join(","))
             },
-            causality: &v.causality,
-            variability: &v.variability,
+            common: &v.common,
             kind,
             attributes: &v.attributes,
-            description: &v.description,
         }
     }
 
@@ -157,14 +158,8 @@ const NO_ATTRIBUTES: TypeAttributes = TypeAttributes {
 
 #[derive(Deserialize)]
 struct Variable {
-    #[serde(rename = "@name")]
-    name: String,
-    #[serde(rename = "@causality", default)]
-    causality: Option<String>,
-    #[serde(rename = "@variability", default)]
-    variability: Option<String>,
-    #[serde(rename = "@description", default)]
-    description: String,
+    #[serde(flatten)]
+    common: Common,
     #[serde(rename = "Real")]
     real: Option<TypeAttributes>,
     #[serde(rename = "Integer")]
@@ -284,12 +279,12 @@ pub fn page(
         html += &format!(
             "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{kind}</td><td>{unit}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
             escape(&v.name),
-            cell(v.causality),
-            cell(v.variability),
+            cell(&v.common.causality),
+            cell(&v.common.variability),
             cell(&attrs.start),
             cell(&attrs.min),
             cell(&attrs.max),
-            escape(v.description),
+            escape(&v.common.description),
         );
     }
     html += "</table>\n</body></html>\n";

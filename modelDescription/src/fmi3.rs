@@ -328,6 +328,8 @@ pub fn write(
     attribute(&mut out, "description", &description.description);
     attribute(&mut out, "author", &description.author);
     attribute(&mut out, "version", &description.version);
+    attribute(&mut out, "copyright", &description.copyright);
+    attribute(&mut out, "license", &description.license);
     attribute(&mut out, "generationTool", &description.generation_tool);
     attribute(&mut out, "variableNamingConvention", "structured");
     out.push_str(">\n  <CoSimulation");

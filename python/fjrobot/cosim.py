@@ -48,6 +48,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from .fmi3io import Float64IO
 from .paths import default_fmu_dir
 from .wiring import (
     INDEX_RE,
@@ -208,48 +209,6 @@ class _RealIO:
             self.slave.fmi2SetReal(self.slave.component, self._vr, self.n, self._buf)
 
 
-class _Float64IO:
-    """The same for FMI 3.0 element names: one fmi3GetFloat64 / fmi3SetFloat64 of the whole
-    variables they belong to (an array is read and written whole); `values` holds the elements
-    asked for, in their order. Elements of an array that are not asked for keep, on set, the
-    values read when this was made."""
-
-    def __init__(self, slave: Any, elements: Sequence[Any]) -> None:
-        from fmpy.fmi3 import fmi3Float64, fmi3ValueReference
-
-        self.slave = slave
-        self.n = len(elements)
-        variables: list[Any] = []
-        for e in elements:
-            if not any(e.variable is v for v in variables):
-                variables.append(e.variable)
-        at, first = 0, {}
-        for v in variables:
-            first[id(v)] = at
-            at += next(e.size for e in elements if e.variable is v)
-        self._nvr, self._n_values = len(variables), at
-        self._vr = (fmi3ValueReference * max(self._nvr, 1))(*[v.valueReference for v in variables])
-        self._buf = (fmi3Float64 * max(at, 1))()
-        self._all = np.ctypeslib.as_array(self._buf)[:at]
-        self._pick = np.array([first[id(e.variable)] + e.offset for e in elements], dtype=np.intp)
-        self.values = np.zeros(self.n)
-        if self._nvr:
-            self.slave.fmi3GetFloat64(self.slave.component, self._vr, self._nvr, self._buf, self._n_values)
-
-    def get(self) -> np.ndarray:
-        """Read into self.values (kept between calls: copy it if kept)."""
-        if self.n:
-            self.slave.fmi3GetFloat64(self.slave.component, self._vr, self._nvr, self._buf, self._n_values)
-            np.take(self._all, self._pick, out=self.values)
-        return self.values
-
-    def set(self) -> None:
-        """Write self.values (fill it first)."""
-        if self.n:
-            self._all[self._pick] = self.values
-            self.slave.fmi3SetFloat64(self.slave.component, self._vr, self._nvr, self._buf, self._n_values)
-
-
 class _Fmu(ModelDesc):
     def __init__(self, path: str | Path, role: str, instance_name: str, fmi_version: int | None = 2) -> None:
         from fmpy import extract
@@ -286,12 +245,12 @@ class _Fmu(ModelDesc):
         else:
             self.slave.enterInitializationMode(startTime=t0, stopTime=t_stop)
 
-    def real_io(self, names: Sequence[str]) -> _RealIO | _Float64IO:
+    def real_io(self, names: Sequence[str]) -> _RealIO | Float64IO:
         """One get/set call for these Real variables (FMI 3.0: elements)."""
         self.real_vrs(names)  # the type check
         if self.fmi_version == 2:
             return _RealIO(self.slave, self.real_vrs(names))
-        return _Float64IO(self.slave, [self.var(nm) for nm in names])
+        return Float64IO(self.slave, [self.var(nm) for nm in names])
 
     def real_vrs(self, names: Sequence[str]) -> list[int]:
         vrs = []

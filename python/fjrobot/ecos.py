@@ -195,10 +195,10 @@ def simulate_loop_ecos(
     (default), the log level is "debug" for the run, file descriptor 1 is redirected to a
     temporary file while ecos runs, and any fmi2Error/fmi2Fatal/fmi2Discard line raises
     CosimError; the captured output, less ecos's debug lines, is written back to stdout. With
-    False, nothing is redirected and `log_level` applies.
-    preset: a parameter set of the SSP, as in cosim.simulate_loop.
+    False, nothing is redirected and `log_level` applies. preset: as in cosim.simulate_loop.
     """
-    only_fmi2({"trajectory": trajectory_fmu, "controller": controller_fmu, "plant": plant_fmu}, "ecos", FMI3_REFUSAL)
+    paths = {"trajectory": Path(trajectory_fmu), "controller": Path(controller_fmu), "plant": Path(plant_fmu)}
+    only_fmi2(paths, "ecos", FMI3_REFUSAL)
     from ecospy import EcosLib
 
     EcosLib.set_log_level("debug" if check_fmi_status else log_level)
@@ -211,7 +211,6 @@ def simulate_loop_ecos(
     every = max(1, int(record_every))
 
     wall0 = _time.perf_counter()
-    paths = {"trajectory": Path(trajectory_fmu), "controller": Path(controller_fmu), "plant": Path(plant_fmu)}
     desc = {role: ModelDesc(p, role) for role, p in paths.items()}
     connections = loop_connections(ssp if ssp is not None else loop_ssp(controller_fmu), desc)
     params = {"trajectory": trajectory_params, "controller": controller_params, "plant": plant_params}

@@ -373,6 +373,7 @@ def test_bad_calls_are_errors_with_a_reason(model, name, case, running):
         logged = [m for s, m in f.messages if s >= ERROR]
         assert any(reason in m for m in logged), f"{name}: no logged reason containing {reason!r}: {logged}"
         assert all(m.startswith("fmi3") for m in logged), logged
+        assert not any("fmi2" in m for _, m in f.messages), f"{name}: an FMI 2.0 name in {f.messages}"
     finally:
         f.close()
 
@@ -394,11 +395,36 @@ def test_refused_instantiations_return_null_and_say_why(model):
             c = s.fmi3InstantiateCoSimulation(b"x", token, res.encode(), False, False, event_mode, False, None, 0, None, log, fmi3IntermediateUpdateCallback())
             assert not c, why
             assert any(why in m for m in seen), (why, seen)
+            assert not any("fmi2" in m for m in seen), seen
         c = s.fmi3InstantiateModelExchange(b"x", f.md.guid.encode(), res.encode(), False, False, None, log)
         assert not c and "co-simulation only" in seen[-1]
         ok = s.fmi3InstantiateCoSimulation(b"x", f.md.guid.encode(), res.encode(), False, False, False, False, None, 0, None, log, fmi3IntermediateUpdateCallback())
         assert ok, "the same call with the right token works"
         s.fmi3FreeInstance(ok)
+    finally:
+        f.close()
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_the_event_log_names_the_fmi3_functions_called(model):
+    """With logging on, what the shared instance core logs of a life cycle (initialization,
+    steps, reset, terminate) names the FMI 3.0 function that was called, never an FMI 2.0 one."""
+    if not FMI3[model].is_file():
+        pytest.skip(f"{FMI3[model]} missing")
+    f = Fmu3(FMI3[model])
+    try:
+        f.instantiate(loggingOn=True)
+        f.slave.enterInitializationMode(startTime=0.0, stopTime=1.0)
+        f.slave.exitInitializationMode()
+        f.slave.doStep(0.0, 1e-3)
+        f.slave.reset()
+        f.slave.enterInitializationMode(startTime=0.0)
+        f.slave.exitInitializationMode()
+        f.slave.terminate()
+        said = [m for _, m in f.messages]
+        assert any(m.startswith("fmi3ExitInitializationMode") for m in said), said
+        assert any(m.startswith("fmi3Reset") for m in said) and any(m.startswith("fmi3Terminate") for m in said), said
+        assert not any("fmi2" in m for m in said), said
     finally:
         f.close()
 

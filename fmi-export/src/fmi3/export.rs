@@ -154,7 +154,7 @@ macro_rules! export_fmi3 {
                 values: *mut f64,
                 n_values: usize,
             ) -> Fmi3Status {
-                unsafe { ffi::get_float64::<M>(c, vr, nvr, values, n_values) }
+                unsafe { ffi::get::<M, f64>(c, vr, nvr, values, n_values) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi3SetFloat64(
@@ -164,7 +164,7 @@ macro_rules! export_fmi3 {
                 values: *const f64,
                 n_values: usize,
             ) -> Fmi3Status {
-                unsafe { ffi::set_float64::<M>(c, vr, nvr, values, n_values) }
+                unsafe { ffi::set::<M, f64>(c, vr, nvr, values, n_values) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi3GetInt32(
@@ -174,7 +174,7 @@ macro_rules! export_fmi3 {
                 values: *mut i32,
                 n_values: usize,
             ) -> Fmi3Status {
-                unsafe { ffi::get_int32::<M>(c, vr, nvr, values, n_values) }
+                unsafe { ffi::get::<M, i32>(c, vr, nvr, values, n_values) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi3SetInt32(
@@ -184,7 +184,7 @@ macro_rules! export_fmi3 {
                 values: *const i32,
                 n_values: usize,
             ) -> Fmi3Status {
-                unsafe { ffi::set_int32::<M>(c, vr, nvr, values, n_values) }
+                unsafe { ffi::set::<M, i32>(c, vr, nvr, values, n_values) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi3GetBoolean(
@@ -194,7 +194,7 @@ macro_rules! export_fmi3 {
                 values: *mut Fmi3Boolean,
                 n_values: usize,
             ) -> Fmi3Status {
-                unsafe { ffi::get_boolean::<M>(c, vr, nvr, values, n_values) }
+                unsafe { ffi::get::<M, Fmi3Boolean>(c, vr, nvr, values, n_values) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi3SetBoolean(
@@ -204,7 +204,7 @@ macro_rules! export_fmi3 {
                 values: *const Fmi3Boolean,
                 n_values: usize,
             ) -> Fmi3Status {
-                unsafe { ffi::set_boolean::<M>(c, vr, nvr, values, n_values) }
+                unsafe { ffi::set::<M, Fmi3Boolean>(c, vr, nvr, values, n_values) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi3GetFloat32(

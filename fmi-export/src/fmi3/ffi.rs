@@ -108,10 +108,16 @@ struct Handle<M: Model> {
     states: Vec<*mut Snapshot<M>>,
     /// Reused buffers: a get or set allocates nothing once they have grown.
     refs: Vec<u32>,
+    buffers: Buffers,
+    instance: Instance<M>,
+}
+
+/// The reused value buffers of a handle, one per type of the instance core.
+#[derive(Default)]
+pub struct Buffers {
     reals: Vec<f64>,
     integers: Vec<i32>,
     booleans: Vec<bool>,
-    instance: Instance<M>,
 }
 
 impl<M: Model> Drop for Handle<M> {
@@ -338,9 +344,7 @@ pub unsafe fn instantiate<M: Model>(
                 slots,
                 states: Vec::new(),
                 refs: Vec::new(),
-                reals: Vec::new(),
-                integers: Vec::new(),
-                booleans: Vec::new(),
+                buffers: Buffers::default(),
                 instance,
             });
             handle.header.model = handle.model.as_ptr();
@@ -565,187 +569,196 @@ impl<M: Model> Handle<M> {
     }
 }
 
+/// A value type of the FMI 3.0 get and set functions this exporter offers (Float64, Int32,
+/// Boolean): its C element as read from the importer's buffer (`Raw`; a Boolean as a byte, so
+/// that any value an importer passes is defined), the instance core's type and calls. One body
+/// ([`get`], [`set`]) serves every type.
+pub trait Value3: Copy {
+    type Raw: Copy;
+    type Core: Copy + Default;
+    const TYPE: Type3;
+    /// The names of the get and set functions, for the log.
+    const GET: &'static str;
+    const SET: &'static str;
+    fn buffer(buffers: &mut Buffers) -> &mut Vec<Self::Core>;
+    fn get_core<M: Model>(
+        instance: &mut Instance<M>,
+        refs: &[u32],
+        out: &mut [Self::Core],
+    ) -> Status;
+    fn set_core<M: Model>(
+        instance: &mut Instance<M>,
+        refs: &[u32],
+        values: &[Self::Core],
+    ) -> Status;
+    fn raw(core: Self::Core) -> Self::Raw;
+    fn core(raw: Self::Raw) -> Self::Core;
+    /// The value of `time` as this type (only a Float64 slot is `time`; see `Handle::resolve`).
+    fn time(t: f64) -> Self::Core;
+}
+
+/// `Value3` for a type the importer and the instance core share (`Raw` = `Core` = the type).
+macro_rules! plain_value3 {
+    ($t:ty, $type3:ident, $get:literal, $set:literal, $buffer:ident, $core_get:ident, $core_set:ident, $time:expr) => {
+        impl Value3 for $t {
+            type Raw = $t;
+            type Core = $t;
+            const TYPE: Type3 = Type3::$type3;
+            const GET: &'static str = $get;
+            const SET: &'static str = $set;
+            fn buffer(buffers: &mut Buffers) -> &mut Vec<$t> {
+                &mut buffers.$buffer
+            }
+            fn get_core<M: Model>(
+                instance: &mut Instance<M>,
+                refs: &[u32],
+                out: &mut [$t],
+            ) -> Status {
+                instance.$core_get(refs, out)
+            }
+            fn set_core<M: Model>(
+                instance: &mut Instance<M>,
+                refs: &[u32],
+                values: &[$t],
+            ) -> Status {
+                instance.$core_set(refs, values)
+            }
+            fn raw(core: $t) -> $t {
+                core
+            }
+            fn core(raw: $t) -> $t {
+                raw
+            }
+            fn time(t: f64) -> $t {
+                $time(t)
+            }
+        }
+    };
+}
+
+plain_value3!(
+    f64,
+    Float64,
+    "fmi3GetFloat64",
+    "fmi3SetFloat64",
+    reals,
+    get_real,
+    set_real,
+    |t| t
+);
+plain_value3!(
+    i32,
+    Int32,
+    "fmi3GetInt32",
+    "fmi3SetInt32",
+    integers,
+    get_integer,
+    set_integer,
+    |_| { unreachable!("`time` is a Float64 variable") }
+);
+
+impl Value3 for Fmi3Boolean {
+    type Raw = u8;
+    type Core = bool;
+    const TYPE: Type3 = Type3::Boolean;
+    const GET: &'static str = "fmi3GetBoolean";
+    const SET: &'static str = "fmi3SetBoolean";
+    fn buffer(buffers: &mut Buffers) -> &mut Vec<bool> {
+        &mut buffers.booleans
+    }
+    fn get_core<M: Model>(instance: &mut Instance<M>, refs: &[u32], out: &mut [bool]) -> Status {
+        instance.get_boolean(refs, out)
+    }
+    fn set_core<M: Model>(instance: &mut Instance<M>, refs: &[u32], values: &[bool]) -> Status {
+        instance.set_boolean(refs, values)
+    }
+    fn raw(core: bool) -> u8 {
+        u8::from(core)
+    }
+    fn core(raw: u8) -> bool {
+        raw != 0
+    }
+    fn time(_: f64) -> bool {
+        unreachable!("`time` is a Float64 variable")
+    }
+}
+
+/// `fmi3GetFloat64`, `fmi3GetInt32`, `fmi3GetBoolean` (`V` = `f64`, `i32`, `Fmi3Boolean`): the
+/// arguments checked, the arrays' elements in order, `time` from the instance's clock.
+///
 /// # Safety
 /// See [`with`]; `vr` must hold `nvr` references, `values` `n_values` elements.
-pub unsafe fn get_float64<M: Model>(
+pub unsafe fn get<M: Model, V: Value3>(
     c: Fmi3Instance,
     vr: *const Fmi3ValueReference,
     nvr: usize,
-    values: *mut f64,
+    values: *mut V,
     n_values: usize,
 ) -> Fmi3Status {
-    const F: &str = "fmi3GetFloat64";
     unsafe {
-        with::<M>(c, F, fsm::GET, |h| {
-            let (Some(vrs), Some(out)) = (slice(vr, nvr), slice_mut(values, n_values)) else {
-                return h.instance.reject(F, "a pointer argument is NULL");
+        with::<M>(c, V::GET, fsm::GET, |h| {
+            let (Some(vrs), Some(out)) =
+                (slice(vr, nvr), slice_mut(values.cast::<V::Raw>(), n_values))
+            else {
+                return h.instance.reject(V::GET, "a pointer argument is NULL");
             };
-            if let Err(status) = h.resolve(F, Type3::Float64, vrs, n_values, false) {
+            if let Err(status) = h.resolve(V::GET, V::TYPE, vrs, n_values, false) {
                 return status;
             }
-            let mut reals = std::mem::take(&mut h.reals);
-            reals.clear();
-            reals.resize(h.refs.len(), 0.0);
-            let status = h.instance.get_real(&h.refs, &mut reals);
+            let mut core = std::mem::take(V::buffer(&mut h.buffers));
+            core.clear();
+            core.resize(h.refs.len(), V::Core::default());
+            let status = V::get_core(&mut h.instance, &h.refs, &mut core);
             if status < Status::Error {
                 let time = h.instance.time();
-                let mut from = reals.iter();
+                let mut from = core.iter();
                 let mut at = 0;
                 for &vr in vrs {
                     let slot = &h.slots[vr as usize];
                     if slot.time {
-                        out[at] = time;
+                        out[at] = V::raw(V::time(time));
                         at += 1;
                     } else {
                         for _ in 0..slot.refs.len() {
-                            out[at] = *from.next().expect("resolved to the same count");
+                            out[at] = V::raw(*from.next().expect("resolved to the same count"));
                             at += 1;
                         }
                     }
                 }
             }
-            h.reals = reals;
+            *V::buffer(&mut h.buffers) = core;
             status
         })
     }
 }
 
+/// `fmi3SetFloat64`, `fmi3SetInt32`, `fmi3SetBoolean`: the arguments checked (`time` cannot be
+/// set), the values handed to the instance core element by element.
+///
 /// # Safety
-/// See [`get_float64`].
-pub unsafe fn set_float64<M: Model>(
+/// See [`get`].
+pub unsafe fn set<M: Model, V: Value3>(
     c: Fmi3Instance,
     vr: *const Fmi3ValueReference,
     nvr: usize,
-    values: *const f64,
+    values: *const V,
     n_values: usize,
 ) -> Fmi3Status {
-    const F: &str = "fmi3SetFloat64";
     unsafe {
-        with::<M>(c, F, fsm::SET, |h| {
-            let (Some(vrs), Some(input)) = (slice(vr, nvr), slice(values, n_values)) else {
-                return h.instance.reject(F, "a pointer argument is NULL");
-            };
-            if let Err(status) = h.resolve(F, Type3::Float64, vrs, n_values, true) {
-                return status;
-            }
-            // Without `time` among them, the values are the elements in order.
-            h.instance.set_real(&h.refs, input)
-        })
-    }
-}
-
-/// # Safety
-/// See [`get_float64`].
-pub unsafe fn get_int32<M: Model>(
-    c: Fmi3Instance,
-    vr: *const Fmi3ValueReference,
-    nvr: usize,
-    values: *mut i32,
-    n_values: usize,
-) -> Fmi3Status {
-    const F: &str = "fmi3GetInt32";
-    unsafe {
-        with::<M>(c, F, fsm::GET, |h| {
-            let (Some(vrs), Some(out)) = (slice(vr, nvr), slice_mut(values, n_values)) else {
-                return h.instance.reject(F, "a pointer argument is NULL");
-            };
-            if let Err(status) = h.resolve(F, Type3::Int32, vrs, n_values, false) {
-                return status;
-            }
-            let mut integers = std::mem::take(&mut h.integers);
-            integers.clear();
-            integers.resize(n_values, 0);
-            let status = h.instance.get_integer(&h.refs, &mut integers);
-            if status < Status::Error {
-                out.copy_from_slice(&integers);
-            }
-            h.integers = integers;
-            status
-        })
-    }
-}
-
-/// # Safety
-/// See [`get_float64`].
-pub unsafe fn set_int32<M: Model>(
-    c: Fmi3Instance,
-    vr: *const Fmi3ValueReference,
-    nvr: usize,
-    values: *const i32,
-    n_values: usize,
-) -> Fmi3Status {
-    const F: &str = "fmi3SetInt32";
-    unsafe {
-        with::<M>(c, F, fsm::SET, |h| {
-            let (Some(vrs), Some(input)) = (slice(vr, nvr), slice(values, n_values)) else {
-                return h.instance.reject(F, "a pointer argument is NULL");
-            };
-            if let Err(status) = h.resolve(F, Type3::Int32, vrs, n_values, true) {
-                return status;
-            }
-            h.instance.set_integer(&h.refs, input)
-        })
-    }
-}
-
-/// # Safety
-/// See [`get_float64`].
-pub unsafe fn get_boolean<M: Model>(
-    c: Fmi3Instance,
-    vr: *const Fmi3ValueReference,
-    nvr: usize,
-    values: *mut Fmi3Boolean,
-    n_values: usize,
-) -> Fmi3Status {
-    const F: &str = "fmi3GetBoolean";
-    unsafe {
-        with::<M>(c, F, fsm::GET, |h| {
-            let (Some(vrs), Some(out)) = (slice(vr, nvr), slice_mut(values.cast::<u8>(), n_values))
+        with::<M>(c, V::SET, fsm::SET, |h| {
+            let (Some(vrs), Some(input)) =
+                (slice(vr, nvr), slice(values.cast::<V::Raw>(), n_values))
             else {
-                return h.instance.reject(F, "a pointer argument is NULL");
+                return h.instance.reject(V::SET, "a pointer argument is NULL");
             };
-            if let Err(status) = h.resolve(F, Type3::Boolean, vrs, n_values, false) {
+            if let Err(status) = h.resolve(V::SET, V::TYPE, vrs, n_values, true) {
                 return status;
             }
-            let mut booleans = std::mem::take(&mut h.booleans);
-            booleans.clear();
-            booleans.resize(n_values, false);
-            let status = h.instance.get_boolean(&h.refs, &mut booleans);
-            if status < Status::Error {
-                for (slot, &b) in out.iter_mut().zip(&booleans) {
-                    *slot = u8::from(b);
-                }
-            }
-            h.booleans = booleans;
-            status
-        })
-    }
-}
-
-/// # Safety
-/// See [`get_float64`].
-pub unsafe fn set_boolean<M: Model>(
-    c: Fmi3Instance,
-    vr: *const Fmi3ValueReference,
-    nvr: usize,
-    values: *const Fmi3Boolean,
-    n_values: usize,
-) -> Fmi3Status {
-    const F: &str = "fmi3SetBoolean";
-    unsafe {
-        with::<M>(c, F, fsm::SET, |h| {
-            let (Some(vrs), Some(input)) = (slice(vr, nvr), slice(values.cast::<u8>(), n_values))
-            else {
-                return h.instance.reject(F, "a pointer argument is NULL");
-            };
-            if let Err(status) = h.resolve(F, Type3::Boolean, vrs, n_values, true) {
-                return status;
-            }
-            let mut booleans = std::mem::take(&mut h.booleans);
-            booleans.clear();
-            booleans.extend(input.iter().map(|&b| b != 0));
-            let status = h.instance.set_boolean(&h.refs, &booleans);
-            h.booleans = booleans;
+            let mut core = std::mem::take(V::buffer(&mut h.buffers));
+            core.clear();
+            core.extend(input.iter().map(|&raw| V::core(raw)));
+            let status = V::set_core(&mut h.instance, &h.refs, &core);
+            *V::buffer(&mut h.buffers) = core;
             status
         })
     }
@@ -755,7 +768,7 @@ pub unsafe fn set_boolean<M: Model>(
 /// String, Binary, Clock): legal with no value references, otherwise a bad value reference.
 ///
 /// # Safety
-/// See [`get_float64`].
+/// See [`get`].
 pub unsafe fn no_such_type<M: Model>(
     c: Fmi3Instance,
     function: &'static str,

@@ -31,8 +31,12 @@ use crate::{ModelDescription, model_description};
 pub fn description<M: Model>(config: &M::Config) -> (ModelDescription, Vec<md3::ArrayDecl>) {
     let arrays = M::interface(config).variables.arrays().to_vec();
     let mut description = model_description::<M>(config);
+    // The texts the FMI 3.0 user reads name FMI 3.0's functions and statuses ("returned fmi3Error").
     for category in &mut description.log_categories {
-        category.description = message(&category.description); // "returned fmi3Error"
+        category.description = message(&category.description);
+    }
+    for variable in &mut description.variables {
+        variable.description = message(&variable.description);
     }
     (description, arrays)
 }

@@ -95,7 +95,7 @@ pub fn allocations_per_1000_steps<M: Model>() -> usize {
             }
             let (inputs, outputs) = (&io.inputs, &io.outputs);
             assert_eq!(
-                f3::set_float64::<M>(
+                f3::set::<M, f64>(
                     c,
                     inputs.as_ptr(),
                     inputs.len(),
@@ -106,7 +106,7 @@ pub fn allocations_per_1000_steps<M: Model>() -> usize {
             );
             let out = output_values.as_mut_ptr();
             assert_eq!(
-                f3::get_float64::<M>(c, outputs.as_ptr(), outputs.len(), out, io.n_outputs),
+                f3::get::<M, f64>(c, outputs.as_ptr(), outputs.len(), out, io.n_outputs),
                 0
             );
             let (mut a, mut b, mut e, mut last) = (false, false, false, 0.0);
@@ -115,7 +115,7 @@ pub fn allocations_per_1000_steps<M: Model>() -> usize {
                 0
             );
             assert_eq!(
-                f3::get_float64::<M>(c, outputs.as_ptr(), outputs.len(), out, io.n_outputs),
+                f3::get::<M, f64>(c, outputs.as_ptr(), outputs.len(), out, io.n_outputs),
                 0
             );
         };

@@ -57,7 +57,7 @@ fn vr3(r: crate::RealRef) -> u32 {
 fn steps_with_out_arguments_and_reads_time() {
     unsafe {
         let c = instantiate_running();
-        assert_eq!(set_float64::<M>(c, &vr3(U), 1, &2.0, 1), 0);
+        assert_eq!(set::<M, f64>(c, &vr3(U), 1, &2.0, 1), 0);
         let (mut event, mut terminate, mut early, mut last) = (true, true, true, -1.0);
         assert_eq!(
             do_step::<M>(
@@ -76,7 +76,7 @@ fn steps_with_out_arguments_and_reads_time() {
         assert_eq!(last, 0.5);
         let vrs = [0, vr3(Y)];
         let mut out = [0.0; 2];
-        assert_eq!(get_float64::<M>(c, vrs.as_ptr(), 2, out.as_mut_ptr(), 2), 0);
+        assert_eq!(get::<M, f64>(c, vrs.as_ptr(), 2, out.as_mut_ptr(), 2), 0);
         assert_eq!(out[0], 0.5, "time");
         let mut y2 = 0.0;
         assert_eq!(
@@ -94,23 +94,23 @@ fn bad_counts_types_and_sequences_are_errors() {
         let c = instantiate_running();
         let mut out = [0.0; 2];
         assert_eq!(
-            get_float64::<M>(c, &vr3(Y), 1, out.as_mut_ptr(), 2),
+            get::<M, f64>(c, &vr3(Y), 1, out.as_mut_ptr(), 2),
             3,
             "nValues mismatch"
         );
         free_instance::<M>(c);
         let c = instantiate_running();
         assert_eq!(
-            get_float64::<M>(c, &999, 1, out.as_mut_ptr(), 1),
+            get::<M, f64>(c, &999, 1, out.as_mut_ptr(), 1),
             3,
             "unknown reference"
         );
         free_instance::<M>(c);
         let c = instantiate_running();
-        assert_eq!(set_float64::<M>(c, &0, 1, &1.0, 1), 3, "time cannot be set");
+        assert_eq!(set::<M, f64>(c, &0, 1, &1.0, 1), 3, "time cannot be set");
         free_instance::<M>(c);
         let c = instantiate_running();
-        assert_eq!(set_float64::<M>(c, &vr3(U), 1, &f64::NAN, 1), 3, "NaN");
+        assert_eq!(set::<M, f64>(c, &vr3(U), 1, &f64::NAN, 1), 3, "NaN");
         free_instance::<M>(c);
         let c = instantiate_running();
         assert_eq!(exit_initialization_mode::<M>(c), 3, "illegal sequence");
@@ -191,7 +191,7 @@ fn wrong_tokens_and_fmi2_components_are_refused() {
 fn states_round_trip_through_bytes_and_are_freed_with_the_instance() {
     unsafe {
         let c = instantiate_running();
-        assert_eq!(set_float64::<M>(c, &vr3(U), 1, &1.0, 1), 0);
+        assert_eq!(set::<M, f64>(c, &vr3(U), 1, &1.0, 1), 0);
         let mut state: Fmi3FmuState = std::ptr::null_mut();
         assert_eq!(get_fmu_state::<M>(c, &mut state), 0);
         let mut size = 0;
@@ -208,7 +208,7 @@ fn states_round_trip_through_bytes_and_are_freed_with_the_instance() {
             0
         );
         let mut y_after = 0.0;
-        assert_eq!(get_float64::<M>(c, &vr3(Y), 1, &mut y_after, 1), 0);
+        assert_eq!(get::<M, f64>(c, &vr3(Y), 1, &mut y_after, 1), 0);
         let mut restored: Fmi3FmuState = std::ptr::null_mut();
         assert_eq!(
             deserialize_fmu_state::<M>(c, bytes.as_ptr(), size, &mut restored),
@@ -220,7 +220,7 @@ fn states_round_trip_through_bytes_and_are_freed_with_the_instance() {
             0
         );
         let mut y_again = 0.0;
-        assert_eq!(get_float64::<M>(c, &vr3(Y), 1, &mut y_again, 1), 0);
+        assert_eq!(get::<M, f64>(c, &vr3(Y), 1, &mut y_again, 1), 0);
         assert_eq!(y_after.to_bits(), y_again.to_bits());
         bytes[size - 3] ^= 0x55;
         let mut corrupt: Fmi3FmuState = std::ptr::null_mut();
