@@ -2,10 +2,12 @@
 
 Modules:
 - cli:            the `fjrobot` command (simulate, report, build)
-- cosim:          closed-loop co-simulation master on fmpy's FMU2Slave
-- libcosim, ecos: the same loop in libcosim and in ecos (one step of delay)
+- cosim:          closed-loop co-simulation master on fmpy's FMU2Slave, or FMU3Slave (fmi_version=3)
+- fmi3io:         FMI 3.0 Float64 values by element name, arrays read and written whole
+- libcosim, ecos: the same loop in libcosim and in ecos (one step of delay; FMI 2.0 only)
 - ssp:            the loop's connections, read from the SSP that build-fmu writes
-- wiring:         what every coupling shares: model descriptions, parameters, step checks
+- wiring:         what every coupling shares: model descriptions (FMI 3.0 arrays as element
+                  names), parameters, step checks
 - simulate:       `fjrobot simulate`
 - report:         the paper report (`fjrobot report`), a package
 - robot:          robot description TOML loader (same schema the Rust crates parse)
