@@ -25,6 +25,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::joint::{self, JointInputs, JointState, JointStates};
+
 mod error;
 pub use error::Error;
 
@@ -426,23 +428,14 @@ pub struct DafcInputs {
     pub dq: f64,
 }
 
-impl DafcInputs {
-    fn check_finite(&self, joint: usize) -> Result<(), Error> {
-        for (input, value) in [
+impl JointInputs for DafcInputs {
+    fn named(&self) -> impl IntoIterator<Item = (&'static str, f64)> {
+        [
             ("q_ref", self.q_ref),
             ("dq_ref", self.dq_ref),
             ("q", self.q),
             ("dq", self.dq),
-        ] {
-            if !value.is_finite() {
-                return Err(Error::NonFiniteInput {
-                    joint,
-                    input,
-                    value,
-                });
-            }
-        }
-        Ok(())
+        ]
     }
 }
 
@@ -476,19 +469,38 @@ pub struct DafcJointState {
     pub inputs: DafcInputs,
 }
 
-/// Everything an FMU must save to restore a [`Dafc`] bit for bit (`fmi2GetFMUstate`): per joint
-/// ∫e, ŷ and the inputs last set. Parameters are not part of it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct DafcState {
-    pub(crate) joints: Vec<DafcJointState>,
-}
+impl JointState for DafcJointState {
+    type Params = DafcJointParams;
+    type Inputs = DafcInputs;
 
-impl DafcState {
-    /// Per-joint states.
-    pub fn joints(&self) -> &[DafcJointState] {
-        &self.joints
+    /// ∫e = 0, ŷ = ŷ(0), inputs 0.
+    fn initial(params: &DafcJointParams) -> Self {
+        Self {
+            integral_error: 0.0,
+            yhat: params.yhat0,
+            inputs: DafcInputs::default(),
+        }
+    }
+
+    fn inputs(&self) -> &DafcInputs {
+        &self.inputs
+    }
+
+    fn set_inputs(&mut self, inputs: DafcInputs) {
+        self.inputs = inputs;
+    }
+
+    /// `int_e` (∫e) and `yhat[l]`, the FMI names of the outputs that show them.
+    fn integrated(&self) -> impl IntoIterator<Item = (&'static str, Option<usize>, f64)> {
+        let yhat = self.yhat.iter().enumerate();
+        std::iter::once(("int_e", None, self.integral_error))
+            .chain(yhat.map(|(l, &y)| ("yhat", Some(l + 1), y)))
     }
 }
+
+/// Everything an FMU must save to restore a [`Dafc`] bit for bit (`fmi2GetFMUstate`): per joint
+/// ∫e, ŷ and the inputs last set. Parameters are not part of it.
+pub type DafcState = JointStates<DafcJointState>;
 
 // ---------------------------------------------------------------------------------------------
 // The controller
@@ -503,31 +515,27 @@ pub struct Dafc {
     pub(crate) state: DafcState,
 }
 
+/// (e, e', x1, x2) of (16), (14), (15) from a joint's state and inputs.
+fn fuzzy_inputs(k1: f64, js: &DafcJointState) -> (f64, f64, f64, f64) {
+    let u = &js.inputs;
+    let e = u.q_ref - u.q; // (16)
+    let de = u.dq_ref - u.dq; // docs/MODEL.md §2: measured velocity
+    let x1 = e + k1 * js.integral_error; // (14)
+    let x2 = de + k1 * e; // (15)
+    (e, de, x1, x2)
+}
+
 impl Dafc {
     /// Validates `params`, solves (28) and sets ∫e = 0, ŷ = ŷ(0) and all inputs to 0.
     pub fn new(params: DafcParams) -> Result<Self, Error> {
         let p = params.validate()?;
-        let state = DafcState {
-            joints: params
-                .joints
-                .iter()
-                .map(Self::initial_joint_state)
-                .collect(),
-        };
+        let state = DafcState::new(&params.joints);
         Ok(Self { params, p, state })
-    }
-
-    fn initial_joint_state(jp: &DafcJointParams) -> DafcJointState {
-        DafcJointState {
-            integral_error: 0.0,
-            yhat: jp.yhat0,
-            inputs: DafcInputs::default(),
-        }
     }
 
     /// Number of joints n.
     pub fn n_joints(&self) -> usize {
-        self.state.joints.len()
+        self.state.n_joints()
     }
 
     /// The parameters it was built with.
@@ -542,15 +550,7 @@ impl Dafc {
 
     /// Sets joint `joint`'s inputs for the current communication point. Does not change ∫e or ŷ.
     pub fn set_inputs(&mut self, joint: usize, inputs: DafcInputs) -> Result<(), Error> {
-        let n = self.n_joints();
-        let js = self
-            .state
-            .joints
-            .get_mut(joint)
-            .ok_or(Error::JointOutOfRange { joint, n })?;
-        inputs.check_finite(joint)?;
-        js.inputs = inputs;
-        Ok(())
+        Ok(self.state.set_inputs(joint, inputs)?)
     }
 
     /// Joint `joint`'s inputs as last set.
@@ -560,17 +560,13 @@ impl Dafc {
 
     /// Joint `joint`'s state.
     pub fn joint_state(&self, joint: usize) -> Result<&DafcJointState, Error> {
-        let n = self.n_joints();
-        self.state
-            .joints
-            .get(joint)
-            .ok_or(Error::JointOutOfRange { joint, n })
+        Ok(self.state.joint(joint)?)
     }
 
     /// Joint `joint`'s outputs from the current state and inputs; changes nothing.
     pub fn output(&self, joint: usize) -> Result<DafcOutput, Error> {
         let js = self.joint_state(joint)?;
-        let (e, de, x1, x2) = self.fuzzy_inputs(js);
+        let (e, de, x1, x2) = fuzzy_inputs(self.params.k1, js);
         let psi = psi(x1, x2, self.params.sigma);
         // (20): v = ŷᵀψ, then Assumption 3 / (36): |v| ≤ v_max.
         let v: f64 = js.yhat.iter().zip(psi.iter()).map(|(y, p)| y * p).sum();
@@ -585,32 +581,18 @@ impl Dafc {
         })
     }
 
-    /// (e, e', x1, x2) of (16), (14), (15) from a joint's state and inputs.
-    fn fuzzy_inputs(&self, js: &DafcJointState) -> (f64, f64, f64, f64) {
-        let k1 = self.params.k1;
-        let u = &js.inputs;
-        let e = u.q_ref - u.q; // (16)
-        let de = u.dq_ref - u.dq; // docs/MODEL.md §2: measured velocity
-        let x1 = e + k1 * js.integral_error; // (14)
-        let x2 = de + k1 * e; // (15)
-        (e, de, x1, x2)
-    }
-
     /// Advances every joint from t_k to t_k + h by forward Euler at the t_k values (docs/MODEL.md §2):
     /// ∫e ← ∫e + h e_k and ŷ ← ŷ + h α (Xᵀ P2) ψ(x1_k, x2_k), (31)/(35), with the inputs as last
     /// set. Fails, changing nothing, if h is not positive and finite.
     pub fn advance(&mut self, h: f64) -> Result<(), Error> {
-        if !(h.is_finite() && h > 0.0) {
-            return Err(Error::StepSize { h });
-        }
+        joint::check_step(h)?;
         let [p12, p22] = self.p.second_column();
         let sigma = self.params.sigma;
-        for j in 0..self.state.joints.len() {
-            let (e, _, x1, x2) = self.fuzzy_inputs(&self.state.joints[j]);
+        for (js, jp) in self.state.joints_mut().iter_mut().zip(&self.params.joints) {
+            let (e, _, x1, x2) = fuzzy_inputs(self.params.k1, js);
             let psi = psi(x1, x2, sigma);
             // (31): ŷ' = α (Xᵀ P2) ψ
-            let rate = self.params.joints[j].alpha * (x1 * p12 + x2 * p22);
-            let js = &mut self.state.joints[j];
+            let rate = jp.alpha * (x1 * p12 + x2 * p22);
             for (y, p) in js.yhat.iter_mut().zip(psi.iter()) {
                 *y += h * rate * p;
             }
@@ -632,27 +614,15 @@ impl Dafc {
         &self.state
     }
 
-    /// Restores a saved state (`fmi2SetFMUstate`), bit for bit; no allocation when `state` has
-    /// this controller's number of joints, which it must.
+    /// Restores a saved state (`fmi2SetFMUstate`), bit for bit; no allocation. `state` must have
+    /// this controller's number of joints and only finite inputs, ∫e and ŷ.
     pub fn restore(&mut self, state: &DafcState) -> Result<(), Error> {
-        if state.joints.len() != self.n_joints() {
-            return Err(Error::StateSize {
-                expected: self.n_joints(),
-                found: state.joints.len(),
-            });
-        }
-        for (joint, js) in state.joints.iter().enumerate() {
-            js.inputs.check_finite(joint)?;
-        }
-        self.state.joints.copy_from_slice(&state.joints);
-        Ok(())
+        Ok(self.state.restore(state)?)
     }
 
     /// Back to the initial state: ∫e = 0, ŷ = ŷ(0), inputs 0 (`fmi2Reset`).
     pub fn reset(&mut self) {
-        for (js, jp) in self.state.joints.iter_mut().zip(self.params.joints.iter()) {
-            *js = Self::initial_joint_state(jp);
-        }
+        self.state.reset(&self.params.joints);
     }
 
     /// Joint `joint`'s controller linearised about zero error, as gains on e, ∫e, ∫∫e
@@ -670,12 +640,8 @@ impl Dafc {
     }
 
     fn joint_alpha(&self, joint: usize) -> Result<f64, Error> {
-        let n = self.n_joints();
-        self.params
-            .joints
-            .get(joint)
-            .map(|jp| jp.alpha)
-            .ok_or(Error::JointOutOfRange { joint, n })
+        self.state.joint(joint)?;
+        Ok(self.params.joints[joint].alpha)
     }
 }
 

@@ -37,6 +37,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::joint::{self, JointInputs, JointState, JointStates};
+
 mod error;
 pub use error::Error;
 
@@ -268,25 +270,16 @@ pub struct MfpicInputs {
     pub dtheta_m: f64,
 }
 
-impl MfpicInputs {
-    fn check_finite(&self, joint: usize) -> Result<(), Error> {
-        for (input, value) in [
+impl JointInputs for MfpicInputs {
+    fn named(&self) -> impl IntoIterator<Item = (&'static str, f64)> {
+        [
             ("q_ref", self.q_ref),
             ("dq_ref", self.dq_ref),
             ("q", self.q),
             ("dq", self.dq),
             ("tau_s", self.tau_s),
             ("dtheta_m", self.dtheta_m),
-        ] {
-            if !value.is_finite() {
-                return Err(Error::NonFiniteInput {
-                    joint,
-                    input,
-                    value,
-                });
-            }
-        }
-        Ok(())
+        ]
     }
 }
 
@@ -312,19 +305,35 @@ pub struct MfpicJointState {
     pub inputs: MfpicInputs,
 }
 
-/// Everything an FMU must save to restore an [`Mfpic`] bit for bit (`fmi2GetFMUstate`).
-/// Parameters are not part of it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct MfpicState {
-    pub(crate) joints: Vec<MfpicJointState>,
-}
+impl JointState for MfpicJointState {
+    type Params = MfpicJointParams;
+    type Inputs = MfpicInputs;
 
-impl MfpicState {
-    /// Per-joint states.
-    pub fn joints(&self) -> &[MfpicJointState] {
-        &self.joints
+    /// u = τ_d0, inputs 0.
+    fn initial(params: &MfpicJointParams) -> Self {
+        Self {
+            tau_d: params.tau_d0,
+            inputs: MfpicInputs::default(),
+        }
+    }
+
+    fn inputs(&self) -> &MfpicInputs {
+        &self.inputs
+    }
+
+    fn set_inputs(&mut self, inputs: MfpicInputs) {
+        self.inputs = inputs;
+    }
+
+    /// `tau_d` (u), the FMI name of the output that shows it.
+    fn integrated(&self) -> impl IntoIterator<Item = (&'static str, Option<usize>, f64)> {
+        [("tau_d", None, self.tau_d)]
     }
 }
+
+/// Everything an FMU must save to restore an [`Mfpic`] bit for bit (`fmi2GetFMUstate`): per
+/// joint u and the inputs last set. Parameters are not part of it.
+pub type MfpicState = JointStates<MfpicJointState>;
 
 // ---------------------------------------------------------------------------------------------
 // The controller
@@ -341,26 +350,13 @@ impl Mfpic {
     /// Validates `params` and sets u = τ_d0 and all inputs to 0.
     pub fn new(params: MfpicParams) -> Result<Self, Error> {
         params.validate()?;
-        let state = MfpicState {
-            joints: params
-                .joints
-                .iter()
-                .map(Self::initial_joint_state)
-                .collect(),
-        };
+        let state = MfpicState::new(&params.joints);
         Ok(Self { params, state })
-    }
-
-    fn initial_joint_state(jp: &MfpicJointParams) -> MfpicJointState {
-        MfpicJointState {
-            tau_d: jp.tau_d0,
-            inputs: MfpicInputs::default(),
-        }
     }
 
     /// Number of joints n.
     pub fn n_joints(&self) -> usize {
-        self.state.joints.len()
+        self.state.n_joints()
     }
 
     /// The parameters it was built with.
@@ -370,15 +366,7 @@ impl Mfpic {
 
     /// Sets joint `joint`'s inputs for the current communication point. Does not change u.
     pub fn set_inputs(&mut self, joint: usize, inputs: MfpicInputs) -> Result<(), Error> {
-        let n = self.n_joints();
-        let js = self
-            .state
-            .joints
-            .get_mut(joint)
-            .ok_or(Error::JointOutOfRange { joint, n })?;
-        inputs.check_finite(joint)?;
-        js.inputs = inputs;
-        Ok(())
+        Ok(self.state.set_inputs(joint, inputs)?)
     }
 
     /// Joint `joint`'s inputs as last set.
@@ -388,11 +376,7 @@ impl Mfpic {
 
     /// Joint `joint`'s state.
     pub fn joint_state(&self, joint: usize) -> Result<&MfpicJointState, Error> {
-        let n = self.n_joints();
-        self.state
-            .joints
-            .get(joint)
-            .ok_or(Error::JointOutOfRange { joint, n })
+        Ok(self.state.joint(joint)?)
     }
 
     /// Joint `joint`'s outputs from u_k and the current inputs; changes nothing.
@@ -424,10 +408,8 @@ impl Mfpic {
     /// u_{k+1} = u_k + h G_k (k_p s_r F_R + k_i s_e F_E) with E_k, R_k from the inputs as last set.
     /// Fails, changing nothing, if h is not positive and finite.
     pub fn advance(&mut self, h: f64) -> Result<(), Error> {
-        if !(h.is_finite() && h > 0.0) {
-            return Err(Error::StepSize { h });
-        }
-        for (js, jp) in self.state.joints.iter_mut().zip(self.params.joints.iter()) {
+        joint::check_step(h)?;
+        for (js, jp) in self.state.joints_mut().iter_mut().zip(&self.params.joints) {
             js.tau_d += h * Self::torque_rate(jp, &js.inputs);
         }
         Ok(())
@@ -447,26 +429,14 @@ impl Mfpic {
     }
 
     /// Restores a saved state (`fmi2SetFMUstate`), bit for bit; no allocation. `state` must have
-    /// this controller's number of joints.
+    /// this controller's number of joints and only finite inputs and u.
     pub fn restore(&mut self, state: &MfpicState) -> Result<(), Error> {
-        if state.joints.len() != self.n_joints() {
-            return Err(Error::StateSize {
-                expected: self.n_joints(),
-                found: state.joints.len(),
-            });
-        }
-        for (joint, js) in state.joints.iter().enumerate() {
-            js.inputs.check_finite(joint)?;
-        }
-        self.state.joints.copy_from_slice(&state.joints);
-        Ok(())
+        Ok(self.state.restore(state)?)
     }
 
     /// Back to the initial state: u = τ_d0, inputs 0 (`fmi2Reset`).
     pub fn reset(&mut self) {
-        for (js, jp) in self.state.joints.iter_mut().zip(self.params.joints.iter()) {
-            *js = Self::initial_joint_state(jp);
-        }
+        self.state.reset(&self.params.joints);
     }
 }
 

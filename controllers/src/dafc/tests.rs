@@ -5,6 +5,7 @@ use approx::assert_relative_eq;
 use nalgebra::{Matrix2, Matrix4, Vector4};
 
 use super::*;
+use crate::joint::Error as JointError;
 
 /// Eq. (18) for μ_P transcribed by explicit intervals, with the upper piece expanded
 /// (1 − 2(x − 1)² = −2x² + 4x − 1).
@@ -342,32 +343,35 @@ fn bad_inputs_indices_and_steps_are_errors() {
     let mut c = Dafc::new(DafcParams::default()).unwrap();
     assert_eq!(
         c.set_inputs(4, DafcInputs::default()),
-        Err(Error::JointOutOfRange { joint: 4, n: 4 })
+        Err(Error::Joint(JointError::JointOutOfRange { joint: 4, n: 4 }))
     );
     assert!(matches!(
         c.output(7),
-        Err(Error::JointOutOfRange { joint: 7, n: 4 })
+        Err(Error::Joint(JointError::JointOutOfRange { joint: 7, n: 4 }))
     ));
     let before = c.clone();
     assert!(matches!(
         c.set_inputs(1, inputs(0.0, 0.0, f64::NAN, 0.0)),
-        Err(Error::NonFiniteInput {
+        Err(Error::Joint(JointError::NonFiniteInput {
             joint: 1,
             input: "q",
             ..
-        })
+        }))
     ));
     for h in [0.0, -1e-3, f64::NAN, f64::INFINITY] {
-        assert!(matches!(c.advance(h), Err(Error::StepSize { .. })));
+        assert!(matches!(
+            c.advance(h),
+            Err(Error::Joint(JointError::StepSize { .. }))
+        ));
     }
     assert_eq!(c, before);
     let other = Dafc::new(DafcParams::with_alphas(&[1.0])).unwrap();
     assert_eq!(
         c.restore(other.state()),
-        Err(Error::StateSize {
+        Err(Error::Joint(JointError::StateSize {
             expected: 4,
             found: 1
-        })
+        }))
     );
 }
 
@@ -700,4 +704,80 @@ fn defaults_are_the_papers_and_alpha_falls_back_for_other_robots() {
             .iter()
             .all(|j| j.alpha == FALLBACK_ALPHA && j.yhat0 == [0.0; RULES])
     );
+}
+
+/// Four steps of joint 1 on a recorded input, against a computation by hand of (14)–(21), (31)
+/// and (36) with the paper's defaults (kp = kd = 1, Q = I: P12 = 0.5, P22 = 1; k1 = 0.4,
+/// σ = 0.3, α1 = 200, h = 1 ms, ŷ(0) = 0). Inputs chosen so that only a few memberships are not
+/// zero: at x = 0 only μ_Z = 1; for 0 < x < 1, μ_N = 0, μ_Z = exp(−x²/0.18) and μ_P = 2x² up to
+/// x = 0.5, 1 − 2(x − 1)² above.
+#[test]
+fn four_steps_on_a_recorded_input_match_a_hand_computation() {
+    let mut c = Dafc::new(DafcParams::default()).unwrap();
+    let h = 1e-3;
+    let z = |x: f64| libm::exp(-x * x / 0.18);
+    // Steps 0 and 1: e = 0, e' = 0.5, so x1 = 0 and x2 = 0.5. Rules Z–Z (index 4) and Z–P (5):
+    // ψ4 = z(0.5) / (z(0.5) + 0.5), ψ5 = 0.5 / (z(0.5) + 0.5); ŷ' = α (0.5·0 + 1·0.5) ψ = 100 ψ.
+    let (psi4, psi5) = (z(0.5) / (z(0.5) + 0.5), 0.5 / (z(0.5) + 0.5));
+    let u01 = inputs(0.2, 0.5, 0.2, 0.0);
+    c.set_inputs(0, u01).unwrap();
+    let o = c.output(0).unwrap();
+    assert_eq!((o.e, o.de, o.x1, o.x2, o.v), (0.0, 0.5, 0.0, 0.5, 0.0));
+    c.advance(h).unwrap();
+    let o = c.output(0).unwrap();
+    let (y4, y5) = (0.1 * psi4, 0.1 * psi5);
+    assert_relative_eq!(o.yhat[4], y4, max_relative = 1e-14);
+    assert_relative_eq!(o.yhat[5], y5, max_relative = 1e-14);
+    assert_eq!(o.integral_error, 0.0);
+    assert_relative_eq!(o.v, y4 * psi4 + y5 * psi5, max_relative = 1e-14);
+    c.advance(h).unwrap();
+    let (y4, y5) = (2.0 * y4, 2.0 * y5);
+    // Steps 2 and 3: e = 0.5, e' = 0: x2 = 0.4·0.5 = 0.2; x1 = 0.5, then 0.5 + 0.4 ∫e. Rules
+    // Z–Z, Z–P, P–Z, P–P (indices 4, 5, 7, 8) with weights μ(x1) μ(x2) / (Σμ(x1) Σμ(x2)).
+    let p = |x: f64| {
+        if x <= 0.5 {
+            2.0 * x * x
+        } else {
+            1.0 - 2.0 * (x - 1.0) * (x - 1.0)
+        }
+    };
+    let weights = |x1: f64, x2: f64| {
+        let (a, b) = ([z(x1), p(x1)], [z(x2), p(x2)]);
+        let s = (a[0] + a[1]) * (b[0] + b[1]);
+        [
+            a[0] * b[0] / s,
+            a[0] * b[1] / s,
+            a[1] * b[0] / s,
+            a[1] * b[1] / s,
+        ]
+    };
+    c.set_inputs(0, inputs(0.5, 0.0, 0.0, 0.0)).unwrap();
+    let w = weights(0.5, 0.2);
+    let o = c.output(0).unwrap();
+    assert_relative_eq!(o.x1, 0.5);
+    assert_relative_eq!(o.x2, 0.2, max_relative = 1e-15);
+    assert_relative_eq!(o.v, y4 * w[0] + y5 * w[1], max_relative = 1e-13);
+    c.advance(h).unwrap();
+    // ∫e = h·0.5; ŷ' = α (0.5·0.5 + 1·0.2) ψ = 90 ψ.
+    let y = [y4 + 0.09 * w[0], y5 + 0.09 * w[1], 0.09 * w[2], 0.09 * w[3]];
+    let o = c.output(0).unwrap();
+    assert_relative_eq!(o.integral_error, 5e-4, max_relative = 1e-15);
+    for (l, want) in [4, 5, 7, 8].into_iter().zip(y) {
+        assert_relative_eq!(o.yhat[l], want, max_relative = 1e-13);
+    }
+    for l in [0, 1, 2, 3, 6] {
+        assert_eq!(o.yhat[l], 0.0, "rule {}", l + 1);
+    }
+    let x1 = 0.5 + 0.4 * 5e-4; // just above 0.5: the upper piece of μ_P
+    assert_relative_eq!(o.x1, x1, max_relative = 1e-15);
+    let w = weights(x1, 0.2);
+    let v: f64 = y.iter().zip(w).map(|(y, w)| y * w).sum();
+    assert_relative_eq!(o.v, v, max_relative = 1e-13);
+    // The other joints, with inputs 0, stayed at rest.
+    for j in 1..4 {
+        assert_eq!(
+            c.joint_state(j).unwrap(),
+            &Dafc::new(DafcParams::default()).unwrap().state().joints()[j]
+        );
+    }
 }

@@ -21,23 +21,8 @@ pub enum Error {
     #[error("an MFPIC needs at least one joint")]
     NoJoints,
 
-    /// A joint index at or beyond the number of joints.
-    #[error("joint index {joint} (0-based) is out of range: the controller has {n} joints")]
-    JointOutOfRange { joint: usize, n: usize },
-
-    /// An input value is infinite or NaN.
-    #[error("input `{input}[{}]` must be finite, got {value}", .joint + 1)]
-    NonFiniteInput {
-        joint: usize,
-        input: &'static str,
-        value: f64,
-    },
-
-    /// The communication step size is zero, negative, infinite or NaN.
-    #[error("the communication step size must be positive and finite, got {h}")]
-    StepSize { h: f64 },
-
-    /// A saved state for a different number of joints was restored.
-    #[error("a state of {found} joints cannot be restored into a controller of {expected} joints")]
-    StateSize { expected: usize, found: usize },
+    /// A per-joint error shared with the other controller (an index, an input or a restored
+    /// state that is not finite, the step size, the state's size): see [`crate::joint::Error`].
+    #[error(transparent)]
+    Joint(#[from] crate::joint::Error),
 }

@@ -4,6 +4,7 @@
 use approx::assert_relative_eq;
 
 use super::*;
+use crate::joint::Error as JointError;
 
 fn grid(lo: f64, hi: f64, n: usize) -> impl Iterator<Item = f64> {
     (0..=n).map(move |i| lo + (hi - lo) * i as f64 / n as f64)
@@ -293,21 +294,27 @@ fn bad_parameters_inputs_and_steps_are_errors() {
     let before = c.clone();
     assert_eq!(
         c.set_inputs(4, MfpicInputs::default()),
-        Err(Error::JointOutOfRange { joint: 4, n: 4 })
+        Err(Error::Joint(JointError::JointOutOfRange { joint: 4, n: 4 }))
     );
     assert!(matches!(
         c.set_inputs(0, inputs(0.0, 0.0, 0.0, 0.0, f64::INFINITY, 0.0)),
-        Err(Error::NonFiniteInput {
+        Err(Error::Joint(JointError::NonFiniteInput {
             joint: 0,
             input: "tau_s",
             ..
-        })
+        }))
     ));
     for h in [0.0, -1.0, f64::NAN, f64::INFINITY] {
-        assert!(matches!(c.advance(h), Err(Error::StepSize { .. })));
+        assert!(matches!(
+            c.advance(h),
+            Err(Error::Joint(JointError::StepSize { .. }))
+        ));
     }
     assert_eq!(c, before);
-    assert!(matches!(c.output(9), Err(Error::JointOutOfRange { .. })));
+    assert!(matches!(
+        c.output(9),
+        Err(Error::Joint(JointError::JointOutOfRange { .. }))
+    ));
 }
 
 #[test]
@@ -348,10 +355,10 @@ fn state_round_trips_bit_for_bit() {
     assert_eq!(run(&mut c), first);
     assert!(matches!(
         c.restore(&MfpicState { joints: vec![] }),
-        Err(Error::StateSize {
+        Err(Error::Joint(JointError::StateSize {
             expected: 4,
             found: 0
-        })
+        }))
     ));
     c.reset();
     assert_eq!(c, Mfpic::new(MfpicParams::default()).unwrap());
@@ -391,4 +398,51 @@ fn defaults_for_other_joint_counts_use_the_fallback_gains() {
         assert_eq!((j.g0, j.beta, j.s_e), (1.0, 0.5, 1.0));
     }
     assert_eq!(default_gains(4)[2], (0.02, 0.4));
+}
+
+/// Three steps of joint 1 on a recorded input, against a computation by hand of docs/MODEL.md §4
+/// with the defaults (k_i = 1.5, k_p = 0.5, s_e = s_r = 1, G0 = 1, β = 0.5, k_τ = 1, r = 0.01,
+/// R = 1.6, Km = Kb = 0.26, u_max = 42, τ_d0 = 0, h = 1 ms). The banks are F = clamp(x, −1, 1).
+#[test]
+fn three_steps_on_a_recorded_input_match_a_hand_computation() {
+    let mut c = Mfpic::new(MfpicParams::default()).unwrap();
+    let h = 1e-3;
+    let volts = |tau_m: f64, dtheta_m: f64| 1.6 * tau_m / 0.26 + 0.26 * dtheta_m;
+    // Step 0: e = 0.4, e' = −0.2, τ_s = 2, θm' = 10. τ_d = 0, τ_m* = 0.01 (0 + (0 − 2)) = −0.02.
+    c.set_inputs(0, inputs(0.4, 0.0, 0.0, 0.2, 2.0, 10.0))
+        .unwrap();
+    let o = c.output(0).unwrap();
+    assert_eq!(o.tau_d, 0.0);
+    assert_relative_eq!(o.tau_m_command, -0.02, max_relative = 1e-15);
+    assert_relative_eq!(o.v, volts(-0.02, 10.0), max_relative = 1e-15);
+    // G = 0.5 + 0.5·0.4 = 0.7; u' = 0.7 (0.5·(−0.2) + 1.5·0.4) = 0.35.
+    c.advance(h).unwrap();
+    let tau_d = 0.35e-3;
+    assert_relative_eq!(c.joint_state(0).unwrap().tau_d, tau_d, max_relative = 1e-14);
+    // Step 1: e = 2, e' = 3, both banks saturated at 1, G = G0 = 1: u' = 0.5 + 1.5 = 2.
+    c.set_inputs(0, inputs(2.0, 3.0, 0.0, 0.0, 0.0, 0.0))
+        .unwrap();
+    let o = c.output(0).unwrap();
+    assert_relative_eq!(o.tau_m_command, 0.01 * 2.0 * tau_d, max_relative = 1e-14);
+    assert_relative_eq!(o.v, volts(0.02 * tau_d, 0.0), max_relative = 1e-14);
+    assert_eq!(o.e, 2.0);
+    c.advance(h).unwrap();
+    let tau_d = tau_d + 2e-3;
+    assert_relative_eq!(c.joint_state(0).unwrap().tau_d, tau_d, max_relative = 1e-14);
+    // Step 2: τ_s = −1e4 drives τ_m* ≈ 100 N m and v ≈ 615 V, saturated at u_max = 42 V.
+    c.set_inputs(0, inputs(0.0, 0.0, 0.0, 0.0, -1e4, 0.0))
+        .unwrap();
+    let o = c.output(0).unwrap();
+    assert_relative_eq!(
+        o.tau_m_command,
+        0.01 * (2.0 * tau_d + 1e4),
+        max_relative = 1e-14
+    );
+    assert_eq!(o.v, 42.0);
+    // Zero error: F_E = F_R = 0, u stays.
+    c.advance(h).unwrap();
+    assert_relative_eq!(c.joint_state(0).unwrap().tau_d, tau_d, max_relative = 1e-14);
+    for j in 1..4 {
+        assert_eq!(c.joint_state(j).unwrap().tau_d, 0.0);
+    }
 }
