@@ -138,12 +138,26 @@ impl<R: Rebuild> Serialize for Built<R> {
 impl<'de, R: Rebuild> Deserialize<'de> for Built<R> {
     fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
         match Option::<R::Saved>::deserialize(deserializer)? {
-            Some(saved) => R::rebuild(saved)
-                .map(|p| Built(Some(p)))
-                .map_err(D::Error::custom),
+            Some(saved) => R::rebuild(saved).map(|p| Built(Some(p))).map_err(|why| {
+                let why = why.to_string();
+                REBUILD_REFUSAL.with(|r| *r.borrow_mut() = Some(why.clone()));
+                D::Error::custom(why)
+            }),
             None => Ok(Built(None)),
         }
     }
+}
+
+thread_local! {
+    /// Why [`Rebuild::rebuild`] last refused a part while an FMU state was decoded on this
+    /// thread. The decoder's error type (postcard's) keeps no message of its own, so
+    /// [`crate::snapshot::deserialize`] reads the reason back from here to report it.
+    static REBUILD_REFUSAL: std::cell::RefCell<Option<String>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Takes the reason recorded by the last refused rebuild on this thread, if any.
+pub(crate) fn take_rebuild_refusal() -> Option<String> {
+    REBUILD_REFUSAL.with(|r| r.borrow_mut().take())
 }
 
 /// [`Model::new`](crate::Model::new) and [`Model::check_restored`](crate::Model::check_restored)
@@ -224,5 +238,13 @@ mod tests {
         assert_eq!(back.get().unwrap(), &2.5);
         let bad = postcard::to_stdvec(&Some(-1.0f64)).unwrap();
         assert!(postcard::from_bytes::<Built<Positive>>(&bad).is_err());
+        // postcard's error drops the reason; it is kept for the FMU state's decoder, once.
+        assert_eq!(
+            take_rebuild_refusal().as_deref(),
+            Some("-1 is not positive")
+        );
+        assert_eq!(take_rebuild_refusal(), None);
+        postcard::from_bytes::<Built<Positive>>(&bytes).unwrap();
+        assert_eq!(take_rebuild_refusal(), None);
     }
 }

@@ -60,11 +60,14 @@ pub enum SnapshotError {
     Trailing(usize),
     #[error("the serialized FMU state does not decode: {0}")]
     Payload(String),
+    /// The model's built part (a controller, a plant) refused what the state saved of it.
+    #[error("the serialized FMU state is refused: its saved model does not rebuild: {0}")]
+    Rebuild(String),
     #[error("the serialized FMU state does not match this model's variables")]
     Shape,
 }
 
-fn fnv1a(bytes: &[u8]) -> u64 {
+pub(crate) fn fnv1a(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325, |hash, &b| {
         (hash ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
     })
@@ -174,8 +177,12 @@ pub fn deserialize<M: Model>(
     if reader.at != bytes.len() {
         return Err(SnapshotError::Trailing(bytes.len() - reader.at));
     }
+    crate::built::take_rebuild_refusal(); // none left over from an earlier decoding
     let snapshot: Snapshot<M> =
-        postcard::from_bytes(payload).map_err(|e| SnapshotError::Payload(e.to_string()))?;
+        postcard::from_bytes(payload).map_err(|e| match crate::built::take_rebuild_refusal() {
+            Some(why) => SnapshotError::Rebuild(why),
+            None => SnapshotError::Payload(e.to_string()),
+        })?;
     if !snapshot.values.same_shape(expected_shape) {
         return Err(SnapshotError::Shape);
     }

@@ -181,6 +181,72 @@ pub fn assert_rejected<M: Model>(cases: &[(&str, f64, &str)]) {
     }
 }
 
+/// The FMU state of `instance`, serialized, with the last occurrence of the number `old` in its
+/// payload replaced by `new` and the checksum written again: a state crafted as an attacker (or
+/// a buggy importer) would, for tests that a restored state is checked. The model is the last
+/// part of the payload, so the last occurrence is in the model's own state when `old` is one
+/// of its values (and, say, also an output).
+pub fn crafted_state<M: Model>(instance: &mut Instance<M>, old: f64, new: f64) -> Vec<u8> {
+    let mut saved = None;
+    assert_eq!(instance.get_fmu_state(&mut saved), Status::Ok);
+    let mut bytes = Vec::new();
+    let snapshot = saved.expect("a state");
+    assert_eq!(
+        instance.serialize_fmu_state(&snapshot, &mut bytes),
+        Status::Ok
+    );
+    let body = bytes.len() - 8;
+    let at = bytes[..body]
+        .windows(8)
+        .rposition(|w| w == old.to_le_bytes())
+        .unwrap_or_else(|| panic!("{old} is not in the serialized state"));
+    bytes[at..at + 8].copy_from_slice(&new.to_le_bytes());
+    let checksum = crate::snapshot::fnv1a(&bytes[..body]);
+    bytes[body..].copy_from_slice(&checksum.to_le_bytes());
+    bytes
+}
+
+/// For each case `(name, new, says)`: an instance of `M` with `inputs` set, initialized and
+/// stepped 5 times at 1 ms, has its FMU state crafted by [`crafted_state`] so that the model's
+/// own copy of the Real `name`'s current value (the last occurrence of it in the payload)
+/// becomes `new`; `fmi2DeSerializeFMUstate` must refuse it with `fmi2Error` and a logged message
+/// that contains "refused" and `says`. The same state with the value left as it was must be
+/// accepted (so the case tests the value, not the helper).
+pub fn assert_crafted_states_refused<M: Model>(
+    inputs: &[(&str, f64)],
+    cases: &[(&str, f64, &str)],
+) {
+    for &(name, new, says) in cases {
+        let mut fmu = NamedInstance::<M>::new();
+        fmu.set_all(inputs);
+        assert_eq!(fmu.instance.exit_initialization_mode(), Status::Ok);
+        for k in 0..5 {
+            assert_eq!(fmu.instance.do_step(k as f64 * 1e-3, 1e-3), Status::Ok);
+        }
+        let old = fmu.get(name);
+        let mut out = None;
+        let same = crafted_state(&mut fmu.instance, old, old);
+        assert_eq!(
+            fmu.instance.deserialize_fmu_state(&same, &mut out),
+            Status::Ok
+        );
+        let crafted = crafted_state(&mut fmu.instance, old, new);
+        let mut out = None;
+        assert_eq!(
+            fmu.instance.deserialize_fmu_state(&crafted, &mut out),
+            Status::Error,
+            "{name} = {new} in the model's state should be refused"
+        );
+        assert!(out.is_none());
+        let log = fmu.log.text();
+        let last = log.lines().last().unwrap_or_default();
+        assert!(
+            last.contains("refused") && last.contains(says),
+            "{name}: {log}"
+        );
+    }
+}
+
 /// Fails the test on any logged message.
 struct PanicOnLog;
 

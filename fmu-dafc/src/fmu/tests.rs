@@ -222,3 +222,27 @@ fn serialized_state_restores_bit_for_bit() {
         postcard::from_bytes(&postcard::to_stdvec(&DafcFmu::new(&kinds)).unwrap()).unwrap();
     assert!(fresh.controller.as_ref().is_none());
 }
+
+/// A crafted FMU state whose controller holds a non-finite ∫e or ŷ (the outputs, checked by the
+/// layer, left finite) is refused by `fmi2DeSerializeFMUstate`, naming the value; before, it was
+/// accepted with fmi2OK.
+#[test]
+fn a_state_with_a_non_finite_integrator_or_centre_is_refused_by_name() {
+    let inputs = [("q_ref[1]", 0.3), ("q_ref[2]", -0.2), ("dq_ref[4]", 0.5)];
+    fmi_export::testing::assert_crafted_states_refused::<DafcFmu>(
+        &inputs,
+        &[
+            ("yhat[2,5]", f64::NAN, "`yhat[2,5]` must be finite, got NaN"),
+            (
+                "yhat[1,6]",
+                f64::INFINITY,
+                "`yhat[1,6]` must be finite, got inf",
+            ),
+            (
+                "int_e[1]",
+                f64::NEG_INFINITY,
+                "`int_e[1]` must be finite, got -inf",
+            ),
+        ],
+    );
+}

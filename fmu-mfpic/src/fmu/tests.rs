@@ -232,3 +232,22 @@ fn serialized_state_restores_bit_for_bit() {
         restored.controller.get().unwrap().state()
     );
 }
+
+/// A crafted FMU state whose controller holds a non-finite torque command u = τ_d (the outputs,
+/// checked by the layer, left finite) is refused by `fmi2DeSerializeFMUstate`, naming it; before,
+/// it was accepted with fmi2OK.
+#[test]
+fn a_state_with_a_non_finite_torque_command_is_refused_by_name() {
+    let inputs = [("q_ref[1]", 0.3), ("q_ref[3]", -0.2)];
+    fmi_export::testing::assert_crafted_states_refused::<MfpicFmu>(
+        &inputs,
+        &[
+            ("tau_d[1]", f64::NAN, "`tau_d[1]` must be finite, got NaN"),
+            (
+                "tau_d[3]",
+                f64::INFINITY,
+                "`tau_d[3]` must be finite, got inf",
+            ),
+        ],
+    );
+}
