@@ -19,6 +19,7 @@ from __future__ import annotations
 import ctypes
 import math
 import shutil
+import struct
 
 import numpy as np
 import pytest
@@ -393,6 +394,35 @@ def test_bad_calls_are_errors_with_a_reason(model, name, case, running):
         logged = [m for s, m in f.messages if s >= ERROR]
         assert any(reason in m for m in logged), f"{name}: no logged reason containing {reason!r}: {logged}"
         assert all(m.startswith("fmi3") for m in logged), logged
+    finally:
+        f.close()
+
+
+@pytest.mark.parametrize("model, element", [("Dafc", "yhat[2,5]"), ("Mfpic", "tau_d[3]")])
+def test_a_controller_state_holding_nan_is_refused_naming_it(model, element):
+    """The crafted controller state of the FMI 2.0 battery (tests/python/test_fmi_hardening.py)
+    through fmi3DeserializeFMUState: the controller's own copy of `element` (its last occurrence
+    in the payload; the output itself stays finite) set to NaN, the checksum written again."""
+    from fmi_fuzz import payload_offset, with_checksum
+
+    if not FMI3[model].is_file():
+        pytest.skip(f"{FMI3[model]} missing")
+    f = _running(model)
+    try:
+        inputs = Io(f, [n for n in f.element_names("input") if n.startswith("q_ref[")])
+        inputs.set([0.3, -0.2, 0.1, 0.4][: len(inputs.pick)])
+        for k in range(5):
+            f.slave.doStep(k * 1e-3, 1e-3)
+        (x,) = Io(f, [element]).get()
+        data = bytes(f.slave.serializeFMUState(f.slave.getFMUState()))
+        start, old = payload_offset(data), struct.pack("<d", x)
+        assert x != 0 and data.count(old, start) >= 2, "in the values and in the controller"
+        body = bytearray(data[:-8])
+        k = bytes(body).rindex(old, start)
+        body[k:k + 8] = struct.pack("<d", math.nan)
+        assert _status(lambda: f.slave.deserializeFMUState(with_checksum(bytes(body)))) == ERROR
+        logged = [m for s, m in f.messages if s >= ERROR]
+        assert any(f"`{element}` must be finite" in m and "refused" in m for m in logged), logged
     finally:
         f.close()
 

@@ -195,6 +195,26 @@ CRAFTS = {
 }
 
 
+def _controller_value_replaced(variable: str, new: str):
+    """Replaces the controller's own copy of output `variable`'s value (its last occurrence in the
+    payload: the model comes last, after the values) by the expression `new`; the output itself
+    stays finite, so only the model's check of what it restores can refuse the state."""
+    return (f"x = h.get_real(c, [h.info.by_name({variable!r}).vr])[1][0]\n"
+            "old = struct.pack('<d', x)\n"
+            "assert x != 0 and bytes(body).count(old, start) >= 2, (x, 'not in the values and the model')\n"
+            "k = bytes(body).rindex(old, start)\n"
+            f"body[k:k+8] = struct.pack('<d', {new})\n")
+
+
+@pytest.mark.parametrize("name, variable, new", [
+    ("Dafc", "yhat[2,5]", "math.nan"), ("Dafc", "int_e[1]", "math.inf"), ("Mfpic", "tau_d[3]", "math.nan")])
+def test_a_controller_state_holding_a_non_finite_integrator_is_refused_naming_it(dirs, name, variable, new):
+    # Before: accepted with fmi2OK (only the values and the inputs were checked).
+    r, _ = child(_crafted_code(dirs[name], _controller_value_replaced(variable, new)))
+    assert r["status"] == fh.ERROR and not r["pointer"], r
+    assert "refused" in r["message"] and f"`{variable}` must be finite" in r["message"], r["message"]
+
+
 @pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("craft", sorted(CRAFTS))
 def test_crafted_states_are_refused_with_a_message(dirs, name, craft):
