@@ -324,7 +324,9 @@ impl<M: Model> StepLoop<M> {
 
 /// A global allocator that counts, per thread, the allocations made and the bytes still
 /// allocated: for tests that the hot path allocates nothing and that a life cycle frees all it
-/// allocated. (Per thread, so that tests running in parallel do not disturb each other.)
+/// allocated. Per thread, so that neither tests running in parallel nor the test harness's own
+/// main thread (which, descheduled on a loaded machine, can do its bookkeeping for a test it just
+/// spawned while that test measures) disturb a count: `tests/counting_allocator.rs`.
 pub struct CountingAllocator;
 
 thread_local! {
