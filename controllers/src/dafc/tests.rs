@@ -514,48 +514,6 @@ fn zero_error_keeps_state() {
 }
 
 #[test]
-fn state_round_trips_bit_for_bit() {
-    let mut c = warmed_up();
-    c.set_inputs(3, inputs(0.1 + 0.2, 1.0 / 3.0, -1e-300, 7.0))
-        .unwrap();
-    let bytes = postcard::to_stdvec(c.state()).unwrap();
-    let back: DafcState = postcard::from_bytes(&bytes).unwrap();
-    let bits = |s: &DafcState| -> Vec<u64> {
-        s.joints()
-            .iter()
-            .flat_map(|j| {
-                let mut v = vec![j.integral_error.to_bits()];
-                v.extend(j.yhat.iter().map(|y| y.to_bits()));
-                v.extend(
-                    [j.inputs.q_ref, j.inputs.dq_ref, j.inputs.q, j.inputs.dq].map(f64::to_bits),
-                );
-                v
-            })
-            .collect()
-    };
-    assert_eq!(bits(&back), bits(c.state()));
-    // Run on, restore, run again: identical.
-    let saved = c.state().clone();
-    let run = |c: &mut Dafc| -> Vec<u64> {
-        (0..20)
-            .flat_map(|_| {
-                c.advance(1e-3).unwrap();
-                (0..4)
-                    .map(|j| c.output(j).unwrap().v.to_bits())
-                    .collect::<Vec<_>>()
-            })
-            .collect()
-    };
-    let first = run(&mut c);
-    c.restore(&back).unwrap();
-    assert_eq!(c.state(), &saved);
-    assert_eq!(run(&mut c), first);
-    // Reset goes back to the start.
-    c.reset();
-    assert_eq!(c, Dafc::new(DafcParams::default()).unwrap());
-}
-
-#[test]
 fn linearised_gains_formula() {
     let c = Dafc::new(DafcParams::default()).unwrap();
     // P = [[1.5, 0.5], [0.5, 1]], k1 = 0.4: α (1, 0.9, 0.2).

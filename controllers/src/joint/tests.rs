@@ -1,6 +1,8 @@
 //! The shared per-joint bookkeeping (docs/MODEL.md §2, §4), through both controllers: index and
 //! finiteness checks, restore (also of crafted states), reset, determinism.
 
+use serde::{Deserialize, Serialize};
+
 use super::*;
 use crate::dafc::{self, Dafc, DafcInputs, DafcParams};
 use crate::mfpic::{self, Mfpic, MfpicInputs, MfpicParams};
@@ -19,10 +21,15 @@ fn recorded(k: usize, j: usize) -> [f64; 6] {
 }
 
 /// A controller at its defaults that takes one joint's recorded inputs and steps 1 ms.
-trait Recorded: Sized {
+trait Recorded: Sized + Clone + PartialEq + std::fmt::Debug {
+    type Joint: JointState + PartialEq + std::fmt::Debug + Serialize + for<'de> Deserialize<'de>;
     fn fresh() -> Self;
     fn feed(&mut self, joint: usize, u: [f64; 6]);
     fn step(&mut self);
+    fn states(&self) -> &JointStates<Self::Joint>;
+    fn restore(&mut self, saved: &JointStates<Self::Joint>) -> Result<(), String>;
+    fn reset(&mut self);
+    fn voltage(&self, joint: usize) -> f64;
 
     /// `steps` steps on the recorded inputs.
     fn run(steps: usize) -> Self {
@@ -35,10 +42,33 @@ trait Recorded: Sized {
     }
 }
 
+/// The [`Recorded`] methods both controllers answer with inherent methods of the same names.
+macro_rules! same_names {
+    ($controller:ty, $joint:ty) => {
+        type Joint = $joint;
+        fn fresh() -> Self {
+            <$controller>::new(Default::default()).unwrap()
+        }
+        fn step(&mut self) {
+            self.advance(1e-3).unwrap();
+        }
+        fn states(&self) -> &JointStates<Self::Joint> {
+            self.state()
+        }
+        fn restore(&mut self, saved: &JointStates<Self::Joint>) -> Result<(), String> {
+            <$controller>::restore(self, saved).map_err(|e| e.to_string())
+        }
+        fn reset(&mut self) {
+            <$controller>::reset(self)
+        }
+        fn voltage(&self, joint: usize) -> f64 {
+            self.output(joint).unwrap().v
+        }
+    };
+}
+
 impl Recorded for Dafc {
-    fn fresh() -> Self {
-        Dafc::new(DafcParams::default()).unwrap()
-    }
+    same_names!(Dafc, dafc::DafcJointState);
     fn feed(&mut self, joint: usize, [q_ref, dq_ref, q, dq, ..]: [f64; 6]) {
         let u = DafcInputs {
             q_ref,
@@ -48,15 +78,10 @@ impl Recorded for Dafc {
         };
         self.set_inputs(joint, u).unwrap();
     }
-    fn step(&mut self) {
-        self.advance(1e-3).unwrap();
-    }
 }
 
 impl Recorded for Mfpic {
-    fn fresh() -> Self {
-        Mfpic::new(MfpicParams::default()).unwrap()
-    }
+    same_names!(Mfpic, mfpic::MfpicJointState);
     fn feed(&mut self, joint: usize, [q_ref, dq_ref, q, dq, tau_s, dtheta_m]: [f64; 6]) {
         let u = MfpicInputs {
             q_ref,
@@ -67,9 +92,6 @@ impl Recorded for Mfpic {
             dtheta_m,
         };
         self.set_inputs(joint, u).unwrap();
-    }
-    fn step(&mut self) {
-        self.advance(1e-3).unwrap();
     }
 }
 
@@ -220,4 +242,62 @@ fn runs_are_deterministic_and_a_restored_run_continues_bit_for_bit() {
     let mut fresh = Mfpic::new(MfpicParams::default()).unwrap();
     fresh.restore(mid.state()).unwrap();
     assert_eq!(fresh, mid);
+}
+
+/// Every input and integrated quantity of every joint, as bits, through the shared names.
+fn bits<S: JointState>(states: &JointStates<S>) -> Vec<u64> {
+    let joint = |s: &S| {
+        let inputs: Vec<f64> = s.inputs().named().into_iter().map(|(_, v)| v).collect();
+        let integrated = s.integrated().into_iter().map(|(_, _, v)| v);
+        integrated
+            .chain(inputs)
+            .map(f64::to_bits)
+            .collect::<Vec<_>>()
+    };
+    states.joints().iter().flat_map(joint).collect()
+}
+
+/// The saved state survives its byte format bit for bit; running on, restoring it and running
+/// again gives the same voltages; a state of another size is refused; reset is the start.
+fn state_round_trips_bit_for_bit<C: Recorded>() {
+    let mut c = C::run(100);
+    c.feed(3, [0.1 + 0.2, 1.0 / 3.0, -1e-300, 7.0, 1e-310, -2.5]);
+    let bytes = postcard::to_stdvec(c.states()).unwrap();
+    let back: JointStates<C::Joint> = postcard::from_bytes(&bytes).unwrap();
+    assert_eq!(bits(&back), bits(c.states()));
+    let saved = c.states().clone();
+    let run = |c: &mut C| -> Vec<u64> {
+        (0..20)
+            .flat_map(|_| {
+                c.step();
+                (0..4).map(|j| c.voltage(j).to_bits()).collect::<Vec<_>>()
+            })
+            .collect()
+    };
+    let first = run(&mut c);
+    c.restore(&back).unwrap();
+    assert_eq!(c.states(), &saved);
+    assert_eq!(run(&mut c), first);
+    let other_size = JointStates {
+        joints: saved.joints()[..1].to_vec(),
+    };
+    let before = c.clone();
+    let refused = c.restore(&other_size).unwrap_err();
+    assert_eq!(
+        refused,
+        "a state of 1 joints cannot be restored into a controller of 4 joints"
+    );
+    assert_eq!(c, before);
+    c.reset();
+    assert_eq!(c, C::fresh());
+}
+
+#[test]
+fn dafc_state_round_trips_bit_for_bit() {
+    state_round_trips_bit_for_bit::<Dafc>();
+}
+
+#[test]
+fn mfpic_state_round_trips_bit_for_bit() {
+    state_round_trips_bit_for_bit::<Mfpic>();
 }

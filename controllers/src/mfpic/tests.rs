@@ -318,53 +318,6 @@ fn bad_parameters_inputs_and_steps_are_errors() {
 }
 
 #[test]
-fn state_round_trips_bit_for_bit() {
-    let mut c = Mfpic::new(MfpicParams::default()).unwrap();
-    for k in 0..100 {
-        let t = k as f64 * 1e-3;
-        for j in 0..4 {
-            c.set_inputs(j, inputs(t, 1.0, 0.3 * t, 0.1, 0.7 * t, 2.0))
-                .unwrap();
-        }
-        c.advance(1e-3).unwrap();
-    }
-    let bytes = postcard::to_stdvec(c.state()).unwrap();
-    let back: MfpicState = postcard::from_bytes(&bytes).unwrap();
-    let bits = |s: &MfpicState| -> Vec<u64> {
-        s.joints()
-            .iter()
-            .flat_map(|j| {
-                let u = j.inputs;
-                [j.tau_d, u.q_ref, u.dq_ref, u.q, u.dq, u.tau_s, u.dtheta_m].map(f64::to_bits)
-            })
-            .collect()
-    };
-    assert_eq!(bits(&back), bits(c.state()));
-    let run = |c: &mut Mfpic| -> Vec<u64> {
-        (0..20)
-            .flat_map(|_| {
-                c.advance(1e-3).unwrap();
-                (0..4)
-                    .map(|j| c.output(j).unwrap().v.to_bits())
-                    .collect::<Vec<_>>()
-            })
-            .collect()
-    };
-    let first = run(&mut c);
-    c.restore(&back).unwrap();
-    assert_eq!(run(&mut c), first);
-    assert!(matches!(
-        c.restore(&MfpicState { joints: vec![] }),
-        Err(Error::Joint(JointError::StateSize {
-            expected: 4,
-            found: 0
-        }))
-    ));
-    c.reset();
-    assert_eq!(c, Mfpic::new(MfpicParams::default()).unwrap());
-}
-
-#[test]
 fn the_torque_rate_bound_is_g0_k_p_s_r_plus_k_i_s_e_and_is_reached_when_saturated() {
     let mut jp = MfpicJointParams::new(0.02, 0.4);
     assert_relative_eq!(jp.torque_rate_bound(), 0.42, max_relative = 1e-15);
