@@ -16,8 +16,8 @@ from typing import Sequence
 from . import paths
 from .report.paper import DEFAULT_SCENARIOS, SCENARIOS, STRICT_STEP
 
-FMU_DIR_HELP = ("folder with Trajectory.fmu, Plant.fmu, Dafc.fmu, Mfpic.fmu (and their -fmi3.fmu) "
-                "(default: $FJR_FMU_DIR, else target/fmu of the checkout)")
+FMU_DIR_HELP = ("folder with Trajectory.fmu, Plant.fmu, Dafc.fmu, Mfpic.fmu (default: $FJR_FMU_DIR, else "
+                "target/fmu of the checkout); with --fmi 3 their -fmi3.fmu")
 
 
 def _fmu_dir(arg: str | None) -> Path:

@@ -26,7 +26,7 @@ from typing import Any, Mapping
 
 from .. import cosim
 from ..ssp import loop_ssp
-from ..wiring import ROLES, ModelDesc
+from ..wiring import ROLES, CosimError, ModelDesc
 
 __all__ = ["CosimResult", "LoopSession", "RunError", "fmu_digest", "scenario_paths"]
 
@@ -101,10 +101,14 @@ class _ReusedFmu(cosim._Fmu):
 
     session: "LoopSession | None" = None  # set while a session runs (under _PATCH_LOCK)
 
-    def __init__(self, path: str | Path, role: str, instance_name: str) -> None:  # noqa: D107
+    def __init__(self, path: str | Path, role: str, instance_name: str,  # noqa: D107
+                 fmi_version: int | None = 2) -> None:
         assert self.session is not None, "_ReusedFmu outside LoopSession.run"
         slot = self.session.slots[role]
         self.path, self.role, self.md, self.vars = slot.desc.path, role, slot.desc.md, slot.desc.vars
+        self.fmi_version = slot.desc.fmi_version  # 2: a session's slots are FMI 2.0 (ModelDesc's default)
+        if fmi_version not in (None, self.fmi_version):
+            raise CosimError(f"{role}: a study session runs FMI 2.0 FMUs; fmi_version={fmi_version} asked")
         self.instance_name = instance_name
         self.unzipdir = slot.unzipdir
         self.slot = slot
