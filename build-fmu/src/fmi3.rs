@@ -101,3 +101,40 @@ impl Version {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_two_packages_differ_in_name_folders_and_icon_only() {
+        assert_eq!(Version::Fmi2.file_name("Plant"), "Plant.fmu");
+        assert_eq!(Version::Fmi3.file_name("Plant"), "Plant-fmi3.fmu");
+        let folders = |v: Version| {
+            [
+                Platform::Linux64,
+                Platform::Win64,
+                Platform::Darwin64,
+                Platform::Aarch64Darwin,
+            ]
+            .map(|p| v.binaries_folder(p))
+        };
+        assert_eq!(
+            folders(Version::Fmi2),
+            ["linux64", "win64", "darwin64", "aarch64-darwin"]
+        );
+        assert_eq!(
+            folders(Version::Fmi3),
+            [
+                "x86_64-linux",
+                "x86_64-windows",
+                "x86_64-darwin",
+                "aarch64-darwin"
+            ]
+        );
+        assert_eq!(Version::Fmi2.icon_entry(), "model.png");
+        assert_eq!(Version::Fmi3.icon_entry(), "terminalsAndIcons/icon.png");
+        assert!(Version::Fmi2.describe_args().is_empty());
+        assert_eq!(Version::Fmi3.describe_args(), ["--fmi3"]);
+    }
+}
