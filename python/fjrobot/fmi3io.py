@@ -33,7 +33,10 @@ class Float64IO:
         self._buf = (fmi3Float64 * max(at, 1))()
         self._all = np.ctypeslib.as_array(self._buf)[:at]
         self._pick = np.array([first[id(e.variable)] + e.offset for e in elements], dtype=np.intp)
-        self.values = np.zeros(self.n)
+        # The elements asked for are the variables' elements in order (the usual case): values is
+        # the buffer itself, nothing to pick.
+        self._whole = at == self.n and bool(np.array_equal(self._pick, np.arange(self.n)))
+        self.values = self._all if self._whole else np.zeros(self.n)
         if self._nvr:
             self.slave.fmi3GetFloat64(self.slave.component, self._vr, self._nvr, self._buf, self._n_values)
 
@@ -41,11 +44,13 @@ class Float64IO:
         """Read into self.values (kept between calls: copy it if kept)."""
         if self.n:
             self.slave.fmi3GetFloat64(self.slave.component, self._vr, self._nvr, self._buf, self._n_values)
-            np.take(self._all, self._pick, out=self.values)
+            if not self._whole:
+                np.take(self._all, self._pick, out=self.values)
         return self.values
 
     def set(self) -> None:
         """Write self.values (fill it first)."""
         if self.n:
-            self._all[self._pick] = self.values
+            if not self._whole:
+                self._all[self._pick] = self.values
             self.slave.fmi3SetFloat64(self.slave.component, self._vr, self._nvr, self._buf, self._n_values)
