@@ -21,7 +21,8 @@ def loop_ssp(controller_fmu: str | Path) -> Path:
     FMI 3.0 controller (Dafc-fmi3.fmu) has the SSP of its FMI 2.0 twin (ClosedLoop-Dafc.ssp):
     the connections and presets name the same variables, element names under FMI 3.0 ("v[1]" of
     the array v); no master here loads an FMI 3.0 SSP (libcosimpy 0.0.6 cannot load FMI 3.0
-    FMUs, ecos 0.7.2 reads an array variable as one scalar), so build-fmu writes none."""
+    FMUs, ecos 0.7.2 reads an array variable as one scalar, fmpy 0.3.32's simulate_ssp makes
+    FMU2Slave instances only), so build-fmu writes none."""
     p = Path(controller_fmu)
     stem = p.stem[: -len("-fmi3")] if p.stem.endswith("-fmi3") else p.stem
     return p.with_name(f"ClosedLoop-{stem}.ssp")
