@@ -683,6 +683,27 @@ impl Value3 for Fmi3Boolean {
     }
 }
 
+/// The value references of a get or set, checked: no NULL pointer (`values_present`: the values
+/// pointer was not NULL), each reference of type `V`, `n_values` their element count.
+///
+/// # Safety
+/// `vr.0` must be NULL or hold `vr.1` references.
+unsafe fn arguments<'a, M: Model, V: Value3>(
+    h: &mut Handle<M>,
+    vr: (*const Fmi3ValueReference, usize),
+    n_values: usize,
+    values_present: bool,
+    setting: bool,
+) -> Result<&'a [u32], Status> {
+    let function = if setting { V::SET } else { V::GET };
+    // SAFETY: as the caller guarantees.
+    let Some(vrs) = (unsafe { slice(vr.0, vr.1) }).filter(|_| values_present) else {
+        return Err(h.instance.reject(function, "a pointer argument is NULL"));
+    };
+    h.resolve(function, V::TYPE, vrs, n_values, setting)?;
+    Ok(vrs)
+}
+
 /// `fmi3GetFloat64`, `fmi3GetInt32`, `fmi3GetBoolean` (`V` = `f64`, `i32`, `Fmi3Boolean`): the
 /// arguments checked, the arrays' elements in order, `time` from the instance's clock.
 ///
@@ -697,14 +718,12 @@ pub unsafe fn get<M: Model, V: Value3>(
 ) -> Fmi3Status {
     unsafe {
         with::<M>(c, V::GET, fsm::GET, |h| {
-            let (Some(vrs), Some(out)) =
-                (slice(vr, nvr), slice_mut(values.cast::<V::Raw>(), n_values))
-            else {
-                return h.instance.reject(V::GET, "a pointer argument is NULL");
+            let out = slice_mut(values.cast::<V::Raw>(), n_values);
+            let vrs = match arguments::<M, V>(h, (vr, nvr), n_values, out.is_some(), false) {
+                Ok(vrs) => vrs,
+                Err(status) => return status,
             };
-            if let Err(status) = h.resolve(V::GET, V::TYPE, vrs, n_values, false) {
-                return status;
-            }
+            let out = out.expect("arguments() refuses a NULL values pointer");
             let mut core = std::mem::take(V::buffer(&mut h.buffers));
             core.clear();
             core.resize(h.refs.len(), V::Core::default());
@@ -746,14 +765,11 @@ pub unsafe fn set<M: Model, V: Value3>(
 ) -> Fmi3Status {
     unsafe {
         with::<M>(c, V::SET, fsm::SET, |h| {
-            let (Some(vrs), Some(input)) =
-                (slice(vr, nvr), slice(values.cast::<V::Raw>(), n_values))
-            else {
-                return h.instance.reject(V::SET, "a pointer argument is NULL");
-            };
-            if let Err(status) = h.resolve(V::SET, V::TYPE, vrs, n_values, true) {
+            let input = slice(values.cast::<V::Raw>(), n_values);
+            if let Err(status) = arguments::<M, V>(h, (vr, nvr), n_values, input.is_some(), true) {
                 return status;
             }
+            let input = input.expect("arguments() refuses a NULL values pointer");
             let mut core = std::mem::take(V::buffer(&mut h.buffers));
             core.clear();
             core.extend(input.iter().map(|&raw| V::core(raw)));
