@@ -19,7 +19,8 @@ Plant (the paper's SCARA, at rest at t = 0), communication step h = 1 ms, 15 s. 
 
 Error column: the closed loop's own fine-step reference, i.e. the same sample-and-hold loop
 through fmpy with the Plant FMU switched to classic RK4 at a 1 us internal step
-(integration_method = 2, max_internal_step = 1e-6; computed once, cached in --reference). Error
+(integration_method = 2, max_internal_step = 1e-6; computed once per build of the FMUs, about
+1-2 minutes, cached beside --reference under the FMUs' hash). Error
 = the largest over the signals q[i], dq[i] (plant outputs) and v[i] (plant input) of
 max_t |s(t) - s_ref(t)| / max_t |s_ref(t)|, over all t_k of the run (the measure of
 flexible-robot/INTEGRATOR.md, here on the closed loop). Rows (a) and (b) use the Plant's default
@@ -210,6 +211,14 @@ def rel_error(s: np.ndarray, ref: np.ndarray) -> tuple[float, str]:
 
 
 def reference(fmu_dir: str, path: Path) -> np.ndarray:
+    """The RK4 1 us reference loop's signals, cached in `path` under the FMUs' SHA-256 (rebuilt
+    FMUs give a new reference)."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    for name in ("Trajectory.fmu", "Dafc.fmu", "Plant.fmu"):
+        digest.update((Path(fmu_dir) / name).read_bytes())
+    path = path.with_name(f"{path.stem}-{digest.hexdigest()[:12]}{path.suffix}")
     if path.is_file():
         return np.load(path)
     print(f"computing the reference (Plant at RK4, 1 us internal step; minutes) -> {path}", file=sys.stderr)
