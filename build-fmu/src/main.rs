@@ -18,9 +18,12 @@
 //! them.
 #![forbid(unsafe_code)]
 
+mod docs;
 mod fmi3;
+mod icon;
 mod interface;
 mod platform;
+mod presets;
 mod ssp;
 
 use std::fs;
@@ -136,6 +139,8 @@ enum Failure {
         fmu: String,
         source: interface::Error,
     },
+    #[error("the presets of {ssp}: {source}")]
+    Presets { ssp: String, source: presets::Error },
     #[error("{ssp}: {source}")]
     Ssp {
         ssp: String,
@@ -279,6 +284,13 @@ fn add_file(
     Ok(())
 }
 
+/// The reference figure of the documentation: the paper's loop, so only for the paper's SCARA.
+fn reference_figure(robot_toml: &str) -> Option<PathBuf> {
+    let checkout = Path::new(env!("CARGO_MANIFEST_DIR")).parent()?;
+    (robot_toml == flexible_robot::description::SCARA_TOML)
+        .then(|| checkout.join("docs").join("s1-stable-errors.png"))
+}
+
 /// A packaged FMU: where it is and the model description it holds.
 struct Packaged {
     path: PathBuf,
@@ -322,6 +334,15 @@ fn package(
         });
     }
 
+    docs::write(
+        &stage,
+        fmu.model_identifier,
+        reference_figure(robot_toml).as_deref(),
+    )
+    .map_err(|e| Failure::Describe {
+        fmu: fmu.model_identifier.into(),
+        message: e.to_string(),
+    })?;
     let fmu_path = out.join(format!("{}.fmu", fmu.model_identifier));
     // Written beside the target and renamed at the end: a reader never sees half a zip.
     let partial = out.join(format!(
@@ -338,6 +359,13 @@ fn package(
         &mut zip,
         &stage.join("modelDescription.xml"),
         "modelDescription.xml",
+        options,
+        &fmu_path,
+    )?;
+    add_file(
+        &mut zip,
+        &stage.join("model.png"),
+        "model.png",
         options,
         &fmu_path,
     )?;
@@ -650,6 +678,7 @@ fn package_ssp(
     closed_loop: &ClosedLoop,
     fmus: [&Packaged; 3],
     out: &Path,
+    analysis: &presets::Analysis,
 ) -> Result<PathBuf, Failure> {
     let [trajectory, controller, plant] = fmus.map(|p| {
         interface::Interface::parse(&p.model_description).map_err(|source| Failure::Interface {
@@ -663,14 +692,21 @@ fn package_ssp(
         ssp: closed_loop.file_name.into(),
         source: Box::new(source),
     };
-    let ssd = ssp::closed_loop(name, &trajectory, &controller, &plant)
-        .and_then(|ssd| ssd.to_xml())
-        .map_err(ssp_failure)?;
-    let resources: Vec<(String, PathBuf)> = [&trajectory, &controller, &plant]
+    let mut ssd = ssp::closed_loop(name, &trajectory, &controller, &plant).map_err(ssp_failure)?;
+    let ssv_files =
+        presets::attach(&mut ssd, &fmus[1].model_description, analysis).map_err(|source| {
+            Failure::Presets {
+                ssp: closed_loop.file_name.into(),
+                source,
+            }
+        })?;
+    let ssd = ssd.to_xml().map_err(ssp_failure)?;
+    let mut resources: Vec<(String, PathBuf)> = [&trajectory, &controller, &plant]
         .iter()
         .zip(fmus)
         .map(|(i, p)| (format!("{}.fmu", i.model_identifier), p.path.clone()))
         .collect();
+    resources.extend(ssv_files);
     let path = out.join(closed_loop.file_name);
     ssp::write_ssp(&path, &ssd, &resources).map_err(ssp_failure)?;
     Ok(path)
@@ -753,7 +789,12 @@ fn run(args: Args) -> Result<(), Failure> {
         let needed = [TRAJECTORY, closed_loop.controller, PLANT];
         let path = out.join(closed_loop.file_name);
         if let (false, [Some(t), Some(c), Some(p)]) = (args.no_ssp, needed.map(find)) {
-            let path = package_ssp(closed_loop, [t, c, p], &out)?;
+            let analysis = presets::Analysis {
+                root: &root,
+                target: &target,
+                robot: args.robot.as_deref(),
+            };
+            let path = package_ssp(closed_loop, [t, c, p], &out, &analysis)?;
             println!("{}", path.display());
             continue;
         }

@@ -3,7 +3,7 @@
 //! package (a zip with the `.ssd` at the root and the FMUs under `resources/`).
 //!
 //! Connections by name, exactly as the Python masters wire the loop (python/fjrobot/wiring.py,
-//! SPEC §7):
+//! docs/MODEL.md §7):
 //!
 //! ```text
 //! controller input X  <- trajectory output X if the trajectory has one, else plant output X
@@ -198,6 +198,13 @@ pub struct Component {
     pub implementation: String,
     #[serde(rename(serialize = "ssd:Connectors", deserialize = "Connectors"))]
     pub connectors: Connectors,
+    /// The named parameter sets of the component (`crate::presets`).
+    #[serde(
+        rename(serialize = "ssd:ParameterBindings", deserialize = "ParameterBindings"),
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub parameter_bindings: Option<crate::presets::ParameterBindings>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -391,6 +398,7 @@ fn component(element: &str, fmu: &Interface, connections: &[Connection]) -> Comp
         source: format!("resources/{}.fmu", fmu.model_identifier),
         implementation: "CoSimulation".into(),
         connectors: Connectors { connectors },
+        parameter_bindings: None,
     }
 }
 

@@ -299,7 +299,7 @@ impl<M: Model> Instance<M> {
                 && !(tolerance.is_finite() && tolerance >= 0.0)
             {
                 return Err(error(format!(
-                    "the tolerance {tolerance} is not a finite non-negative number"
+                    "the tolerance {tolerance:e} is not a finite non-negative number"
                 )));
             }
             if let Some(stop) = stop {

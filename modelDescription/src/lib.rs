@@ -4,7 +4,8 @@
 //! its binary uses; this crate derives everything an importer checks from that one table:
 //! - `ModelStructure` (`Outputs` with their direct dependencies, `InitialUnknowns`) is derived from
 //!   the variables' causality, initial and `depends_on`, never written by hand;
-//! - `UnitDefinitions` come from the units the variables use (each mapped to SI base units);
+//! - `UnitDefinitions` come from the units the variables use (each mapped to SI base units, angles
+//!   with a `deg` display unit that each angle-valued variable names as its `displayUnit`);
 //! - the GUID is a UUID v5 of the description's own content, so a changed interface changes it.
 //!
 //! The XML itself is written by quick-xml's serde serializer from the types in [`xml`].
@@ -14,7 +15,7 @@ pub mod fmi3;
 mod units;
 pub mod xml;
 
-pub use units::{BaseUnit, base_unit};
+pub use units::{BaseUnit, DisplayUnit, base_unit, display_unit};
 
 /// Errors in a description that would give an invalid `modelDescription.xml`.
 #[non_exhaustive]
@@ -166,6 +167,16 @@ pub struct DefaultExperiment {
     pub step_size: f64,
 }
 
+impl DefaultExperiment {
+    /// The paper's experiment (docs/MODEL.md §5): 0 to 15 s at the 1 ms sampling period.
+    pub const PAPER: DefaultExperiment = DefaultExperiment {
+        start_time: 0.0,
+        stop_time: 15.0,
+        tolerance: None,
+        step_size: 1e-3,
+    };
+}
+
 /// A logging category the FMU understands.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LogCategory {
@@ -180,6 +191,10 @@ pub struct ModelDescription {
     pub description: String,
     pub author: String,
     pub version: String,
+    /// FMI 2.0 `copyright`, e.g. "Copyright (c) 2026 NAME".
+    pub copyright: String,
+    /// FMI 2.0 `license`: the SPDX expression of the model's licence.
+    pub license: String,
     pub generation_tool: String,
     pub co_simulation: CoSimulation,
     pub log_categories: Vec<LogCategory>,

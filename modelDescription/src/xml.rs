@@ -22,6 +22,10 @@ pub struct FmiModelDescription {
     pub author: String,
     #[serde(rename = "@version")]
     pub version: String,
+    #[serde(rename = "@copyright", default)]
+    pub copyright: String,
+    #[serde(rename = "@license", default)]
+    pub license: String,
     #[serde(rename = "@generationTool")]
     pub generation_tool: String,
     #[serde(rename = "@variableNamingConvention")]
@@ -80,6 +84,17 @@ pub struct UnitXml {
     pub name: String,
     #[serde(rename = "BaseUnit", skip_serializing_if = "Option::is_none")]
     pub base_unit: Option<BaseUnitXml>,
+    #[serde(rename = "DisplayUnit", skip_serializing_if = "Option::is_none")]
+    pub display_unit: Option<DisplayUnitXml>,
+}
+
+/// `value in the display unit = factor * value in the unit`.
+#[derive(Debug, Serialize, Deserialize)]
+pub struct DisplayUnitXml {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "@factor")]
+    pub factor: String,
 }
 
 /// Exponents, each omitted where zero.
@@ -165,6 +180,8 @@ pub enum KindXml {
 pub struct RealXml {
     #[serde(rename = "@unit", skip_serializing_if = "Option::is_none")]
     pub unit: Option<String>,
+    #[serde(rename = "@displayUnit", skip_serializing_if = "Option::is_none")]
+    pub display_unit: Option<String>,
     #[serde(rename = "@min", skip_serializing_if = "Option::is_none")]
     pub min: Option<String>,
     #[serde(rename = "@max", skip_serializing_if = "Option::is_none")]
@@ -285,6 +302,10 @@ fn unit_definitions(description: &ModelDescription) -> Option<UnitDefinitions> {
                     cd: nonzero(base.cd),
                     rad: nonzero(base.rad),
                 }),
+                display_unit: crate::display_unit(name).map(|d| DisplayUnitXml {
+                    name: d.name,
+                    factor: number(d.factor),
+                }),
             }
         })
         .collect();
@@ -336,6 +357,8 @@ pub fn to_xml_types(description: &ModelDescription, guid: &str) -> FmiModelDescr
         description: description.description.clone(),
         author: description.author.clone(),
         version: description.version.clone(),
+        copyright: description.copyright.clone(),
+        license: description.license.clone(),
         generation_tool: description.generation_tool.clone(),
         variable_naming_convention: "structured".into(),
         number_of_event_indicators: 0,
@@ -389,6 +412,10 @@ pub fn to_xml_types(description: &ModelDescription, guid: &str) -> FmiModelDescr
                             max,
                         } => KindXml::Real(RealXml {
                             unit: unit.clone(),
+                            display_unit: unit
+                                .as_deref()
+                                .and_then(crate::display_unit)
+                                .map(|d| d.name),
                             min: min.map(number),
                             max: max.map(number),
                             start: start.map(number),
