@@ -3,13 +3,15 @@
     .venv/bin/python tests/python/bench_peers.py [--fmu-dir DIR] [--repeat 3] [--peer-steps 5e-4,1e-4]
                                                  [--peer-stop-time 15] [--reference FILE] [--json FILE]
 
-The loop: Trajectory (eqs. (41)-(42)) -> DAFC with the stability analysis's stable design
-alpha = (16.795, 16.910, 16.602, 31.487) (tests/python/fixtures/stability-report-h1ms.json) ->
-Plant (the paper's SCARA, at rest at t = 0), communication step h = 1 ms, 15 s. Rows:
+The loop: Trajectory (eqs. (41)-(42)) -> DAFC with the SSP's `stable` preset (the stability
+analysis's design alpha, docs/MODEL.md §6, computed by build-fmu and read from
+ClosedLoop-Dafc.ssp; every row uses the same values) -> Plant (the paper's SCARA, at rest at
+t = 0), communication step h = 1 ms, 15 s. Rows:
 
-  (a) rust in-process   `cargo bench -p fmu-plant --bench closed_loop`: the three models in one
-                        process through the FMI layer (fmi_export::Instance), no C boundary
-  (b) fmpy              fjrobot.cosim, exact sample-and-hold (the report's master)
+  (a) rust, C ABI       `cargo bench -p fmi-host --bench closed_loop`: a Rust master that unpacks the
+                        same .fmu files, loads their libraries at run time and calls their fmi2*
+                        functions as a C master does, in the sample-and-hold order of (b)
+  (b) fmpy              fjrobot.cosim.run_scenario, exact sample-and-hold (the report's master)
   (c) libcosim, ecos    fjrobot.libcosim / fjrobot.ecos (Jacobi exchange: one step of delay in v)
   (d) pinocchio + numpy a peer a user might write instead: Pinocchio's ABA (C++, Python
                         bindings) for D(q)^-1 (tau - C q' - g), the 5n-state plant of eqs. (1)-(6)
@@ -20,16 +22,18 @@ Plant (the paper's SCARA, at rest at t = 0), communication step h = 1 ms, 15 s. 
 Error column: the closed loop's own fine-step reference, i.e. the same sample-and-hold loop
 through fmpy with the Plant FMU switched to classic RK4 at a 1 us internal step
 (integration_method = 2, max_internal_step = 1e-6; computed once per build of the FMUs, about
-1-2 minutes, cached beside --reference under the FMUs' hash). Error
+1-3 minutes, cached beside --reference under the hash of the FMUs and the SSP). Error
 = the largest over the signals q[i], dq[i] (plant outputs) and v[i] (plant input) of
 max_t |s(t) - s_ref(t)| / max_t |s_ref(t)|, over all t_k of the run (the measure of
 flexible-robot/INTEGRATOR.md, here on the closed loop). Rows (a) and (b) use the Plant's default
 integrator; (c) differs also by the exchange's one-step delay, which is a different sampled
 system, not an integration error.
 
-Wall time: the whole call (load, unzip or instantiate, initialise, run, collect), median of
---repeat runs, each in a fresh process. Row (d) runs --peer-stop-time seconds (default the full
-15 s); when shorter, its time is scaled to 15 s (the cost per step is constant) and its error is
+Wall time: the whole call (unzip, load, instantiate, initialise, run, collect; the Python
+packages are imported before it), median of --repeat runs; each run of (b)-(d) in a fresh
+process, (a)'s runs in one bench process, each unpacking and loading the FMUs afresh. "loop": the
+stepping alone, where the master reports it. Row (d) runs --peer-stop-time seconds (default the
+full 15 s); when shorter, its time is scaled to 15 s (the cost per step is constant) and its error is
 over that window only: the table says so. A benchmark, not a test.
 """
 
@@ -54,7 +58,9 @@ sys.path[:0] = [str(ROOT / "python"), str(HERE)]  # this checkout's fjrobot and 
 N = 4
 H = 1e-3
 STOP = 15.0
-ALPHA = json.loads((HERE / "fixtures" / "stability-report-h1ms.json").read_text())["design"]["alpha"]
+PRESET = "stable"
+LOOP_FILES = ("Trajectory.fmu", "Dafc.fmu", "Plant.fmu", "ClosedLoop-Dafc.ssp")
+BUILD = "cargo run --release -p build-fmu -- --out target/fmu --platforms native"
 MASTERS = ("fmpy", "libcosim", "ecos")
 REFERENCE_PLANT = {"integration_method": 2, "max_internal_step": 1e-6}
 
@@ -73,22 +79,32 @@ def _signals(res: Any) -> np.ndarray:
     return np.hstack([res.vector("plant", "q"), res.vector("plant", "dq"), res.vector("plant", "v")])
 
 
+# What each master's process imports before its timed call (a one-time cost of the process, as
+# the Rust bench's process start is not timed either).
+IMPORTS = {"fmpy": ("fmpy", "fmpy.fmi2"),
+           "libcosim": ("fmpy", "libcosimpy.CosimExecution", "libcosimpy.CosimSlave", "libcosimpy.CosimObserver"),
+           "ecos": ("fmpy", "ecospy")}
+
+
 def _worker_master(mode: str, fmu_dir: str, out: str, plant_params: dict[str, Any] | None) -> dict[str, Any]:
-    ctrl = {"alpha": list(ALPHA)}
+    import importlib
+
+    for module in IMPORTS[mode]:
+        importlib.import_module(module)
     t0 = time.perf_counter()
     if mode == "fmpy":
         from fjrobot.cosim import run_scenario
 
-        res = run_scenario("dafc", fmu_dir, stop_time=STOP, step=H, order="sample-hold",
-                           controller_params=ctrl, plant_params=plant_params)
+        res = run_scenario("dafc", fmu_dir, stop_time=STOP, step=H, order="sample-hold", preset=PRESET,
+                           plant_params=plant_params)
     elif mode == "libcosim":
         from fjrobot.libcosim import run_scenario_libcosim
 
-        res = run_scenario_libcosim("dafc", fmu_dir, stop_time=STOP, step=H, controller_params=ctrl)
+        res = run_scenario_libcosim("dafc", fmu_dir, stop_time=STOP, step=H, preset=PRESET)
     elif mode == "ecos":
         from fjrobot.ecos import run_scenario_ecos
 
-        res = run_scenario_ecos("dafc", fmu_dir, stop_time=STOP, step=H, controller_params=ctrl)
+        res = run_scenario_ecos("dafc", fmu_dir, stop_time=STOP, step=H, preset=PRESET)
     else:
         raise ValueError(mode)
     wall = time.perf_counter() - t0
@@ -99,7 +115,7 @@ def _worker_master(mode: str, fmu_dir: str, out: str, plant_params: dict[str, An
 class PeerLoop:
     """Row (d): Pinocchio ABA + RK4 plant, numpy DAFC and trajectory, sample-and-hold at h."""
 
-    def __init__(self, step: float) -> None:
+    def __init__(self, step: float, controller: dict[str, float]) -> None:
         import pinocchio as pin
         from fjrobot.robot import load_robot
         from oracles.refdyn import build_model
@@ -115,13 +131,16 @@ class PeerLoop:
         if self.substeps < 1 or abs(self.substeps * step - H) > 1e-12 * H:
             raise SystemExit(f"--peer-step {step} must divide h = {H} into whole steps")
         self.dt = H / self.substeps
-        # DAFC parameters (docs/MODEL.md §2 defaults, the stable design's alpha)
-        kp = kd = 1.0
-        self.k1, self.sigma, self.v_max = 0.4, 0.3, 42.0
-        p12 = 1.0 / (2 * kp)  # (28) with Q = I: p12 = q11 / (2 kp), p22 = (q11/kp + q22) / (2 kd)
-        p22 = (1.0 / kp + 1.0) / (2 * kd)
-        self.p12, self.p22 = p12, p22
-        self.alpha = np.asarray(ALPHA, dtype=float)
+        # DAFC parameters: the preset's values (docs/MODEL.md §5)
+        c = controller
+        kp, kd = c["kp"], c["kd"]
+        self.k1, self.sigma, self.v_max = c["k1"], c["sigma"], c["v_max"]
+        # (28): P of A^T P + P A = -Q with A = [[0, 1], [-kp, -kd]] (q12 enters p11 only, unused)
+        q11, q22 = c["Q[1,1]"], c["Q[2,2]"]
+        self.p12 = q11 / (2 * kp)
+        self.p22 = (q11 / kp + q22) / (2 * kd)
+        self.alpha = np.array([c[f"alpha[{i}]"] for i in range(1, N + 1)])
+        self.yhat0 = np.array([[c[f"yhat0[{i},{j}]"] for j in range(1, 10)] for i in range(1, N + 1)])
         self.q_end = np.array([np.pi / 2, np.pi / 2, 0.1 * np.pi, np.pi / 2])
         self.t_f = 15.0
 
@@ -151,7 +170,7 @@ class PeerLoop:
     def run(self, stop: float) -> np.ndarray:
         steps = int(round(stop / H))
         x = np.zeros(5 * N)
-        yhat = np.zeros((N, 9))
+        yhat = self.yhat0.copy()
         int_e = np.zeros(N)
         rows = np.empty((steps + 1, 3 * N))
         dt, rhs = self.dt, self.rhs
@@ -182,9 +201,16 @@ class PeerLoop:
         return rows
 
 
-def _worker_peer(step: float, stop: float, out: str) -> dict[str, Any]:
+def preset_values(fmu_dir: str) -> dict[str, float]:
+    """The controller's values of the SSP's PRESET, as fjrobot.presets reads them."""
+    from fjrobot.presets import read_presets
+
+    return dict(read_presets(Path(fmu_dir) / "ClosedLoop-Dafc.ssp")[PRESET].values)
+
+
+def _worker_peer(step: float, stop: float, out: str, fmu_dir: str) -> dict[str, Any]:
     t0 = time.perf_counter()
-    rows = PeerLoop(step).run(stop)
+    rows = PeerLoop(step, preset_values(fmu_dir)).run(stop)
     wall = time.perf_counter() - t0
     np.save(out, rows)
     return {"wall": wall}
@@ -216,7 +242,7 @@ def reference(fmu_dir: str, path: Path) -> np.ndarray:
     import hashlib
 
     digest = hashlib.sha256()
-    for name in ("Trajectory.fmu", "Dafc.fmu", "Plant.fmu"):
+    for name in LOOP_FILES:
         digest.update((Path(fmu_dir) / name).read_bytes())
     path = path.with_name(f"{path.stem}-{digest.hexdigest()[:12]}{path.suffix}")
     if path.is_file():
@@ -229,14 +255,19 @@ def reference(fmu_dir: str, path: Path) -> np.ndarray:
     return np.load(path)
 
 
-def rust_row(repeat: int, out: Path) -> dict[str, Any]:
-    env = dict(os.environ, FJR_BENCH_REPEAT=str(repeat), FJR_BENCH_TRACE=str(out))
-    proc = subprocess.run(["cargo", "bench", "-q", "-p", "fmu-plant", "--bench", "closed_loop"], cwd=ROOT,
+def rust_row(repeat: int, fmu_dir: str, out: Path) -> dict[str, Any]:
+    """Row (a): the Rust bench on the same FMU files (it builds itself; the FMUs must exist)."""
+    env = dict(os.environ, FJR_BENCH_REPEAT=str(repeat), FJR_BENCH_TRACE=str(out), FJR_FMU_DIR=fmu_dir)
+    proc = subprocess.run(["cargo", "bench", "-q", "-p", "fmi-host", "--bench", "closed_loop"], cwd=ROOT,
                           capture_output=True, text=True, env=env)
     if proc.returncode != 0:
-        raise RuntimeError(f"cargo bench failed:\n{proc.stderr[-3000:]}")
+        raise RuntimeError(f"cargo bench -p fmi-host --bench closed_loop failed:\n{proc.stderr[-3000:]}")
     r = json.loads(proc.stdout.strip().splitlines()[-1])
-    return {"walls": r["runs_s"], "rows": np.fromfile(out, dtype="<f8").reshape(-1, 3 * N)}
+    return {"walls": r["runs_s"], "loops": r["loop_s"], "rows": np.fromfile(out, dtype="<f8").reshape(-1, 3 * N)}
+
+
+def missing_files(fmu_dir: str) -> list[Path]:
+    return [Path(fmu_dir) / name for name in LOOP_FILES if not (Path(fmu_dir) / name).is_file()]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -261,17 +292,24 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         a.fmu_dir = str(default_fmu_dir())
     if a.worker == "peer":
-        print(json.dumps(_worker_peer(a.peer_step, a.peer_stop_time, a.out)))
+        print(json.dumps(_worker_peer(a.peer_step, a.peer_stop_time, a.out, a.fmu_dir)))
         return 0
     if a.worker:
         print(json.dumps(_worker_master(a.worker, a.fmu_dir, a.out, REFERENCE_PLANT if a.reference_plant else None)))
         return 0
 
+    missing = missing_files(a.fmu_dir)
+    if missing:
+        print(f"bench_peers: missing {', '.join(map(str, missing))}: build the FMUs first with `{BUILD}` "
+              "(or give --fmu-dir / FJR_FMU_DIR)", file=sys.stderr)
+        return 2
     ref = reference(a.fmu_dir, Path(a.reference))
+    load_start = os.getloadavg()[0]
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
-        r = rust_row(a.repeat, Path(tmp) / "rust.bin")
-        rows.append({"row": "(a) rust in-process", "walls": r["walls"], "err": rel_error(r["rows"], ref), "scaled": 1.0})
+        r = rust_row(a.repeat, a.fmu_dir, Path(tmp) / "rust.bin")
+        rows.append({"row": "(a) rust master, C ABI", "walls": r["walls"], "loops": r["loops"],
+                     "err": rel_error(r["rows"], ref), "scaled": 1.0})
         for mode in MASTERS:
             walls, loops = [], []
             for i in range(max(1, a.repeat)):
@@ -286,7 +324,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             walls = []
             for i in range(max(1, a.peer_repeat or a.repeat)):
                 out = str(Path(tmp) / "peer.npy")
-                walls.append(_spawn(["--worker", "peer", "--out", out, "--peer-step", repr(step),
+                walls.append(_spawn(["--worker", "peer", "--out", out, "--fmu-dir", a.fmu_dir, "--peer-step", repr(step),
                                      "--peer-stop-time", repr(a.peer_stop_time)])["wall"])
             peer = np.load(out)
             scaled = STOP / a.peer_stop_time
@@ -294,11 +332,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             rows.append({"row": label, "walls": walls, "err": rel_error(peer, ref[:peer.shape[0]]), "scaled": scaled})
 
     base = statistics.median(rows[0]["walls"])
-    print(f"SCARA closed loop, {STOP:g} s at h = {H * 1e3:g} ms, DAFC stable design; median of {a.repeat} runs "
-          f"(peer {a.peer_repeat or a.repeat}), each a fresh process; FMUs in {a.fmu_dir}")
+    print(f"SCARA closed loop, {STOP:g} s at h = {H * 1e3:g} ms, DAFC preset {PRESET!r}; median of {a.repeat} runs "
+          f"(peer {a.peer_repeat or a.repeat}); FMUs in {a.fmu_dir}; 1-min load average {load_start:.1f} "
+          f"at the start, {os.getloadavg()[0]:.1f} at the end ({os.cpu_count()} cores)")
     print("error: max over q, dq, v of max_t |s - s_ref| / max_t |s_ref| against the same sample-hold loop with "
           "the Plant at RK4 1 us")
-    print("wall: the whole call; loop: the stepping alone, where the master reports it (libcosim, ecos)")
+    print("wall: the whole call; loop: the stepping alone, where the master reports it ((a), libcosim, ecos)")
     print(f"{'implementation':<44} {'wall (s)':>9} {'us/step':>8} {'x (a)':>7} {'loop (s)':>9} {'rel. error':>11}  largest in")
     for r in rows:
         med = statistics.median(r["walls"]) * r["scaled"]
