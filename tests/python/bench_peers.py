@@ -30,8 +30,9 @@ integrator; (c) differs also by the exchange's one-step delay, which is a differ
 system, not an integration error.
 
 Wall time: the whole call (unzip, load, instantiate, initialise, run, collect; the Python
-packages are imported before it), median of --repeat runs; each run of (b)-(d) in a fresh
-process, (a)'s runs in one bench process, each unpacking and loading the FMUs afresh. "loop": the
+packages are imported before it), median of --repeat runs, in rounds of one run of every row
+(so that a change of the machine's load falls on all rows alike), each run in a fresh process
+((a): one run of the bench binary, process start not timed). "loop": the
 stepping alone, where the master reports it. Row (d) runs --peer-stop-time seconds (default the
 full 15 s); when shorter, its time is scaled to 15 s (the cost per step is constant) and its error is
 over that window only: the table says so. A benchmark, not a test.
@@ -266,6 +267,57 @@ def rust_row(repeat: int, fmu_dir: str, out: Path) -> dict[str, Any]:
     return {"walls": r["runs_s"], "loops": r["loop_s"], "rows": np.fromfile(out, dtype="<f8").reshape(-1, 3 * N)}
 
 
+def _rows(a: argparse.Namespace) -> list[dict[str, Any]]:
+    """The rows, each with how to run it once: returns (wall, loop or None, the path of its signals)."""
+
+    def rust(tmp: Path) -> tuple[float, float | None, Path]:
+        r = rust_row(1, a.fmu_dir, tmp / "rust.bin")
+        np.save(tmp / "rust.npy", r["rows"])
+        return r["walls"][0], r["loops"][0], tmp / "rust.npy"
+
+    def master(mode: str) -> Any:
+        def once(tmp: Path) -> tuple[float, float | None, Path]:
+            w = _spawn(["--worker", mode, "--fmu-dir", a.fmu_dir, "--out", str(tmp / f"{mode}.npy")])
+            return w["wall"], w["loop"], tmp / f"{mode}.npy"
+        return once
+
+    def peer(step: float) -> Any:
+        def once(tmp: Path) -> tuple[float, float | None, Path]:
+            out = tmp / f"peer-{step!r}.npy"
+            w = _spawn(["--worker", "peer", "--out", str(out), "--fmu-dir", a.fmu_dir, "--peer-step", repr(step),
+                        "--peer-stop-time", repr(a.peer_stop_time)])
+            return w["wall"], None, out
+        return once
+
+    repeat, peer_repeat = max(1, a.repeat), max(1, a.peer_repeat or a.repeat)
+    rows = [{"row": "(a) rust master, C ABI", "run": rust, "repeat": repeat, "scaled": 1.0}]
+    labels = {"fmpy": "(b) fmpy sample-hold", "libcosim": "(c) libcosim", "ecos": "(c) ecos"}
+    rows += [{"row": labels[m], "run": master(m), "repeat": repeat, "scaled": 1.0} for m in MASTERS]
+    rows += [{"row": f"(d) pinocchio ABA + RK4 {step * 1e3:g} ms + numpy DAFC", "run": peer(step),
+              "repeat": peer_repeat, "scaled": STOP / a.peer_stop_time}
+             for step in [float(x) for x in a.peer_steps.split(",") if x.strip()]]
+    return rows
+
+
+def measure(a: argparse.Namespace, ref: np.ndarray) -> list[dict[str, Any]]:
+    """Every row's runs, in rounds (one run of each row per round), so that a change of the
+    machine's load during the run falls on every row alike; the error from each row's last run."""
+    rows = _rows(a)
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(max(r["repeat"] for r in rows)):
+            for r in rows:
+                if i < r["repeat"]:
+                    wall, loop, out = r["run"](Path(tmp))
+                    r.setdefault("walls", []).append(wall)
+                    r.setdefault("loops", []).append(loop)
+                    r["out"] = np.load(out)
+    for r in rows:
+        r["err"] = rel_error(r["out"], ref[:r["out"].shape[0]])
+        if None in r["loops"]:
+            r["loops"] = None
+    return rows
+
+
 def missing_files(fmu_dir: str) -> list[Path]:
     return [Path(fmu_dir) / name for name in LOOP_FILES if not (Path(fmu_dir) / name).is_file()]
 
@@ -305,35 +357,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     ref = reference(a.fmu_dir, Path(a.reference))
     load_start = os.getloadavg()[0]
-    rows: list[dict[str, Any]] = []
-    with tempfile.TemporaryDirectory() as tmp:
-        r = rust_row(a.repeat, a.fmu_dir, Path(tmp) / "rust.bin")
-        rows.append({"row": "(a) rust master, C ABI", "walls": r["walls"], "loops": r["loops"],
-                     "err": rel_error(r["rows"], ref), "scaled": 1.0})
-        for mode in MASTERS:
-            walls, loops = [], []
-            for i in range(max(1, a.repeat)):
-                out = str(Path(tmp) / f"{mode}.npy")
-                w = _spawn(["--worker", mode, "--fmu-dir", a.fmu_dir, "--out", out])
-                walls.append(w["wall"])
-                loops.append(w["loop"])
-            label = {"fmpy": "(b) fmpy sample-hold", "libcosim": "(c) libcosim", "ecos": "(c) ecos"}[mode]
-            rows.append({"row": label, "walls": walls, "err": rel_error(np.load(out), ref), "scaled": 1.0,
-                         "loops": loops if None not in loops else None})
-        for step in [float(x) for x in a.peer_steps.split(",") if x.strip()]:
-            walls = []
-            for i in range(max(1, a.peer_repeat or a.repeat)):
-                out = str(Path(tmp) / "peer.npy")
-                walls.append(_spawn(["--worker", "peer", "--out", out, "--fmu-dir", a.fmu_dir, "--peer-step", repr(step),
-                                     "--peer-stop-time", repr(a.peer_stop_time)])["wall"])
-            peer = np.load(out)
-            scaled = STOP / a.peer_stop_time
-            label = f"(d) pinocchio ABA + RK4 {step * 1e3:g} ms + numpy DAFC"
-            rows.append({"row": label, "walls": walls, "err": rel_error(peer, ref[:peer.shape[0]]), "scaled": scaled})
+    rows = measure(a, ref)
 
     base = statistics.median(rows[0]["walls"])
     print(f"SCARA closed loop, {STOP:g} s at h = {H * 1e3:g} ms, DAFC preset {PRESET!r}; median of {a.repeat} runs "
-          f"(peer {a.peer_repeat or a.repeat}); FMUs in {a.fmu_dir}; 1-min load average {load_start:.1f} "
+          f"(peer {a.peer_repeat or a.repeat}), in rounds of one run per row; FMUs in {a.fmu_dir}; 1-min load average {load_start:.1f} "
           f"at the start, {os.getloadavg()[0]:.1f} at the end ({os.cpu_count()} cores)")
     print("error: max over q, dq, v of max_t |s - s_ref| / max_t |s_ref| against the same sample-hold loop with "
           "the Plant at RK4 1 us")
