@@ -10,7 +10,8 @@
 //! column.
 //!
 //! `cargo bench -p fmi-host --bench closed_loop` prints, per run, the whole call (unpack, load,
-//! instantiate, initialise, 15 000 steps, free) and the stepping alone, and their medians. The
+//! instantiate, initialise, 15 000 steps, free), the stepping alone and the whole call's CPU
+//! time, and their medians. The
 //! FMUs come from `$FJR_FMU_DIR`, else `target/fmu` of the workspace; missing, the bench says
 //! which command builds them and exits non-zero. Environment: `FJR_BENCH_REPEAT` (runs, default
 //! 5), `FJR_BENCH_TRACE=FILE` (also write q, dq, v at every t_k of the last run as little-endian
@@ -117,12 +118,20 @@ fn initialised<'a>(fmu: &'a Fmu, name: &str, params: &[(u32, f64)]) -> Result<In
     Ok(instance)
 }
 
-/// One 15 s run: (whole call in s, stepping alone in s, rows q, dq, v at t_0 .. t_N if `trace`).
+/// The times of one run (s): the whole call, the stepping alone, and the whole call's CPU time.
+struct Times {
+    whole: f64,
+    stepping: f64,
+    cpu: Option<f64>,
+}
+
+/// One 15 s run: its times and the rows q, dq, v at t_0 .. t_N if `trace`.
 fn run(
     dir: &Path,
     preset: &[(String, f64)],
     trace: bool,
-) -> Result<(f64, f64, Vec<[f64; 3 * N]>), Error> {
+) -> Result<(Times, Vec<[f64; 3 * N]>), Error> {
+    let cpu = fmi_host::process_cpu_time();
     let start = Instant::now();
     let fmus = Fmus::open(dir)?;
     let (trajectory, controller, plant) = (&fmus.trajectory, &fmus.controller, &fmus.plant);
@@ -169,7 +178,12 @@ fn run(
     }
     drop((traj, ctrl, plnt));
     drop(fmus);
-    Ok((start.elapsed().as_secs_f64(), stepping, rows))
+    let times = Times {
+        whole: start.elapsed().as_secs_f64(),
+        stepping,
+        cpu: cpu.zip(fmi_host::process_cpu_time()).map(|(a, b)| b - a),
+    };
+    Ok((times, rows))
 }
 
 fn median(values: &[f64]) -> f64 {
@@ -201,23 +215,34 @@ fn bench() -> Result<(), Error> {
         )
         .into());
     }
-    let (mut whole, mut loops, mut rows) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut whole, mut loops, mut cpus, mut rows) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for i in 0..repeat {
-        let (w, l, r) = run(&dir, &preset, trace.is_some() && i + 1 == repeat)?;
-        whole.push(w);
-        loops.push(l);
+        let (times, r) = run(&dir, &preset, trace.is_some() && i + 1 == repeat)?;
+        whole.push(times.whole);
+        loops.push(times.stepping);
+        cpus.extend(times.cpu);
         if !r.is_empty() {
             rows = r;
         }
     }
     let (w, l) = (median(&whole), median(&loops));
+    let cpu = if cpus.len() == repeat {
+        format!("{}", median(&cpus))
+    } else {
+        "null".into()
+    };
     println!(
         "closed_loop_scara_15s_c_abi: FMUs in {}; median over {repeat} runs: whole call {w:.4} s, stepping {l:.4} s ({STEPS} steps, {:.2} µs per step)",
         dir.display(),
         l / STEPS as f64 * 1e6
     );
-    println!("  runs, whole (s): {whole:.4?}; stepping (s): {loops:.4?}");
-    println!("{{\"median_s\": {w}, \"runs_s\": {whole:?}, \"loop_s\": {loops:?}}}");
+    println!(
+        "  runs, whole (s): {whole:.4?}; stepping (s): {loops:.4?}; CPU time of the whole call (s): {cpus:.4?}"
+    );
+    println!(
+        "{{\"median_s\": {w}, \"runs_s\": {whole:?}, \"loop_s\": {loops:?}, \"cpu_s\": {cpus:?}, \"median_cpu_s\": {cpu}}}"
+    );
     if let Some(path) = trace {
         let bytes: Vec<u8> = rows
             .iter()

@@ -451,5 +451,33 @@ impl Drop for Instance<'_> {
     }
 }
 
+/// CPU time of this process in seconds (all threads), where the C library offers
+/// `clock_gettime(CLOCK_PROCESS_CPUTIME_ID)` (Linux, macOS); on a machine shared with other work
+/// it is a steadier measure of a single-threaded loop's cost than the wall time.
+pub fn process_cpu_time() -> Option<f64> {
+    #[repr(C)]
+    struct Timespec {
+        seconds: i64,
+        nanoseconds: i64,
+    }
+    unsafe extern "C" {
+        fn clock_gettime(clock: c_int, time: *mut Timespec) -> c_int;
+    }
+    let clock = if cfg!(all(target_os = "linux", target_pointer_width = "64")) {
+        2
+    } else if cfg!(target_os = "macos") {
+        12
+    } else {
+        return None;
+    };
+    let mut time = Timespec {
+        seconds: 0,
+        nanoseconds: 0,
+    };
+    // SAFETY: a valid clock id of this platform and a timespec of its 64-bit layout.
+    let status = unsafe { clock_gettime(clock, &mut time) };
+    (status == 0).then(|| time.seconds as f64 + time.nanoseconds as f64 * 1e-9)
+}
+
 #[cfg(test)]
 mod tests;

@@ -111,3 +111,17 @@ fn file_uris_percent_encode_what_is_not_unreserved() {
         "a Windows path"
     );
 }
+
+#[test]
+fn process_cpu_time_counts_this_process_work() {
+    let Some(t0) = process_cpu_time() else {
+        return; // not offered on this platform
+    };
+    let mut x = 0.0f64;
+    let start = std::time::Instant::now();
+    while start.elapsed().as_secs_f64() < 0.05 {
+        x = std::hint::black_box(x + 1.0);
+    }
+    let used = process_cpu_time().unwrap() - t0;
+    assert!(used > 0.0 && used < 1.0, "{used}");
+}

@@ -32,10 +32,11 @@ system, not an integration error.
 Wall time: the whole call (unzip, load, instantiate, initialise, run, collect; the Python
 packages are imported before it), median of --repeat runs, in rounds of one run of every row
 (so that a change of the machine's load falls on all rows alike), each run in a fresh process
-((a): one run of the bench binary, process start not timed). "loop": the
-stepping alone, where the master reports it. Row (d) runs --peer-stop-time seconds (default the
-full 15 s); when shorter, its time is scaled to 15 s (the cost per step is constant) and its error is
-over that window only: the table says so. A benchmark, not a test.
+((a): one run of the bench binary, process start not timed). "loop": the stepping alone, where
+the master reports it; "CPU": the whole call's CPU time in its process (all threads: steadier
+than wall time on a machine shared with other work). Row (d) runs --peer-stop-time seconds
+(default the full 15 s); when shorter, its time is scaled to 15 s (the cost per step is
+constant) and its error is over that window only: the table says so. A benchmark, not a test.
 """
 
 from __future__ import annotations
@@ -92,7 +93,7 @@ def _worker_master(mode: str, fmu_dir: str, out: str, plant_params: dict[str, An
 
     for module in IMPORTS[mode]:
         importlib.import_module(module)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if mode == "fmpy":
         from fjrobot.cosim import run_scenario
 
@@ -108,9 +109,9 @@ def _worker_master(mode: str, fmu_dir: str, out: str, plant_params: dict[str, An
         res = run_scenario_ecos("dafc", fmu_dir, stop_time=STOP, step=H, preset=PRESET)
     else:
         raise ValueError(mode)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     np.save(out, _signals(res))
-    return {"wall": wall, "loop": res.info.get("simulation_wall_time")}
+    return {"wall": wall, "cpu": cpu, "loop": res.info.get("simulation_wall_time")}
 
 
 class PeerLoop:
@@ -210,11 +211,11 @@ def preset_values(fmu_dir: str) -> dict[str, float]:
 
 
 def _worker_peer(step: float, stop: float, out: str, fmu_dir: str) -> dict[str, Any]:
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     rows = PeerLoop(step, preset_values(fmu_dir)).run(stop)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     np.save(out, rows)
-    return {"wall": wall}
+    return {"wall": wall, "cpu": cpu}
 
 
 # ---- driver ----------------------------------------------------------------------------------
@@ -264,29 +265,31 @@ def rust_row(repeat: int, fmu_dir: str, out: Path) -> dict[str, Any]:
     if proc.returncode != 0:
         raise RuntimeError(f"cargo bench -p fmi-host --bench closed_loop failed:\n{proc.stderr[-3000:]}")
     r = json.loads(proc.stdout.strip().splitlines()[-1])
-    return {"walls": r["runs_s"], "loops": r["loop_s"], "rows": np.fromfile(out, dtype="<f8").reshape(-1, 3 * N)}
+    return {"walls": r["runs_s"], "loops": r["loop_s"], "cpus": r["cpu_s"],
+            "rows": np.fromfile(out, dtype="<f8").reshape(-1, 3 * N)}
 
 
 def _rows(a: argparse.Namespace) -> list[dict[str, Any]]:
-    """The rows, each with how to run it once: returns (wall, loop or None, the path of its signals)."""
+    """The rows, each with how to run it once: returns its times {"wall", "loop" (None where the
+    master does not report it), "cpu" (None where unknown)} and the path of its signals."""
 
-    def rust(tmp: Path) -> tuple[float, float | None, Path]:
+    def rust(tmp: Path) -> tuple[dict[str, Any], Path]:
         r = rust_row(1, a.fmu_dir, tmp / "rust.bin")
         np.save(tmp / "rust.npy", r["rows"])
-        return r["walls"][0], r["loops"][0], tmp / "rust.npy"
+        return {"wall": r["walls"][0], "loop": r["loops"][0], "cpu": (r["cpus"] or [None])[0]}, tmp / "rust.npy"
 
     def master(mode: str) -> Any:
-        def once(tmp: Path) -> tuple[float, float | None, Path]:
-            w = _spawn(["--worker", mode, "--fmu-dir", a.fmu_dir, "--out", str(tmp / f"{mode}.npy")])
-            return w["wall"], w["loop"], tmp / f"{mode}.npy"
+        def once(tmp: Path) -> tuple[dict[str, Any], Path]:
+            out = tmp / f"{mode}.npy"
+            return _spawn(["--worker", mode, "--fmu-dir", a.fmu_dir, "--out", str(out)]), out
         return once
 
     def peer(step: float) -> Any:
-        def once(tmp: Path) -> tuple[float, float | None, Path]:
+        def once(tmp: Path) -> tuple[dict[str, Any], Path]:
             out = tmp / f"peer-{step!r}.npy"
             w = _spawn(["--worker", "peer", "--out", str(out), "--fmu-dir", a.fmu_dir, "--peer-step", repr(step),
                         "--peer-stop-time", repr(a.peer_stop_time)])
-            return w["wall"], None, out
+            return {"wall": w["wall"], "loop": None, "cpu": w["cpu"]}, out
         return once
 
     repeat, peer_repeat = max(1, a.repeat), max(1, a.peer_repeat or a.repeat)
@@ -307,14 +310,15 @@ def measure(a: argparse.Namespace, ref: np.ndarray) -> list[dict[str, Any]]:
         for i in range(max(r["repeat"] for r in rows)):
             for r in rows:
                 if i < r["repeat"]:
-                    wall, loop, out = r["run"](Path(tmp))
-                    r.setdefault("walls", []).append(wall)
-                    r.setdefault("loops", []).append(loop)
+                    times, out = r["run"](Path(tmp))
+                    for key in ("wall", "loop", "cpu"):
+                        r.setdefault(f"{key}s", []).append(times[key])
                     r["out"] = np.load(out)
     for r in rows:
         r["err"] = rel_error(r["out"], ref[:r["out"].shape[0]])
-        if None in r["loops"]:
-            r["loops"] = None
+        for key in ("loops", "cpus"):
+            if None in r[key]:
+                r[key] = None
     return rows
 
 
@@ -365,17 +369,22 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"at the start, {os.getloadavg()[0]:.1f} at the end ({os.cpu_count()} cores)")
     print("error: max over q, dq, v of max_t |s - s_ref| / max_t |s_ref| against the same sample-hold loop with "
           "the Plant at RK4 1 us")
-    print("wall: the whole call; loop: the stepping alone, where the master reports it ((a), libcosim, ecos)")
-    print(f"{'implementation':<44} {'wall (s)':>9} {'us/step':>8} {'x (a)':>7} {'loop (s)':>9} {'rel. error':>11}  largest in")
+    print("wall: the whole call; loop: the stepping alone, where the master reports it ((a), libcosim, ecos); "
+          "CPU: the whole call's CPU time in its process (all threads), steadier than wall on a loaded machine")
+    print(f"{'implementation':<44} {'wall (s)':>9} {'us/step':>8} {'x (a)':>7} {'loop (s)':>9} {'CPU (s)':>8} "
+          f"{'x (a)':>7} {'rel. error':>11}  largest in")
+    cpu_base = statistics.median(rows[0]["cpus"]) if rows[0]["cpus"] else None
     for r in rows:
         med = statistics.median(r["walls"]) * r["scaled"]
         loop = f"{statistics.median(r['loops']):>9.3f}" if r.get("loops") else f"{'-':>9}"
+        cpu = statistics.median(r["cpus"]) * r["scaled"] if r["cpus"] else None
+        cpu_cols = f"{cpu:>8.3f} {cpu / cpu_base:>7.1f}" if cpu is not None and cpu_base else f"{'-':>8} {'-':>7}"
         note = f"  (run {STOP / r['scaled']:g} s, time x{r['scaled']:g}, error over that window)" if r["scaled"] != 1.0 else ""
-        print(f"{r['row']:<44} {med:>9.3f} {med / (STOP / H) * 1e6:>8.1f} {med / base:>7.1f} {loop} {r['err'][0]:>11.2e}  "
-              f"{r['err'][1]}{note}")
+        print(f"{r['row']:<44} {med:>9.3f} {med / (STOP / H) * 1e6:>8.1f} {med / base:>7.1f} {loop} {cpu_cols} "
+              f"{r['err'][0]:>11.2e}  {r['err'][1]}{note}")
     if a.json:
         Path(a.json).write_text(json.dumps(
-            [{"row": r["row"], "walls": r["walls"], "loops": r.get("loops"), "scaled": r["scaled"], "error": r["err"][0],
+            [{"row": r["row"], "walls": r["walls"], "loops": r.get("loops"), "cpus": r["cpus"], "scaled": r["scaled"], "error": r["err"][0],
               "largest_in": r["err"][1]}
              for r in rows], indent=1))
     return 0
