@@ -476,7 +476,7 @@ pub fn process_cpu_time() -> Option<f64> {
     };
     // SAFETY: a valid clock id of this platform and a timespec of its 64-bit layout.
     let status = unsafe { clock_gettime(clock, &mut time) };
-    (status == 0).then(|| time.seconds as f64 + time.nanoseconds as f64 * 1e-9)
+    (status == 0).then_some(time.seconds as f64 + time.nanoseconds as f64 * 1e-9)
 }
 
 #[cfg(test)]
