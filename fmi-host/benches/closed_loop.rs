@@ -234,7 +234,7 @@ fn bench() -> Result<(), Error> {
     };
     println!(
         "closed_loop_scara_15s_c_abi: FMUs in {}; median over {repeat} runs: whole call {w:.4} s, stepping {l:.4} s ({STEPS} steps, {:.2} µs per step)",
-        dir.display(),
+        dir.canonicalize().unwrap_or_else(|_| dir.clone()).display(),
         l / STEPS as f64 * 1e6
     );
     println!(

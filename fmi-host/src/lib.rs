@@ -452,8 +452,13 @@ impl Drop for Instance<'_> {
 }
 
 /// CPU time of this process in seconds (all threads), where the C library offers
-/// `clock_gettime(CLOCK_PROCESS_CPUTIME_ID)` (Linux, macOS); on a machine shared with other work
-/// it is a steadier measure of a single-threaded loop's cost than the wall time.
+/// `clock_gettime(CLOCK_PROCESS_CPUTIME_ID)` (Linux, macOS; `None` elsewhere); on a machine
+/// shared with other work it is a steadier measure of a single-threaded loop's cost than the
+/// wall time.
+#[cfg(any(
+    all(target_os = "linux", target_pointer_width = "64"),
+    target_os = "macos"
+))]
 pub fn process_cpu_time() -> Option<f64> {
     #[repr(C)]
     struct Timespec {
@@ -463,20 +468,23 @@ pub fn process_cpu_time() -> Option<f64> {
     unsafe extern "C" {
         fn clock_gettime(clock: c_int, time: *mut Timespec) -> c_int;
     }
-    let clock = if cfg!(all(target_os = "linux", target_pointer_width = "64")) {
-        2
-    } else if cfg!(target_os = "macos") {
-        12
-    } else {
-        return None;
-    };
+    const CLOCK_PROCESS_CPUTIME_ID: c_int = if cfg!(target_os = "macos") { 12 } else { 2 };
     let mut time = Timespec {
         seconds: 0,
         nanoseconds: 0,
     };
     // SAFETY: a valid clock id of this platform and a timespec of its 64-bit layout.
-    let status = unsafe { clock_gettime(clock, &mut time) };
+    let status = unsafe { clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &mut time) };
     (status == 0).then_some(time.seconds as f64 + time.nanoseconds as f64 * 1e-9)
+}
+
+/// CPU time of this process: not offered on this platform.
+#[cfg(not(any(
+    all(target_os = "linux", target_pointer_width = "64"),
+    target_os = "macos"
+)))]
+pub fn process_cpu_time() -> Option<f64> {
+    None
 }
 
 #[cfg(test)]
