@@ -10,9 +10,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use flexible_robot::RESOURCE_FILE;
-
-use super::{Failure, Fmu, add_file, add_folder, io};
+use super::{Failure, Fmu, add_file, add_folder, io, stage_resources};
 
 /// Which standards `build-fmu` packages (`--fmi`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -74,8 +72,7 @@ pub fn package(
     }
     let resources = stage.join("resources");
     fs::create_dir_all(&resources).map_err(io(&resources))?;
-    let robot_file = resources.join(RESOURCE_FILE);
-    fs::write(&robot_file, robot_toml).map_err(io(&robot_file))?;
+    stage_resources(fmu, robot_toml, &resources)?;
 
     let describe = release.join(format!("{}-describe", fmu.crate_name));
     let output = Command::new(&describe)
@@ -94,10 +91,10 @@ pub fn package(
         });
     }
 
-    let fmu_path = out.join(file_name(fmu.model_identifier));
+    let fmu_path = out.join(file_name(&fmu.model_identifier));
     let partial = out.join(format!(
         ".{}.{}",
-        file_name(fmu.model_identifier),
+        file_name(&fmu.model_identifier),
         std::process::id()
     ));
     let file = fs::File::create(&partial).map_err(io(&partial))?;

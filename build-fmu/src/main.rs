@@ -32,7 +32,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
 use clap::Parser;
-use flexible_robot::{RESOURCE_FILE, RobotDescription};
+use flexible_robot::{RESOURCE_FILE, RobotDescription, naming};
 use platform::{Platform, Tools};
 
 /// One closed loop packaged as SSP: its file and its controller (model identifier).
@@ -59,30 +59,56 @@ const LOOPS: [ClosedLoop; 2] = [
     },
 ];
 
-/// One FMU of the project: its crate and model identifier.
+/// One FMU of the project: its crate, its role (the default name) and the model identifier it is
+/// packaged under (the plant's is named after its robot, see [`plant_identifier`]).
 struct Fmu {
     crate_name: &'static str,
-    model_identifier: &'static str,
+    role: &'static str,
+    model_identifier: String,
 }
 
-const FMUS: [Fmu; 4] = [
-    Fmu {
-        crate_name: "fmu-trajectory",
-        model_identifier: "Trajectory",
-    },
-    Fmu {
-        crate_name: "fmu-plant",
-        model_identifier: "Plant",
-    },
-    Fmu {
-        crate_name: "fmu-dafc",
-        model_identifier: "Dafc",
-    },
-    Fmu {
-        crate_name: "fmu-mfpic",
-        model_identifier: "Mfpic",
-    },
+/// The crates and roles of the project's FMUs.
+const FMUS: [(&str, &str); 4] = [
+    ("fmu-trajectory", TRAJECTORY),
+    ("fmu-plant", PLANT),
+    ("fmu-dafc", "Dafc"),
+    ("fmu-mfpic", "Mfpic"),
 ];
+
+impl Fmu {
+    fn is_plant(&self) -> bool {
+        self.role == PLANT
+    }
+}
+
+/// The plant's model identifier: `--name`, checked as given; else `Plant` for the paper's SCARA
+/// (no `--robot`, or a file that describes it), else the robot's `name` made an identifier
+/// ([`naming::identifier_from_name`]). No other FMU's name (in any case: macOS and Windows file
+/// systems ignore it) may be taken.
+fn plant_identifier(name: Option<&str>, robot: &RobotDescription) -> Result<String, Failure> {
+    let identifier = match name {
+        Some(name) => {
+            naming::check_identifier(name).map_err(|e| Failure::Name(format!("--name: {e}")))?;
+            name.to_owned()
+        }
+        None if *robot == RobotDescription::scara() => naming::DEFAULT_PLANT.to_owned(),
+        None => naming::identifier_from_name(&robot.name).map_err(|e| {
+            Failure::Name(format!(
+                "cannot name the plant after its robot: {e}; give it a name with --name"
+            ))
+        })?,
+    };
+    if let Some((_, taken)) = FMUS
+        .iter()
+        .find(|(_, role)| *role != PLANT && role.eq_ignore_ascii_case(&identifier))
+    {
+        return Err(Failure::Name(format!(
+            "the plant cannot be named `{identifier}`: that is the name of the {taken} FMU; give \
+             another with --name"
+        )));
+    }
+    Ok(identifier)
+}
 
 #[derive(Parser)]
 #[command(version, about = "Build the project's FMI 2.0 co-simulation FMUs")]
@@ -90,10 +116,14 @@ struct Args {
     /// Robot description (TOML) the FMUs are built for; default: the paper's SCARA.
     #[arg(long, value_name = "FILE")]
     robot: Option<PathBuf>,
+    /// The plant FMU's name (modelIdentifier, file, library): a C identifier. Default: `Plant`
+    /// for the paper's SCARA, else the robot file's `name` made one (`UR5` -> UR5.fmu).
+    #[arg(long, value_name = "NAME")]
+    name: Option<String>,
     /// Folder the .fmu files are written to.
     #[arg(long, value_name = "DIR", default_value = "target/fmu")]
     out: PathBuf,
-    /// Build only these FMUs (model identifiers: Trajectory, Plant, Dafc, Mfpic).
+    /// Build only these FMUs (Trajectory, Plant, Dafc, Mfpic; the plant also by its --name).
     #[arg(long, value_name = "NAME")]
     only: Vec<String>,
     /// Do not write the closed-loop SSP packages (ClosedLoop-Dafc.ssp, ClosedLoop-Mfpic.ssp).
@@ -115,6 +145,8 @@ enum Failure {
     Robot { path: PathBuf, message: String },
     #[error("unknown FMU `{0}` (known: Trajectory, Plant, Dafc, Mfpic)")]
     UnknownFmu(String),
+    #[error("{0}")]
+    Name(String),
     #[error("`{command}` failed ({status})")]
     Build { command: String, status: String },
     #[error("could not run {program}: {source}")]
@@ -291,6 +323,18 @@ fn reference_figure(robot_toml: &str) -> Option<PathBuf> {
         .then(|| checkout.join("docs").join("s1-stable-errors.png"))
 }
 
+/// Writes the FMU's `resources/`: the robot, and the plant's name (read back by its describe tool
+/// and its library, see [`naming`]).
+fn stage_resources(fmu: &Fmu, robot_toml: &str, resources: &Path) -> Result<(), Failure> {
+    let robot_file = resources.join(RESOURCE_FILE);
+    fs::write(&robot_file, robot_toml).map_err(io(&robot_file))?;
+    if fmu.is_plant() {
+        let file = resources.join(naming::IDENTIFIER_FILE);
+        fs::write(&file, format!("{}\n", fmu.model_identifier)).map_err(io(&file))?;
+    }
+    Ok(())
+}
+
 /// A packaged FMU: where it is and the model description it holds.
 struct Packaged {
     path: PathBuf,
@@ -315,8 +359,7 @@ fn package(
     }
     let resources = stage.join("resources");
     fs::create_dir_all(&resources).map_err(io(&resources))?;
-    let robot_file = resources.join(RESOURCE_FILE);
-    fs::write(&robot_file, robot_toml).map_err(io(&robot_file))?;
+    stage_resources(fmu, robot_toml, &resources)?;
 
     let describe = release.join(format!("{}-describe", fmu.crate_name));
     let output = Command::new(&describe)
@@ -329,18 +372,18 @@ fn package(
         })?;
     if !output.status.success() {
         return Err(Failure::Describe {
-            fmu: fmu.model_identifier.into(),
+            fmu: fmu.model_identifier.clone(),
             message: String::from_utf8_lossy(&output.stderr).trim().to_owned(),
         });
     }
 
     docs::write(
         &stage,
-        fmu.model_identifier,
+        &fmu.model_identifier,
         reference_figure(robot_toml).as_deref(),
     )
     .map_err(|e| Failure::Describe {
-        fmu: fmu.model_identifier.into(),
+        fmu: fmu.model_identifier.clone(),
         message: e.to_string(),
     })?;
     let fmu_path = out.join(format!("{}.fmu", fmu.model_identifier));
@@ -376,7 +419,7 @@ fn package(
             &format!(
                 "binaries/{}/{}",
                 platform.folder(),
-                platform.library_file(fmu.model_identifier)
+                platform.library_file(&fmu.model_identifier)
             ),
             options.unix_permissions(0o755),
             &fmu_path,
@@ -628,7 +671,7 @@ fn cross_build(
                         .args(["-p", fmu.crate_name, "--", "-C", "link-arg=-install_name"])
                         .arg(format!(
                             "-Clink-arg=@rpath/{}",
-                            Platform::Darwin64.library_file(fmu.model_identifier)
+                            Platform::Darwin64.library_file(&fmu.model_identifier)
                         ));
                     run_build(command, &[])?;
                 }
@@ -731,14 +774,34 @@ fn run(args: Args) -> Result<(), Failure> {
         }
         None => flexible_robot::description::SCARA_TOML.to_owned(),
     };
+    let robot = RobotDescription::from_toml_str(&robot_toml).map_err(|e| Failure::Robot {
+        path: args.robot.clone().unwrap_or_default(),
+        message: e.to_string(),
+    })?;
+    let plant = plant_identifier(args.name.as_deref(), &robot)?;
+    let fmus: Vec<Fmu> = FMUS
+        .iter()
+        .map(|&(crate_name, role)| Fmu {
+            crate_name,
+            role,
+            model_identifier: if role == PLANT {
+                plant.clone()
+            } else {
+                role.to_owned()
+            },
+        })
+        .collect();
     let selected: Vec<&Fmu> = if args.only.is_empty() {
-        FMUS.iter().collect()
+        fmus.iter().collect()
     } else {
         args.only
             .iter()
             .map(|name| {
-                FMUS.iter()
-                    .find(|f| f.model_identifier.eq_ignore_ascii_case(name))
+                fmus.iter()
+                    .find(|f| {
+                        f.role.eq_ignore_ascii_case(name)
+                            || f.model_identifier.eq_ignore_ascii_case(name)
+                    })
                     .ok_or_else(|| Failure::UnknownFmu(name.clone()))
             })
             .collect::<Result<_, _>>()?
@@ -769,7 +832,7 @@ fn run(args: Args) -> Result<(), Failure> {
                         built_library(&target, platform, fmu.crate_name),
                         format!(
                             "binaries/{tuple}/{}",
-                            platform.library_file(fmu.model_identifier)
+                            platform.library_file(&fmu.model_identifier)
                         ),
                     )
                 })
@@ -782,7 +845,7 @@ fn run(args: Args) -> Result<(), Failure> {
         }
         let packaged = package(fmu, &robot_toml, &target, &out, &platforms)?;
         println!("{}", packaged.path.display());
-        built.push((fmu.model_identifier, packaged));
+        built.push((fmu.role, packaged));
     }
     let find = |id: &str| built.iter().find(|(b, _)| *b == id).map(|(_, p)| p);
     for closed_loop in &LOOPS {

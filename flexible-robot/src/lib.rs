@@ -22,6 +22,7 @@ pub mod dynamics;
 mod error;
 mod exponential;
 mod integrator;
+pub mod naming;
 mod plant;
 mod resources;
 mod robot;

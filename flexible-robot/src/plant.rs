@@ -357,14 +357,21 @@ impl FlexibleJointPlant {
     }
 
     /// The voltage that holds the static equilibrium at q0 (with φ = 0):
-    /// v = R Ia(0) + Kb θm'(0) = R r g(q0)/Km (eq. (3) at rest).
+    /// v = R Ia(0) + Kb θm'(0) = R r g(q0)/Km (eq. (3) at rest). A motor with Km = 0 exerts no
+    /// torque, so no voltage holds its joint: its entry is 0 (and
+    /// [`set_initial_state_at_equilibrium`](Self::set_initial_state_at_equilibrium) refuses such
+    /// a robot). The one computation of the holding voltage: the plant FMU's `v_hold[i]` and the
+    /// default of its inputs `v[i]`, and the stability analysis' operating point use it.
     pub fn holding_voltage(&mut self, q0: &[f64]) -> Result<DVector<f64>, Error> {
         check_len("q0", self.joint_count(), q0.len())?;
-        self.require_torque_constant()?;
         let g = dynamics::gravity_vector(&self.robot, &mut self.ws, q0);
         let m = &self.robot.motors;
         Ok(DVector::from_fn(g.len(), |i, _| {
-            m.armature_resistance[i] * m.gear_ratio[i] * g[i] / m.torque_constant[i]
+            if m.torque_constant[i] > 0.0 {
+                m.armature_resistance[i] * m.gear_ratio[i] * g[i] / m.torque_constant[i]
+            } else {
+                0.0
+            }
         }))
     }
 

@@ -18,7 +18,7 @@ pub fn write_description<M: Model>(resources: &Path, out: &Path) -> Result<(), S
     let xml = description.to_xml().map_err(|e| {
         format!(
             "the model description of {} does not check out: {e}",
-            M::MODEL_IDENTIFIER
+            M::model_identifier(&config)
         )
     })?;
     crate::description::xml::parse(&xml)
@@ -41,7 +41,7 @@ pub(crate) fn write_files<M: Model>(
         let html = format!(
             "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{id}</title></head>\n<body><h1>{id}</h1>\n<pre>{}</pre>\n</body></html>\n",
             escape_html(&text),
-            id = M::MODEL_IDENTIFIER,
+            id = M::model_identifier(config),
         );
         let file = folder.join("index.html");
         std::fs::write(&file, html).map_err(|e| format!("{}: {e}", file.display()))?;

@@ -460,7 +460,7 @@ pub unsafe fn instantiate<M: Model>(
     match result {
         Ok(Some(instance)) => {
             let instance_name = logger.instance_name.clone();
-            let model = c_string(M::MODEL_IDENTIFIER);
+            let model = c_string(instance.model_identifier());
             let mut handle = Box::new(Handle {
                 header: Header {
                     tag: tag::<M>(),

@@ -180,13 +180,18 @@ impl<M: Model> Instance<M> {
         };
         instance.log_event(&format!(
             "fmi2Instantiate: instance `{name}` of {}",
-            M::MODEL_IDENTIFIER
+            M::model_identifier(&instance.config)
         ));
         Ok(instance)
     }
 
     pub fn name(&self) -> &str {
         &self.name
+    }
+
+    /// The `modelIdentifier` of this instance's FMU ([`Model::model_identifier`]).
+    pub fn model_identifier(&self) -> &str {
+        M::model_identifier(&self.config)
     }
 
     pub fn state(&self) -> State {
@@ -778,7 +783,8 @@ impl<M: Model> Instance<M> {
 
     pub fn serialize_fmu_state(&mut self, snapshot: &Snapshot<M>, out: &mut Vec<u8>) -> Status {
         self.call("fmi2SerializeFMUstate", fsm::FMU_STATE, |this| {
-            *out = snapshot::serialize(snapshot, &this.guid).map_err(|e| error(e.to_string()))?;
+            *out = snapshot::serialize(snapshot, this.model_identifier(), &this.guid)
+                .map_err(|e| error(e.to_string()))?;
             Ok(())
         })
     }
@@ -789,8 +795,13 @@ impl<M: Model> Instance<M> {
         into: &mut Option<Box<Snapshot<M>>>,
     ) -> Status {
         self.call("fmi2DeSerializeFMUstate", fsm::FMU_STATE, |this| {
-            let snapshot = snapshot::deserialize::<M>(bytes, &this.guid, &this.start_values)
-                .map_err(|e| error(e.to_string()))?;
+            let snapshot = snapshot::deserialize::<M>(
+                bytes,
+                this.model_identifier(),
+                &this.guid,
+                &this.start_values,
+            )
+            .map_err(|e| error(e.to_string()))?;
             this.check_snapshot(&snapshot)?;
             *into = Some(Box::new(snapshot));
             Ok(())

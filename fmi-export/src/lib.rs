@@ -66,7 +66,7 @@ pub fn model_description<M: Model>(config: &M::Config) -> ModelDescription {
         license: env!("CARGO_PKG_LICENSE").into(),
         generation_tool: concat!("fmi-export ", env!("CARGO_PKG_VERSION")).into(),
         co_simulation: model_description::CoSimulation {
-            model_identifier: M::MODEL_IDENTIFIER.into(),
+            model_identifier: M::model_identifier(config).into(),
             can_handle_variable_communication_step_size: true,
             can_get_and_set_fmu_state: true,
             can_serialize_fmu_state: true,

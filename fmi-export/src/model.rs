@@ -13,7 +13,9 @@ use crate::values::Values;
 /// the model owns its state (which must serialize, for `fmi2GetFMUstate` and friends) and computes
 /// outputs from parameters, inputs and state.
 pub trait Model: Clone + Serialize + DeserializeOwned + 'static {
-    /// `modelIdentifier`: the name of the shared library and of the FMU.
+    /// `modelIdentifier`: the name of the shared library and of the FMU, unless the configuration
+    /// names it ([`Model::model_identifier`]). Also what the layer's handle tags are keyed by: one
+    /// compiled model, whatever the name it is packaged under.
     const MODEL_IDENTIFIER: &'static str;
     /// Version of the serialized state of this model; bump it whenever the state's layout changes.
     const STATE_VERSION: u32 = 1;
@@ -21,6 +23,13 @@ pub trait Model: Clone + Serialize + DeserializeOwned + 'static {
     /// What fixes the interface (for instance a robot description), read from the FMU's
     /// `resources` folder, or the model's default when there is none.
     type Config: Clone + 'static;
+
+    /// The `modelIdentifier` of the FMU this configuration is packaged as (the plant FMU is named
+    /// after its robot): what the model description declares, the FMU state records and the
+    /// messages name. Default: [`Model::MODEL_IDENTIFIER`].
+    fn model_identifier(_config: &Self::Config) -> &str {
+        Self::MODEL_IDENTIFIER
+    }
 
     /// Reads the configuration from the `resources` folder (`None`: the importer gave none).
     fn configure(resources: Option<&Path>) -> Result<Self::Config, ModelError>;

@@ -71,13 +71,17 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 }
 
 /// Writes a snapshot in the format above.
-pub fn serialize<M: Model>(snapshot: &Snapshot<M>, guid: &str) -> Result<Vec<u8>, SnapshotError> {
+pub fn serialize<M: Model>(
+    snapshot: &Snapshot<M>,
+    model_identifier: &str,
+    guid: &str,
+) -> Result<Vec<u8>, SnapshotError> {
     let payload =
         postcard::to_stdvec(snapshot).map_err(|e| SnapshotError::Payload(e.to_string()))?;
     let mut out = Vec::with_capacity(payload.len() + 128);
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
-    for text in [M::MODEL_IDENTIFIER, guid] {
+    for text in [model_identifier, guid] {
         out.extend_from_slice(&(text.len() as u32).to_le_bytes());
         out.extend_from_slice(text.as_bytes());
     }
@@ -129,6 +133,7 @@ impl<'a> Reader<'a> {
 /// Reads a snapshot written by [`serialize`] for the same model and interface.
 pub fn deserialize<M: Model>(
     bytes: &[u8],
+    model_identifier: &str,
     guid: &str,
     expected_shape: &Values,
 ) -> Result<Snapshot<M>, SnapshotError> {
@@ -144,10 +149,10 @@ pub fn deserialize<M: Model>(
         });
     }
     let model = reader.text()?;
-    if model != M::MODEL_IDENTIFIER {
+    if model != model_identifier {
         return Err(SnapshotError::Model {
             found: model,
-            expected: M::MODEL_IDENTIFIER.into(),
+            expected: model_identifier.into(),
         });
     }
     let found_guid = reader.text()?;
@@ -209,8 +214,9 @@ mod tests {
 
     #[test]
     fn round_trip_is_exact() {
-        let bytes = serialize(&snapshot(), "{g}").unwrap();
-        let back: Snapshot<Integrator> = deserialize(&bytes, "{g}", &shape()).unwrap();
+        let bytes = serialize(&snapshot(), "Integrator", "{g}").unwrap();
+        let back: Snapshot<Integrator> =
+            deserialize(&bytes, "Integrator", "{g}", &shape()).unwrap();
         assert_eq!(back.time.to_bits(), 0.25f64.to_bits());
         assert_eq!(back.values, snapshot().values);
         assert_eq!(back.model.x, 0.5);
@@ -220,8 +226,9 @@ mod tests {
 
     #[test]
     fn every_header_field_is_checked() {
-        let bytes = serialize(&snapshot(), "{g}").unwrap();
-        let read = |b: &[u8]| deserialize::<Integrator>(b, "{g}", &shape()).map(|_| ());
+        let bytes = serialize(&snapshot(), "Integrator", "{g}").unwrap();
+        let read =
+            |b: &[u8]| deserialize::<Integrator>(b, "Integrator", "{g}", &shape()).map(|_| ());
         for cut in [0, 7, 11, 20, bytes.len() - 1] {
             assert!(
                 matches!(read(&bytes[..cut]), Err(SnapshotError::Truncated(_))),
@@ -238,7 +245,7 @@ mod tests {
         b[16] = b'X';
         assert!(matches!(read(&b), Err(SnapshotError::Model { .. })));
         assert!(matches!(
-            deserialize::<Integrator>(&bytes, "{other}", &shape()),
+            deserialize::<Integrator>(&bytes, "Integrator", "{other}", &shape()),
             Err(SnapshotError::Guid { .. })
         ));
         let mut b = bytes.clone();
@@ -254,7 +261,7 @@ mod tests {
             boolean: vec![],
         };
         assert_eq!(
-            deserialize::<Integrator>(&bytes, "{g}", &other_shape).map(|_| ()),
+            deserialize::<Integrator>(&bytes, "Integrator", "{g}", &other_shape).map(|_| ()),
             Err(SnapshotError::Shape)
         );
     }

@@ -14,10 +14,10 @@
 use std::path::Path;
 
 use flexible_robot::description::Unit;
+use flexible_robot::naming;
 use flexible_robot::{
     Error as RobotError, FieldPath, FlexibleJointPlant, IntegrationMethod, IntegratorSettings,
-    JOINT_PARAMETERS, JointKind, JointParameter, PlantState, Robot, RobotDescription, Workspace,
-    gravity_vector,
+    JOINT_PARAMETERS, JointKind, JointParameter, PlantState, Robot, RobotDescription,
 };
 use fmi_export::{
     BooleanRef, Built, DefaultExperiment, IntegerRef, Interface, Model, ModelError, RealRef,
@@ -212,10 +212,27 @@ struct Layout {
     v_hold: RealVector,
 }
 
+/// The holding voltage of `robot` at `q0` with φ = 0 ([`FlexibleJointPlant::holding_voltage`],
+/// docs/MODEL.md §1.3); `None` for a description the plant cannot be built from (refused at
+/// initialization, naming the field).
+fn holding_voltage(robot: &RobotDescription, q0: &[f64]) -> Option<Vec<f64>> {
+    let robot = Robot::new(robot.clone()).ok()?;
+    let mut plant = FlexibleJointPlant::new(robot, IntegratorSettings::default()).ok()?;
+    Some(plant.holding_voltage(q0).ok()?.as_slice().to_vec())
+}
+
 /// Declares every variable (the one table both the model description and the model use).
+///
+/// The inputs `v[i]` start at the holding voltage of the default initial state (q0 = 0 in static
+/// equilibrium, `start_at_equilibrium = true`), so that the plant alone started there stays at
+/// rest without any input; for another q0, set `v` to the calculated parameter `v_hold[i]`
+/// (docs/MODEL.md §7.1).
 fn declare(robot: &RobotDescription) -> (Layout, Variables) {
     let mut v = Variables::new();
     let kinds: Vec<JointKind> = robot.joints.iter().map(|j| j.kind).collect();
+    let default_q0 = vec![0.0; robot.joint_count()];
+    let default_hold =
+        holding_voltage(robot, &default_q0).unwrap_or_else(|| vec![0.0; default_q0.len()]);
     let vector = |v: &mut Variables, spec: &JointVector, role: Role| {
         v.per_joint(
             spec.name,
@@ -225,9 +242,17 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
             spec.description,
         )
     };
-    let inputs = INPUTS
-        .each_ref()
-        .map(|spec| vector(&mut v, spec, Role::Input(0.0)));
+    let [voltage, disturbance] = &INPUTS;
+    let inputs = [
+        v.per_joint(
+            voltage.name,
+            &kinds,
+            |kind| Some(voltage.unit.of(kind)),
+            |i| Role::Input(default_hold[i]),
+            voltage.description,
+        ),
+        vector(&mut v, disturbance, Role::Input(0.0)),
+    ];
     let outputs = OUTPUTS
         .each_ref()
         .map(|spec| vector(&mut v, spec, Role::Output));
@@ -259,9 +284,21 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
         "Gravitational acceleration, component {i} (1 = x, 2 = y, 3 = z) in the base frame 0 \
          [eq. 1]",
     );
-    let initial_state = INITIAL_STATE
-        .each_ref()
-        .map(|spec| vector(&mut v, spec, Role::Parameter(0.0)));
+    let initial_state = INITIAL_STATE.each_ref().map(|spec| {
+        v.per_joint(
+            spec.name,
+            &kinds,
+            |kind| Some(spec.unit.of(kind)),
+            |i| {
+                Role::Parameter(if spec.name == "q0" {
+                    default_q0[i]
+                } else {
+                    0.0
+                })
+            },
+            spec.description,
+        )
+    });
     let start_at_equilibrium = v.boolean_parameter(
         "start_at_equilibrium",
         false,
@@ -343,6 +380,26 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
         v_hold,
     };
     (layout, v)
+}
+
+/// What fixes a plant FMU's interface: the robot (`resources/robot.toml`) and the FMU's name
+/// (`resources/model_identifier.txt`, see [`flexible_robot::naming`]; `Plant` without it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlantConfig {
+    /// The robot the FMU simulates.
+    pub robot: RobotDescription,
+    /// Its `modelIdentifier`.
+    pub model_identifier: String,
+}
+
+impl PlantConfig {
+    /// A plant FMU of `robot` under the default name `Plant`.
+    pub fn new(robot: RobotDescription) -> Self {
+        PlantConfig {
+            robot,
+            model_identifier: naming::DEFAULT_PLANT.into(),
+        }
+    }
 }
 
 /// The plant FMU's model.
@@ -486,16 +543,24 @@ impl Plant {
 }
 
 impl Model for Plant {
-    const MODEL_IDENTIFIER: &'static str = "Plant";
-    type Config = RobotDescription;
+    const MODEL_IDENTIFIER: &'static str = naming::DEFAULT_PLANT;
+    type Config = PlantConfig;
 
-    fn configure(resources: Option<&Path>) -> Result<RobotDescription, ModelError> {
-        Ok(RobotDescription::from_resources(resources)?)
+    fn model_identifier(config: &PlantConfig) -> &str {
+        &config.model_identifier
     }
 
-    fn interface(robot: &RobotDescription) -> Interface {
+    fn configure(resources: Option<&Path>) -> Result<PlantConfig, ModelError> {
+        Ok(PlantConfig {
+            robot: RobotDescription::from_resources(resources)?,
+            model_identifier: naming::identifier_from_resources(resources)?,
+        })
+    }
+
+    fn interface(config: &PlantConfig) -> Interface {
+        let robot = &config.robot;
         Interface {
-            model_name: "Plant".into(),
+            model_name: config.model_identifier.clone(),
             description: format!(
                 "Electrically driven flexible-joint robot `{}` ({} joints, {} states): eqs. (1)-(6) \
                  of Decentralized Direct Adaptive Fuzzy Control for Flexible-Joint Robots",
@@ -508,10 +573,10 @@ impl Model for Plant {
         }
     }
 
-    fn new(robot: &RobotDescription) -> Self {
+    fn new(config: &PlantConfig) -> Self {
         Plant {
-            layout: declare(robot).0,
-            robot: robot.clone(),
+            layout: declare(&config.robot).0,
+            robot: config.robot.clone(),
             plant: Built::none(),
         }
     }
@@ -556,17 +621,12 @@ impl Model for Plant {
         }
         plant.set_time(start_time);
         // v_hold = R Ia(0) = R r g(q0)/Km (eq. (3) at rest); 0 where Km = 0 (no voltage holds).
-        let mut workspace = Workspace::new(plant.robot());
-        let gravity = gravity_vector(plant.robot(), &mut workspace, values.vector(q0));
-        let motors = plant.robot().motors();
-        for (i, hold) in values.vector_mut(self.layout.v_hold).iter_mut().enumerate() {
-            let km = motors.torque_constant[i];
-            *hold = if km > 0.0 {
-                motors.armature_resistance[i] * motors.gear_ratio[i] * gravity[i] / km
-            } else {
-                0.0
-            };
-        }
+        let hold = plant
+            .holding_voltage(values.vector(q0))
+            .map_err(ModelError::model)?;
+        values
+            .vector_mut(self.layout.v_hold)
+            .copy_from_slice(hold.as_slice());
         self.robot = description;
         self.plant.set(plant);
         self.check_physical(start_time, values)
@@ -606,11 +666,12 @@ impl Model for Plant {
 
     fn check_restored(
         &self,
-        config: &RobotDescription,
+        config: &PlantConfig,
         values: &Values,
         initialized: bool,
     ) -> Result<(), ModelError> {
         let refuse = |why: String| Err(ModelError::invalid(why));
+        let config = &config.robot;
         let (layout, variables) = declare(config);
         if layout != self.layout
             || self.robot.joints.len() != config.joints.len()
@@ -661,9 +722,10 @@ impl Model for Plant {
         }
     }
 
-    fn documentation(robot: &RobotDescription) -> Option<String> {
+    fn documentation(config: &PlantConfig) -> Option<String> {
+        let robot = &config.robot;
         Some(format!(
-            "Plant FMU: the electrically driven flexible-joint robot `{name}` with {n} joints.\n\n\
+            "{id} FMU: the electrically driven flexible-joint robot `{name}` with {n} joints.\n\n\
              D(q) q'' + C(q,q') q' + g(q) = K (r theta_m - q)      (1)\n\
              J theta_m'' + B theta_m' + r K (r theta_m - q) = Km Ia (2)+(4)\n\
              L Ia' + R Ia + Kb theta_m' + phi = v                  (3)\n\n\
@@ -674,6 +736,7 @@ impl Model for Plant {
              are expressed in frame i. Rotor inertia does not enter D(q).\n\
              Integrator: see max_internal_step and integration_method.\n\
              The robot description this FMU was built from is resources/robot.toml.",
+            id = config.model_identifier,
             name = robot.name,
             n = robot.joint_count()
         ))
@@ -706,7 +769,7 @@ mod tests {
         ] {
             assert!(names.contains(&name), "{name} missing");
         }
-        let plant = Plant::new(&robot);
+        let plant = Plant::new(&PlantConfig::new(robot.clone()));
         let values = variables.start_values();
         assert_eq!(
             plant.robot_from(&values),
@@ -734,7 +797,7 @@ mod tests {
         let (layout, variables) = declare(&robot);
         let mut values = variables.start_values();
         values.vector_mut(layout.initial_state[0])[1] = 0.7;
-        let mut plant = Plant::new(&robot);
+        let mut plant = Plant::new(&PlantConfig::new(robot.clone()));
         plant.initialize(&mut values, 0.0).unwrap();
         let hold = values.vector(layout.v_hold).to_vec();
         let (m3, m4) = (robot.joints[2].link.mass, robot.joints[3].link.mass);
@@ -777,7 +840,7 @@ mod tests {
     /// A SCARA plant instance, with `setup` applied before initialization.
     fn plant(setup: impl FnOnce(&mut Instance<Plant>, &Layout)) -> (Instance<Plant>, Messages) {
         let robot = RobotDescription::scara();
-        let guid = fmi_export::model_description::<Plant>(&robot)
+        let guid = fmi_export::model_description::<Plant>(&PlantConfig::new(robot.clone()))
             .guid()
             .unwrap();
         let log = Messages::default();
@@ -846,12 +909,13 @@ mod tests {
     fn an_absurd_motor_constant_fails_the_step_instead_of_hanging_it() {
         // Found by the fuzzer: with Kb[4] = DBL_MAX the exponential integrator's balancing of
         // an infinite matrix never ended.
-        let kb = fmi_export::model_description::<Plant>(&RobotDescription::scara())
-            .variables
-            .iter()
-            .find(|v| v.name == "Kb[4]")
-            .unwrap()
-            .value_reference;
+        let kb =
+            fmi_export::model_description::<Plant>(&PlantConfig::new(RobotDescription::scara()))
+                .variables
+                .iter()
+                .find(|v| v.name == "Kb[4]")
+                .unwrap()
+                .value_reference;
         let (mut i, log) = plant(|i, _| {
             assert_eq!(i.set_real(&[kb], &[f64::MAX]), Status::Ok);
         });
@@ -910,7 +974,8 @@ mod tests {
     #[test]
     fn the_parameters_are_declared_from_the_table() {
         for robot in [RobotDescription::scara(), RobotDescription::puma560()] {
-            let description = fmi_export::model_description::<Plant>(&robot);
+            let description =
+                fmi_export::model_description::<Plant>(&PlantConfig::new(robot.clone()));
             let by_name: std::collections::HashMap<_, _> = description
                 .variables
                 .iter()
@@ -994,7 +1059,7 @@ mod tests {
             .position(|p| p.symbol == "I_xy")
             .unwrap();
         values.set_real(layout.joint_parameters[products][1], 10.0);
-        let error = Plant::new(&robot)
+        let error = Plant::new(&PlantConfig::new(robot.clone()))
             .initialize(&mut values, 0.0)
             .err()
             .unwrap()

@@ -326,7 +326,7 @@ pub unsafe fn instantiate<M: Model>(
     });
     match result {
         Ok(Some((instance, slots))) => {
-            let model = c_string(M::MODEL_IDENTIFIER);
+            let model = c_string(instance.model_identifier());
             let mut handle = Box::new(Handle {
                 header: Header {
                     tag: tag::<M>(),

@@ -52,7 +52,7 @@ pub fn write_description<M: Model>(resources: &Path, out: &Path) -> Result<(), S
     let xml = md3::to_xml(&description, &arrays).map_err(|e| {
         format!(
             "the FMI 3.0 model description of {} does not check out: {e}",
-            M::MODEL_IDENTIFIER
+            M::model_identifier(&config)
         )
     })?;
     crate::describe::write_files::<M>(&config, &xml, out)

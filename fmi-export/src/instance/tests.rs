@@ -359,7 +359,7 @@ fn crafted(i: &mut Instance<Integrator>, alter: impl FnOnce(&mut Snapshot<Integr
     assert_eq!(i.get_fmu_state(&mut saved), Status::Ok);
     let mut snapshot = *saved.unwrap();
     alter(&mut snapshot);
-    snapshot::serialize(&snapshot, &guid()).unwrap()
+    snapshot::serialize(&snapshot, "Integrator", &guid()).unwrap()
 }
 
 #[test]
