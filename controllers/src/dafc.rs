@@ -320,7 +320,7 @@ impl DafcJointParams {
 /// k1 = 0.4, σ = 0.3, v_max = 42 V, Q = I, α = (200, 600, 500, 400), ŷ(0) = 0.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DafcParams {
-    /// k_p of (23)–(28); positive.
+    /// kp of (23)–(28); positive.
     pub kp: f64,
     /// k_d of (23)–(28); positive.
     pub kd: f64,

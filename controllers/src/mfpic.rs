@@ -4,14 +4,14 @@
 //! **This is the project's interpretation, not the paper's text.** The paper cites Tang, Chen and
 //! Lu (2001) and states only: two inputs (tracking error and its derivative), three membership
 //! functions per input, six rules, a PI structure with an automatic output gain, feedback of joint
-//! position and velocity, motor position and torque, and Table 4 (k_i, k_p). docs/MODEL.md §4 fills in the
+//! position and velocity, motor position and torque, and Table 4 (ki, kp). docs/MODEL.md §4 fills in the
 //! rest as follows, and this module implements exactly that, one independent controller per joint:
 //!
 //! ```text
 //! e = q_ref − q,  e' = dq_ref − dq,  E = e / s_e,  R = e' / s_r
 //! F_E = bank(E),  F_R = bank(R)                                  two three-rule banks (6 rules)
 //! G_k = G0 (β + (1 − β) min(|E_k|, 1))                           automatic gain
-//! u_{k+1} = u_k + h G_k (k_p s_r F_R + k_i s_e F_E),  u_0 = τ_d0 (default 0)
+//! u_{k+1} = u_k + h G_k (kp s_r F_R + ki s_e F_E),  u_0 = τ_d0 (default 0)
 //! τ_d = u                                                        desired joint torque
 //! τ_m* = r (τ_d + k_τ (τ_d − τ_s))                               inner torque loop
 //! v = sat_umax( R τ_m* / Km + Kb θm' )
@@ -28,7 +28,7 @@
 //!
 //! The three sum to 1 everywhere, so F = clamp(x, −1, 1): the bank is linear on [−1, 1] and
 //! saturates outside. With s_e = s_r = 1 (the default) the banks therefore saturate at
-//! |e| = 1 rad (m) and |e'| = 1 rad/s (m/s), and |du/dt| ≤ G0 (k_p s_r + k_i s_e).
+//! |e| = 1 rad (m) and |e'| = 1 rad/s (m/s), and |du/dt| ≤ G0 (kp s_r + ki s_e).
 //!
 //! Sampling (docs/MODEL.md §4, like the DAFC): at communication point t_k the outputs come from the state
 //! u_k and the inputs set at t_k (τ_d,k = u_k; v_k from τ_d,k, τ_s,k and θm'_k, so v has direct
@@ -83,10 +83,10 @@ pub fn automatic_gain(g0: f64, beta: f64, scaled_error: f64) -> f64 {
 /// every constant.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MfpicJointParams {
-    /// Integral gain k_i (Table 4); non-negative.
-    pub k_i: f64,
-    /// Proportional gain k_p (Table 4); non-negative.
-    pub k_p: f64,
+    /// Integral gain ki (Table 4); non-negative.
+    pub ki: f64,
+    /// Proportional gain kp (Table 4); non-negative.
+    pub kp: f64,
     /// Error scaling s_e, E = e / s_e; positive. Default 1.
     pub s_e: f64,
     /// Error-rate scaling s_r, R = e' / s_r; positive. Default 1.
@@ -105,18 +105,18 @@ pub struct MfpicJointParams {
     pub km: f64,
     /// Back-emf constant Kb in V s/rad (docs/MODEL.md §1); non-negative. Default 0.26.
     pub kb: f64,
-    /// Voltage limit u_max in V (Table 3); positive. Default 42.
-    pub u_max: f64,
+    /// Voltage limit v_max in V (Table 3); positive. Default 42.
+    pub v_max: f64,
     /// Initial torque command u_0 = τ_d(0) in N m (N); finite. docs/MODEL.md §4: 0.
     pub tau_d0: f64,
 }
 
 impl MfpicJointParams {
-    /// A joint with Table 4 gains `k_i`, `k_p` and docs/MODEL.md §1/§4 defaults for everything else.
-    pub const fn new(k_i: f64, k_p: f64) -> Self {
+    /// A joint with Table 4 gains `ki`, `kp` and docs/MODEL.md §1/§4 defaults for everything else.
+    pub const fn new(ki: f64, kp: f64) -> Self {
         Self {
-            k_i,
-            k_p,
+            ki,
+            kp,
             s_e: 1.0,
             s_r: 1.0,
             g0: 1.0,
@@ -126,23 +126,23 @@ impl MfpicJointParams {
             resistance: 1.6,
             km: 0.26,
             kb: 0.26,
-            u_max: 42.0,
+            v_max: 42.0,
             tau_d0: 0.0,
         }
     }
 
     /// The bound on |dτ_d/dt|: each bank is at most 1 in magnitude and G ≤ G0, so
-    /// |u'| ≤ G0 (k_p s_r + k_i s_e), whatever the error (FMI `tau_d_rate_max[i]`).
+    /// |u'| ≤ G0 (kp s_r + ki s_e), whatever the error (FMI `tau_d_rate_max[i]`).
     pub fn torque_rate_bound(&self) -> f64 {
-        self.g0 * (self.k_p * self.s_r + self.k_i * self.s_e)
+        self.g0 * (self.kp * self.s_r + self.ki * self.s_e)
     }
 
     fn validate(&self, joint: usize) -> Result<(), Error> {
         const POSITIVE: &str = "positive and finite";
         const NON_NEGATIVE: &str = "non-negative and finite";
         let checks: [(&'static str, f64, &'static str, bool); 13] = [
-            ("k_i", self.k_i, NON_NEGATIVE, self.k_i >= 0.0),
-            ("k_p", self.k_p, NON_NEGATIVE, self.k_p >= 0.0),
+            ("ki", self.ki, NON_NEGATIVE, self.ki >= 0.0),
+            ("kp", self.kp, NON_NEGATIVE, self.kp >= 0.0),
             ("s_e", self.s_e, POSITIVE, self.s_e > 0.0),
             ("s_r", self.s_r, POSITIVE, self.s_r > 0.0),
             ("G0", self.g0, POSITIVE, self.g0 > 0.0),
@@ -157,7 +157,7 @@ impl MfpicJointParams {
             ("R", self.resistance, POSITIVE, self.resistance > 0.0),
             ("Km", self.km, POSITIVE, self.km > 0.0),
             ("Kb", self.kb, NON_NEGATIVE, self.kb >= 0.0),
-            ("u_max", self.u_max, POSITIVE, self.u_max > 0.0),
+            ("v_max", self.v_max, POSITIVE, self.v_max > 0.0),
             ("tau_d0", self.tau_d0, "finite", true),
         ];
         for (parameter, value, requirement, ok) in checks {
@@ -177,8 +177,8 @@ impl MfpicJointParams {
 /// Parameters of an [`Mfpic`]: one [`MfpicJointParams`] per joint (n = `joints.len()`).
 ///
 /// [`Default`] is the paper's Simulation 2 on the 4-joint SCARA: Table 4
-/// k_i = (1.5, 1.5, 0.02, 0.04), k_p = (0.5, 0.25, 0.4, 0.05), and docs/MODEL.md §1/§4 defaults
-/// (r 0.01, R 1.6 Ω, Km 0.26 N m/A, Kb 0.26 V s/rad, u_max 42 V, G0 1, β 0.5, s_e = s_r = 1,
+/// ki = (1.5, 1.5, 0.02, 0.04), kp = (0.5, 0.25, 0.4, 0.05), and docs/MODEL.md §1/§4 defaults
+/// (r 0.01, R 1.6 Ω, Km 0.26 N m/A, Kb 0.26 V s/rad, v_max 42 V, G0 1, β 0.5, s_e = s_r = 1,
 /// k_τ 1, τ_d0 0) for every joint.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MfpicParams {
@@ -186,12 +186,12 @@ pub struct MfpicParams {
     pub joints: Vec<MfpicJointParams>,
 }
 
-/// (k_i, k_p) for every joint when the robot does not have four joints: Table 4 gives gains
+/// (ki, kp) for every joint when the robot does not have four joints: Table 4 gives gains
 /// only for the paper's 4-joint SCARA; any other robot gets Table 4's joint-1 gains on every
 /// joint (a placeholder to tune, not a recommendation).
 pub const FALLBACK_GAINS: (f64, f64) = (1.5, 0.5);
 
-/// The default (k_i, k_p) of `n` joints: Table 4 for n = 4, [`FALLBACK_GAINS`] otherwise.
+/// The default (ki, kp) of `n` joints: Table 4 for n = 4, [`FALLBACK_GAINS`] otherwise.
 pub fn default_gains(n: usize) -> Vec<(f64, f64)> {
     if n == MfpicParams::SCARA_K_I.len() {
         MfpicParams::SCARA_K_I
@@ -205,24 +205,24 @@ pub fn default_gains(n: usize) -> Vec<(f64, f64)> {
 }
 
 impl MfpicParams {
-    /// The defaults for a robot of `n` joints: (k_i, k_p) from [`default_gains`], every other
+    /// The defaults for a robot of `n` joints: (ki, kp) from [`default_gains`], every other
     /// constant that of [`MfpicJointParams::new`]. The one home of the MFPIC's defaults.
     pub fn defaults(n: usize) -> Self {
-        let (k_i, k_p): (Vec<f64>, Vec<f64>) = default_gains(n).into_iter().unzip();
-        Self::with_gains(&k_i, &k_p)
+        let (ki, kp): (Vec<f64>, Vec<f64>) = default_gains(n).into_iter().unzip();
+        Self::with_gains(&ki, &kp)
     }
 
-    /// Table 4's integral gains k_i for the SCARA's joints 1–4.
+    /// Table 4's integral gains ki for the SCARA's joints 1–4.
     pub const SCARA_K_I: [f64; 4] = [1.5, 1.5, 0.02, 0.04];
-    /// Table 4's proportional gains k_p for the SCARA's joints 1–4.
+    /// Table 4's proportional gains kp for the SCARA's joints 1–4.
     pub const SCARA_K_P: [f64; 4] = [0.5, 0.25, 0.4, 0.05];
 
-    /// One joint per (k_i, k_p) pair, every other constant at its default.
-    pub fn with_gains(k_i: &[f64], k_p: &[f64]) -> Self {
+    /// One joint per (ki, kp) pair, every other constant at its default.
+    pub fn with_gains(ki: &[f64], kp: &[f64]) -> Self {
         Self {
-            joints: k_i
+            joints: ki
                 .iter()
-                .zip(k_p)
+                .zip(kp)
                 .map(|(&ki, &kp)| MfpicJointParams::new(ki, kp))
                 .collect(),
         }
@@ -405,23 +405,23 @@ impl Mfpic {
         let tau_m_command = jp.r * (tau_d + jp.k_tau * (tau_d - u.tau_s));
         let v = jp.resistance * tau_m_command / jp.km + jp.kb * u.dtheta_m;
         Ok(MfpicOutput {
-            v: v.clamp(-jp.u_max, jp.u_max),
+            v: v.clamp(-jp.v_max, jp.v_max),
             tau_d,
             tau_m_command,
             e: u.q_ref - u.q,
         })
     }
 
-    /// du/dt of the incremental fuzzy PI, G (k_p s_r F_R + k_i s_e F_E), for one joint's inputs.
+    /// du/dt of the incremental fuzzy PI, G (kp s_r F_R + ki s_e F_E), for one joint's inputs.
     fn torque_rate(jp: &MfpicJointParams, u: &MfpicInputs) -> f64 {
         let big_e = (u.q_ref - u.q) / jp.s_e; // E = e / s_e
         let big_r = (u.dq_ref - u.dq) / jp.s_r; // R = e' / s_r
         let gain = automatic_gain(jp.g0, jp.beta, big_e);
-        gain * (jp.k_p * jp.s_r * rule_bank(big_r) + jp.k_i * jp.s_e * rule_bank(big_e))
+        gain * (jp.kp * jp.s_r * rule_bank(big_r) + jp.ki * jp.s_e * rule_bank(big_e))
     }
 
     /// Advances every joint from t_k to t_k + h (docs/MODEL.md §4):
-    /// u_{k+1} = u_k + h G_k (k_p s_r F_R + k_i s_e F_E) with E_k, R_k from the inputs as last set.
+    /// u_{k+1} = u_k + h G_k (kp s_r F_R + ki s_e F_E) with E_k, R_k from the inputs as last set.
     /// Fails, changing nothing, if h is not positive and finite.
     pub fn advance(&mut self, h: f64) -> Result<(), Error> {
         if !(h.is_finite() && h > 0.0) {

@@ -24,7 +24,7 @@
 //! L = 0.001
 //! Kb = 0.26
 //! Km = 0.26
-//! u_max = 42.0
+//! v_max = 42.0
 //! ```
 //!
 //! Every number of a `[[joints]]` entry is one row of [`JOINT_PARAMETERS`]: its TOML key, its
@@ -162,9 +162,9 @@ pub struct MotorDescription {
     pub back_emf_constant: f64,
     /// Km (N m/A): torque constant.
     pub torque_constant: f64,
-    /// u_max (V): voltage limit (Assumption 3). Informational: the controllers saturate, the
+    /// v_max (V): voltage limit (Assumption 3). Informational: the controllers saturate, the
     /// plant applies whatever voltage it is given.
-    pub u_max: f64,
+    pub v_max: f64,
 }
 
 // ------------------------------------------------------------------------------------------
@@ -269,6 +269,10 @@ pub struct JointParameter {
     pub unit: Unit,
     /// What its value must satisfy.
     pub rule: Rule,
+    /// The largest magnitude accepted, |value| <= max (in the unit of [`JointParameter::unit`]):
+    /// far beyond any robot, physically motivated (docs/MODEL.md §7.1); `None` for the DH angles,
+    /// whose every finite value is a rotation.
+    pub max: Option<f64>,
     /// Plain physical meaning, `{i}` standing for the joint number.
     pub meaning: &'static str,
     /// Where it enters the model: the paper's equation (`eq. 2`), or empty.
@@ -293,15 +297,42 @@ impl JointParameter {
     pub fn meaning(&self, joint: usize) -> String {
         self.meaning.replace("{i}", &joint.to_string())
     }
+
+    /// The declared (min, max) of the parameter, both or neither (as FMI tools expect): the
+    /// rule's minimum (else -max) and the magnitude bound (else the largest double).
+    pub fn bounds(&self) -> Option<(f64, f64)> {
+        match (self.rule.min(), self.max) {
+            (None, None) => None,
+            (min, max) => Some((
+                min.unwrap_or(-max.unwrap_or(f64::MAX)),
+                max.unwrap_or(f64::MAX),
+            )),
+        }
+    }
+
+    /// Checks `value` against the rule and the magnitude bound; the error names joint `joint`'s
+    /// field.
+    pub fn check(&self, joint: usize, value: f64) -> Result<(), Error> {
+        self.rule.check(|| self.field(joint), value)?;
+        match self.max {
+            Some(max) if value.abs() > max => Err(Error::Field {
+                field: self.field(joint),
+                problem: Problem::TooLarge { value, max },
+            }),
+            _ => Ok(()),
+        }
+    }
 }
 
 macro_rules! parameter {
     (@element) => { None };
     (@element $element:literal) => { Some($element) };
+    (@max) => { None };
+    (@max $max:literal) => { Some($max) };
     (
         [$($table:literal),*] $key:literal $([$element:literal])?,
-        $symbol:literal, $unit:expr, $rule:ident, $meaning:literal, $equation:literal,
-        |$j:ident| $place:expr
+        $symbol:literal, $unit:expr, $rule:ident $(<= $max:literal)?, $meaning:literal,
+        $equation:literal, |$j:ident| $place:expr
     ) => {
         JointParameter {
             key: TomlKey {
@@ -312,6 +343,7 @@ macro_rules! parameter {
             symbol: $symbol,
             unit: $unit,
             rule: Rule::$rule,
+            max: parameter!(@max $($max)?),
             meaning: $meaning,
             equation: $equation,
             get: |$j| $place,
@@ -328,7 +360,7 @@ const INERTIA: Unit = Unit::Same("kg.m2");
 ///
 /// The rules are what the model needs to run and to mean something physically: J and L divide
 /// in eqs. (2) and (3); K > 0 and r > 0 make the joint a spring behind a gear (the equilibrium
-/// start divides by both); R > 0 and u_max > 0 are physical resistances and limits; B ≥ 0 and
+/// start divides by both); R > 0 and v_max > 0 are physical resistances and limits; B ≥ 0 and
 /// mass ≥ 0 are physical; Kb, Km ≥ 0 so that Kb = Km = 0 can switch the electro-mechanical
 /// coupling off (the energy tests do; the equilibrium start refuses Km = 0 by name). The
 /// diagonal of an inertia tensor is ≥ 0; the tensor as a whole is checked by
@@ -337,58 +369,58 @@ pub static JOINT_PARAMETERS: &[JointParameter] = &[
     parameter!([] "theta", "dh_theta", ANGLE, Finite,
         "DH angle theta of joint {i}: offset added to q (revolute joint) or constant (prismatic joint)",
         "", |j| j.theta),
-    parameter!([] "d", "dh_d", LENGTH, Finite,
+    parameter!([] "d", "dh_d", LENGTH, Finite <= 1e3,
         "DH offset d of joint {i}: constant (revolute joint) or offset added to q (prismatic joint)",
         "", |j| j.d),
-    parameter!([] "a", "dh_a", LENGTH, Finite, "DH link length a of link {i}", "", |j| j.a),
+    parameter!([] "a", "dh_a", LENGTH, Finite <= 1e3, "DH link length a of link {i}", "", |j| j.a),
     parameter!([] "alpha", "dh_alpha", ANGLE, Finite, "DH link twist alpha of link {i}", "",
         |j| j.alpha),
-    parameter!(["link"] "mass", "m", Unit::Same("kg"), NonNegative, "Mass of link {i}", "eq. 1",
+    parameter!(["link"] "mass", "m", Unit::Same("kg"), NonNegative <= 1e6, "Mass of link {i}", "eq. 1",
         |j| j.link.mass),
-    parameter!(["link"] "com"[0], "com", LENGTH, Finite,
+    parameter!(["link"] "com"[0], "com", LENGTH, Finite <= 1e3,
         "Centre of mass of link {i}, x in frame {i}", "eq. 1", |j| j.link.com[0]),
-    parameter!(["link"] "com"[1], "com", LENGTH, Finite,
+    parameter!(["link"] "com"[1], "com", LENGTH, Finite <= 1e3,
         "Centre of mass of link {i}, y in frame {i}", "eq. 1", |j| j.link.com[1]),
-    parameter!(["link"] "com"[2], "com", LENGTH, Finite,
+    parameter!(["link"] "com"[2], "com", LENGTH, Finite <= 1e3,
         "Centre of mass of link {i}, z in frame {i}", "eq. 1", |j| j.link.com[2]),
-    parameter!(["link", "inertia"] "xx", "I_xx", INERTIA, NonNegative,
+    parameter!(["link", "inertia"] "xx", "I_xx", INERTIA, NonNegative <= 1e9,
         "Inertia tensor of link {i} about its centre of mass, entry xx (axes of frame {i})",
         "eq. 1", |j| j.link.inertia.xx),
-    parameter!(["link", "inertia"] "yy", "I_yy", INERTIA, NonNegative,
+    parameter!(["link", "inertia"] "yy", "I_yy", INERTIA, NonNegative <= 1e9,
         "Inertia tensor of link {i} about its centre of mass, entry yy (axes of frame {i})",
         "eq. 1", |j| j.link.inertia.yy),
-    parameter!(["link", "inertia"] "zz", "I_zz", INERTIA, NonNegative,
+    parameter!(["link", "inertia"] "zz", "I_zz", INERTIA, NonNegative <= 1e9,
         "Inertia tensor of link {i} about its centre of mass, entry zz (axes of frame {i})",
         "eq. 1", |j| j.link.inertia.zz),
-    parameter!(["link", "inertia"] "xy", "I_xy", INERTIA, Finite,
+    parameter!(["link", "inertia"] "xy", "I_xy", INERTIA, Finite <= 1e9,
         "Inertia tensor of link {i} about its centre of mass, entry xy (axes of frame {i})",
         "eq. 1", |j| j.link.inertia.xy),
-    parameter!(["link", "inertia"] "xz", "I_xz", INERTIA, Finite,
+    parameter!(["link", "inertia"] "xz", "I_xz", INERTIA, Finite <= 1e9,
         "Inertia tensor of link {i} about its centre of mass, entry xz (axes of frame {i})",
         "eq. 1", |j| j.link.inertia.xz),
-    parameter!(["link", "inertia"] "yz", "I_yz", INERTIA, Finite,
+    parameter!(["link", "inertia"] "yz", "I_yz", INERTIA, Finite <= 1e9,
         "Inertia tensor of link {i} about its centre of mass, entry yz (axes of frame {i})",
         "eq. 1", |j| j.link.inertia.yz),
-    parameter!(["motor"] "J", "J", INERTIA, Positive, "Rotor inertia J of motor {i}", "eq. 2",
+    parameter!(["motor"] "J", "J", INERTIA, Positive <= 1e3, "Rotor inertia J of motor {i}", "eq. 2",
         |j| j.motor.rotor_inertia),
-    parameter!(["motor"] "B", "B", Unit::Same("N.m.s/rad"), NonNegative,
+    parameter!(["motor"] "B", "B", Unit::Same("N.m.s/rad"), NonNegative <= 1e6,
         "Rotor viscous damping B of motor {i}", "eq. 2", |j| j.motor.rotor_damping),
-    parameter!(["motor"] "r", "r", Unit::ByKind("1", "m/rad"), Positive,
+    parameter!(["motor"] "r", "r", Unit::ByKind("1", "m/rad"), Positive <= 1e3,
         "Gear reduction r of joint {i} (link side = r times rotor side)", "eqs. 1-2",
         |j| j.motor.gear_ratio),
-    parameter!(["motor"] "K", "K", Unit::ByKind("N.m/rad", "N/m"), Positive,
+    parameter!(["motor"] "K", "K", Unit::ByKind("N.m/rad", "N/m"), Positive <= 1e12,
         "Joint stiffness K of joint {i}", "eqs. 1-2", |j| j.motor.joint_stiffness),
-    parameter!(["motor"] "R", "R", Unit::Same("Ohm"), Positive,
+    parameter!(["motor"] "R", "R", Unit::Same("Ohm"), Positive <= 1e6,
         "Armature resistance R of motor {i}", "eq. 3", |j| j.motor.armature_resistance),
-    parameter!(["motor"] "L", "L", Unit::Same("H"), Positive,
+    parameter!(["motor"] "L", "L", Unit::Same("H"), Positive <= 1e3,
         "Armature inductance L of motor {i}", "eq. 3", |j| j.motor.armature_inductance),
-    parameter!(["motor"] "Kb", "Kb", Unit::Same("V.s/rad"), NonNegative,
+    parameter!(["motor"] "Kb", "Kb", Unit::Same("V.s/rad"), NonNegative <= 1e3,
         "Back-emf constant Kb of motor {i}", "eq. 3", |j| j.motor.back_emf_constant),
-    parameter!(["motor"] "Km", "Km", Unit::Same("N.m/A"), NonNegative,
+    parameter!(["motor"] "Km", "Km", Unit::Same("N.m/A"), NonNegative <= 1e3,
         "Torque constant Km of motor {i}", "eq. 4", |j| j.motor.torque_constant),
-    parameter!(["motor"] "u_max", "u_max", Unit::Same("V"), Positive,
+    parameter!(["motor"] "v_max", "v_max", Unit::Same("V"), Positive <= 1e6,
         "Voltage limit of motor {i}; informational, the plant applies the voltage it is given",
-        "Assumption 3", |j| j.motor.u_max),
+        "Assumption 3", |j| j.motor.v_max),
 ];
 
 /// The key of a joint's kind (the one per-joint field that is not a number).
@@ -483,6 +515,20 @@ pub enum Problem {
     Negative {
         /// The value.
         value: f64,
+    },
+    /// An older name of a key given beside the key itself ([`ALIASES`]).
+    #[error("is an older name of {key}, which is given too: give one")]
+    AliasConflict {
+        /// The key it stands for.
+        key: String,
+    },
+    /// Beyond the parameter's magnitude bound ([`JointParameter::max`]).
+    #[error("must not exceed {max:e} in magnitude (got {value:e})")]
+    TooLarge {
+        /// The value.
+        value: f64,
+        /// The bound.
+        max: f64,
     },
     /// An inertia tensor about the centre of mass that is not positive semi-definite.
     #[error(
@@ -654,9 +700,7 @@ impl RobotDescription {
         }
         for (i, joint) in self.joints.iter().enumerate() {
             for parameter in JOINT_PARAMETERS {
-                parameter
-                    .rule
-                    .check(|| parameter.field(i + 1), (parameter.get)(joint))?;
+                parameter.check(i + 1, (parameter.get)(joint))?;
             }
             check_inertia(&joint.link.inertia, i + 1)?;
         }
@@ -760,7 +804,45 @@ fn is_subtable(tables: &[&str], key: &str) -> bool {
         .any(|p| p.key.tables.len() >= path.len() && p.key.tables[..path.len()] == path[..])
 }
 
+/// Keys of a joint's entry read as another: (tables, older key, key). The voltage limit was
+/// `motor.u_max` before it became `v_max` in every FMU (docs/MODEL.md §7); files that say
+/// `u_max` still read, and the writer writes `v_max`.
+pub const ALIASES: &[(&[&str], &str, &str)] = &[(&["motor"], "u_max", "v_max")];
+
+/// The joint's entry with every [`ALIASES`] key renamed to its key.
+fn resolve_aliases(value: &toml::Value, joint: usize) -> Result<toml::Value, Error> {
+    let mut value = value.clone();
+    for (tables, old, new) in ALIASES {
+        let mut table = value.as_table_mut();
+        for name in *tables {
+            table = table
+                .and_then(|t| t.get_mut(*name))
+                .and_then(|v| v.as_table_mut());
+        }
+        let Some(table) = table else { continue };
+        if let Some(found) = table.remove(*old) {
+            let mut path = tables.to_vec();
+            if table.contains_key(*new) {
+                path.push(old);
+                return Err(field_error(
+                    FieldPath::joint(joint, &path.join(".")),
+                    Problem::AliasConflict {
+                        key: {
+                            path.pop();
+                            path.push(new);
+                            path.join(".")
+                        },
+                    },
+                ));
+            }
+            table.insert((*new).to_owned(), found);
+        }
+    }
+    Ok(value)
+}
+
 fn read_joint(value: &toml::Value, joint: usize) -> Result<JointDescription, Error> {
+    let value = &resolve_aliases(value, joint)?;
     let root = as_table(value, FieldPath::joint(joint, ""))?;
     check_joint_tables(root, joint, &mut Vec::new())?;
     let kind = match &root[KIND_KEY] {
@@ -1059,7 +1141,7 @@ mod tests {
             ("L", "L = 0.001", "L = 0.0"),
             ("J", "J = 0.0002", "J = -0.0002"),
             ("r", "r = 0.01", "r = 0.0"),
-            ("u_max", "u_max = 42.0", "u_max = 0.0"),
+            ("v_max", "v_max = 42.0", "v_max = 0.0"),
         ] {
             let m = message(scara_with(|t| replace_nth(t, from, to, 2)));
             assert!(
@@ -1351,6 +1433,67 @@ mod tests {
             yz: 0.0,
         };
         d.validate().unwrap();
+    }
+
+    #[test]
+    fn the_voltage_limit_reads_under_its_older_name_and_is_written_under_its_own() {
+        let old = SCARA_TOML.replace("v_max = 42.0", "u_max = 42.0");
+        assert_ne!(old, SCARA_TOML);
+        assert_eq!(
+            RobotDescription::from_toml_str(&old).unwrap(),
+            RobotDescription::scara()
+        );
+        let written = RobotDescription::scara().to_toml_string().unwrap();
+        assert!(written.contains("v_max = 42.0") && !written.contains("u_max"));
+        let both = SCARA_TOML.replacen("v_max = 42.0", "v_max = 42.0\nu_max = 42.0", 1);
+        assert_eq!(
+            message(RobotDescription::from_toml_str(&both)),
+            "joint 1 motor.u_max is an older name of motor.v_max, which is given too: give one"
+        );
+    }
+
+    #[test]
+    fn each_magnitude_bound_is_enforced_at_its_value_naming_the_field() {
+        for parameter in JOINT_PARAMETERS {
+            let Some(max) = parameter.max else {
+                assert!(parameter.symbol.starts_with("dh_") && parameter.unit == ANGLE);
+                continue;
+            };
+            for (value, ok) in [(max, true), (max.next_up(), false), (f64::MAX, false)] {
+                let mut d = RobotDescription::scara();
+                if parameter.key.tables == ["link", "inertia"] {
+                    // Inside a tensor with the largest diagonal, so that the diagonal entries
+                    // at their bound stay a rigid body's.
+                    d.joints[1].link.inertia = InertiaDescription {
+                        xx: max,
+                        yy: max,
+                        zz: max,
+                        ..Default::default()
+                    };
+                }
+                (parameter.set)(&mut d.joints[1], value);
+                let result = d.validate();
+                let too_large = matches!(
+                    &result,
+                    Err(Error::Field {
+                        problem: Problem::TooLarge { .. },
+                        ..
+                    })
+                );
+                // At the bound an off-diagonal inertia entry leaves a tensor no rigid body has,
+                // refused by the tensor's own check, not by the bound.
+                assert_eq!(too_large, !ok, "{} = {value}: {result:?}", parameter.symbol);
+                if !ok {
+                    let error = result.unwrap_err();
+                    assert_eq!(error.field(), Some(&parameter.field(2)), "{error}");
+                    assert!(error.to_string().contains("must not exceed 1e"), "{error}");
+                }
+            }
+            assert_eq!(
+                parameter.bounds(),
+                Some((parameter.rule.min().unwrap_or(-max), max))
+            );
+        }
     }
 
     #[test]

@@ -52,8 +52,8 @@ pub struct MotorParameters {
     pub back_emf_constant: DVector<f64>,
     /// Km: torque constant (N m/A).
     pub torque_constant: DVector<f64>,
-    /// u_max: voltage limit (V), informational.
-    pub u_max: DVector<f64>,
+    /// v_max: voltage limit (V), informational.
+    pub v_max: DVector<f64>,
 }
 
 /// A validated robot: DH chain, link inertias, motors and gravity (the constants only; all
@@ -111,7 +111,7 @@ impl Robot {
             armature_inductance: per_joint(&|m| m.armature_inductance),
             back_emf_constant: per_joint(&|m| m.back_emf_constant),
             torque_constant: per_joint(&|m| m.torque_constant),
-            u_max: per_joint(&|m| m.u_max),
+            v_max: per_joint(&|m| m.v_max),
         };
         Ok(Self {
             gravity: Vector3::from(description.gravity),
@@ -141,7 +141,7 @@ impl Robot {
         self.gravity
     }
 
-    /// The diagonal motor matrices J, B, r, K, R, L, Kb, Km (and u_max).
+    /// The diagonal motor matrices J, B, r, K, R, L, Kb, Km (and v_max).
     pub fn motors(&self) -> &MotorParameters {
         &self.motors
     }

@@ -13,7 +13,7 @@ pub(crate) fn spec_motor(k: f64) -> MotorDescription {
         armature_inductance: 0.001,
         back_emf_constant: 0.26,
         torque_constant: 0.26,
-        u_max: 42.0,
+        v_max: 42.0,
     }
 }
 

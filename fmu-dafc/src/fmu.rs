@@ -74,7 +74,7 @@ fn declare(kinds: &[JointKind]) -> (Layout, Variables) {
         "kp",
         Some("1/s2"),
         parameter(d.kp),
-        "Stiffness k_p of the ideal tracking dynamics x2' + kd x2 + kp x1 = 0; positive [eqs. 23-28]",
+        "Stiffness kp of the ideal tracking dynamics x2' + kd x2 + kp x1 = 0; positive [eqs. 23-28]",
     );
     let kd = v.real(
         "kd",

@@ -22,8 +22,8 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Layout {
     joints: usize,
-    k_i: RealVector,
-    k_p: RealVector,
+    ki: RealVector,
+    kp: RealVector,
     s_e: RealVector,
     s_r: RealVector,
     g0: RealRef,
@@ -33,7 +33,7 @@ struct Layout {
     resistance: RealVector,
     km: RealVector,
     kb: RealVector,
-    u_max: RealVector,
+    v_max: RealVector,
     tau_d0: RealVector,
     q_ref: RealVector,
     dq_ref: RealVector,
@@ -54,10 +54,10 @@ struct JointUnits {
     torque: &'static str,
     /// Its rate, the unit of dtau_d/dt.
     torque_rate: &'static str,
-    /// k_p: torque rate per unit error rate, (N.m/s) / (rad/s).
-    k_p: &'static str,
-    /// k_i: torque rate per unit error, (N.m/s) / rad.
-    k_i: &'static str,
+    /// kp: torque rate per unit error rate, (N.m/s) / (rad/s).
+    kp: &'static str,
+    /// ki: torque rate per unit error, (N.m/s) / rad.
+    ki: &'static str,
     /// r: link motion per rotor radian (`None`: rad/rad, dimensionless).
     gear: Option<&'static str>,
 }
@@ -69,8 +69,8 @@ fn units(kind: JointKind) -> JointUnits {
             velocity: "rad/s",
             torque: "N.m",
             torque_rate: "N.m/s",
-            k_p: "N.m/rad",
-            k_i: "N.m/(rad.s)",
+            kp: "N.m/rad",
+            ki: "N.m/(rad.s)",
             gear: None,
         },
         JointKind::Prismatic => JointUnits {
@@ -78,8 +78,8 @@ fn units(kind: JointKind) -> JointUnits {
             velocity: "m/s",
             torque: "N",
             torque_rate: "N/s",
-            k_p: "N/m",
-            k_i: "N/(m.s)",
+            kp: "N/m",
+            ki: "N/(m.s)",
             gear: Some("m/rad"),
         },
     }
@@ -95,7 +95,7 @@ fn defaults(robot: &RobotDescription) -> MfpicParams {
         jp.resistance = motor.armature_resistance;
         jp.km = motor.torque_constant;
         jp.kb = motor.back_emf_constant;
-        jp.u_max = motor.u_max;
+        jp.v_max = motor.v_max;
     }
     params
 }
@@ -122,17 +122,17 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
             &format!("{what} {SECTION}"),
         )
     };
-    let k_i = parameter(
-        "k_i",
-        &|u| Some(u.k_i),
-        |p| p.k_i,
-        "Integral gain of joint {i} (Table 4) in u' = G (k_p s_r F_R + k_i s_e F_E); non-negative",
+    let ki = parameter(
+        "ki",
+        &|u| Some(u.ki),
+        |p| p.ki,
+        "Integral gain of joint {i} (Table 4) in u' = G (kp s_r F_R + ki s_e F_E); non-negative",
     );
-    let k_p = parameter(
-        "k_p",
-        &|u| Some(u.k_p),
-        |p| p.k_p,
-        "Proportional gain of joint {i} (Table 4) in u' = G (k_p s_r F_R + k_i s_e F_E); \
+    let kp = parameter(
+        "kp",
+        &|u| Some(u.kp),
+        |p| p.kp,
+        "Proportional gain of joint {i} (Table 4) in u' = G (kp s_r F_R + ki s_e F_E); \
          non-negative",
     );
     let s_e = parameter(
@@ -174,11 +174,11 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
         "Back-emf constant of motor {i} in v = R tau_m* / Km + Kb dtheta_m (default: the \
          robot's motor)",
     );
-    let u_max = parameter(
-        "u_max",
+    let v_max = parameter(
+        "v_max",
         &|_| Some("V"),
-        |p| p.u_max,
-        "Voltage limit of motor {i}: v is saturated to [-u_max, u_max] (default: the robot's \
+        |p| p.v_max,
+        "Voltage limit of motor {i}: v is saturated to [-v_max, v_max] (default: the robot's \
          motor, Table 3)",
     );
     let tau_d0 = parameter(
@@ -270,25 +270,25 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
         Role::CalculatedParameter,
         &format!(
             "Bound on the rate of the torque (force) command of joint {{i}}, \
-             |dtau_d/dt| <= G0 (k_p s_r + k_i s_e) {SECTION}"
+             |dtau_d/dt| <= G0 (kp s_r + ki s_e) {SECTION}"
         ),
     );
     // v_k = f(u_k, tau_s,k, dtheta_m,k): the only inputs v sees at t_k (docs/MODEL.md §4).
     // tau_d = u_k is state and depends on no input.
     v.depends_elementwise(volts, &[tau_s, dtheta_m]);
     // At initialization u = tau_d0: v[i] from it, joint i's inputs tau_s, dtheta_m and its
-    // parameters; tau_d_rate_max = G0 (k_p s_r + k_i s_e) [docs/MODEL.md §4].
-    let joint_parameters = [k_i, k_p, s_e, s_r, r, resistance, km, kb, u_max, tau_d0];
+    // parameters; tau_d_rate_max = G0 (kp s_r + ki s_e) [docs/MODEL.md §4].
+    let joint_parameters = [ki, kp, s_e, s_r, r, resistance, km, kb, v_max, tau_d0];
     let mut own = vec![tau_s, dtheta_m];
     own.extend(joint_parameters);
     let shared: [VariableRef; 3] = [g0.into(), beta.into(), k_tau.into()];
     v.initial_depends_elementwise(volts, &own, &shared);
     v.initial_depends_elementwise(tau_d, &[tau_d0], &[]);
-    v.initial_depends_elementwise(tau_d_rate_max, &[k_p, s_r, k_i, s_e], &[g0.into()]);
+    v.initial_depends_elementwise(tau_d_rate_max, &[kp, s_r, ki, s_e], &[g0.into()]);
     let layout = Layout {
         joints: kinds.len(),
-        k_i,
-        k_p,
+        ki,
+        kp,
         s_e,
         s_r,
         g0,
@@ -298,7 +298,7 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
         resistance,
         km,
         kb,
-        u_max,
+        v_max,
         tau_d0,
         q_ref,
         dq_ref,
@@ -321,8 +321,8 @@ impl Layout {
         MfpicParams {
             joints: (0..self.joints)
                 .map(|i| MfpicJointParams {
-                    k_i: get(self.k_i, i),
-                    k_p: get(self.k_p, i),
+                    ki: get(self.ki, i),
+                    kp: get(self.kp, i),
                     s_e: get(self.s_e, i),
                     s_r: get(self.s_r, i),
                     g0: values.real(self.g0),
@@ -332,7 +332,7 @@ impl Layout {
                     resistance: get(self.resistance, i),
                     km: get(self.km, i),
                     kb: get(self.kb, i),
-                    u_max: get(self.u_max, i),
+                    v_max: get(self.v_max, i),
                     tau_d0: get(self.tau_d0, i),
                 })
                 .collect(),
@@ -510,7 +510,7 @@ by the project's docs/MODEL.md section 4. This FMU has {n} joints (robot: {name}
 WHAT IS THE PAPER'S. The paper cites Tang, Chen and Lu (2001) and states only: two inputs
 (tracking error and its derivative), three membership functions per input, six rules, a PI
 structure with an automatic output gain, feedback of joint position and velocity, motor
-position and torque, and Table 4: k_i = (1.5, 1.5, 0.02, 0.04), k_p = (0.5, 0.25, 0.4, 0.05).
+position and torque, and Table 4: ki = (1.5, 1.5, 0.02, 0.04), kp = (0.5, 0.25, 0.4, 0.05).
 
 WHAT IS THIS PROJECT'S INTERPRETATION (docs/MODEL.md section 4). The cited source is not
 available, so every missing piece is a stated choice, exposed as a parameter:
@@ -518,7 +518,7 @@ available, so every missing piece is a stated choice, exposed as a parameter:
   two banks of three rules (six in all): IF E is N/Z/P THEN F_E = -1/0/+1, and likewise
   F_R for R; triangular sets Z = triangle(-1, 0, 1), N and P the shoulders; singleton
   consequents, weighted-average defuzzification (so F = clamp(x, -1, 1))
-  u_(k+1) = u_k + h G_k (k_p s_r F_R + k_i s_e F_E),  u_0 = tau_d0 = 0
+  u_(k+1) = u_k + h G_k (kp s_r F_R + ki s_e F_E),  u_0 = tau_d0 = 0
   G_k = G0 (beta + (1 - beta) min(|E_k|, 1))                        (G0 = 1, beta = 0.5)
   tau_d = u                                                          desired joint torque
 Why: a PI on (E, R) in incremental form is the usual fuzzy-PI structure (two inputs, three
@@ -529,10 +529,10 @@ voltage loop with the two loops of torque-based designs. The inner torque loop (
 loop; the paper's feedback of motor position and torque) turns tau_d into a voltage:
   tau_m* = r (tau_d + k_tau (tau_d - tau_s)),  tau_s = K (r theta_m - q)  (k_tau = 1)
   v = sat_umax( R tau_m* / Km + Kb dtheta_m )
-(a static torque loop that cancels the back-emf; R, Km, Kb, r, u_max default to the robot
+(a static torque loop that cancels the back-emf; R, Km, Kb, r, v_max default to the robot
 description's motors).
 
-Defaults: (k_i, k_p) per joint =
+Defaults: (ki, kp) per joint =
   {gains}
 (Table 4 for a 4-joint robot; for any other joint count every joint gets Table 4's joint-1
 gains (1.5, 0.5), a placeholder to tune).
@@ -543,7 +543,7 @@ tau_d,k, tau_s,k and dtheta_m,k (direct feedthrough from tau_s[i] and dtheta_m[i
 declared in the model description). fmi2DoStep(t_k, h) then advances u with E_k, R_k.
 
 A PROPERTY OF THIS INTERPRETATION: THE TORQUE COMMAND IS RATE-LIMITED. |F_E|, |F_R| <= 1 and
-G <= G0, so |dtau_d/dt| <= G0 (k_p s_r + k_i s_e), whatever the error (the calculated
+G <= G0, so |dtau_d/dt| <= G0 (kp s_r + ki s_e), whatever the error (the calculated
 parameter tau_d_rate_max[i]). With the default parameters, starting from tau_d(0) = 0:
 {table}For the paper's SCARA (the default robot) with Table 4, joint 3 (prismatic, vertical)
 carries (m3 + m4) 9.81 = (2.35 + 0.38) 9.81 = 26.78 N; its bound is 1 (0.4 + 0.02) = 0.42 N/s,

@@ -43,12 +43,6 @@ fn parameter_description(parameter: &JointParameter, joint: usize) -> String {
     }
 }
 
-/// The declared (min, max) of a rule; the rules bound from below only, so max is the largest
-/// double (the layer declares both or neither).
-fn bounds(parameter: &JointParameter) -> Option<(f64, f64)> {
-    parameter.rule.min().map(|min| (min, f64::MAX))
-}
-
 /// The FMI variables a description error is about (`K[2]`; every `I_..[2]` for the tensor).
 fn variables_of(field: &FieldPath) -> Vec<String> {
     let Some(joint) = field.joint else {
@@ -184,9 +178,9 @@ const MAX_INTERNAL_STEP_RANGE: (f64, f64) = (1e-6, 1.0);
 const DEFAULT_MAX_INTERNAL_STEPS: i32 = 100_000;
 
 /// How far outside the motor's rating an input or a state counts as a divergence, not a
-/// motion: a voltage |v|, |phi| above `VOLTAGE_FACTOR` u_max; a current above
-/// `STATE_FACTOR` u_max / R, a rotor speed above `STATE_FACTOR` u_max / Kb (the no-load speed),
-/// a joint speed above `STATE_FACTOR` r u_max / Kb. (A motor driven at k u_max settles at k
+/// motion: a voltage |v|, |phi| above `VOLTAGE_FACTOR` v_max; a current above
+/// `STATE_FACTOR` v_max / R, a rotor speed above `STATE_FACTOR` v_max / Kb (the no-load speed),
+/// a joint speed above `STATE_FACTOR` r v_max / Kb. (A motor driven at k v_max settles at k
 /// times the no-load speed, with transients of about twice that.)
 const VOLTAGE_FACTOR: f64 = 100.0;
 const STATE_FACTOR: f64 = 1000.0;
@@ -268,7 +262,7 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
                         &parameter_name(parameter, i + 1),
                         Some(parameter.unit.of(joint.kind)),
                         Role::Parameter((parameter.get)(joint)),
-                        bounds(parameter),
+                        parameter.bounds(),
                         &parameter_description(parameter, i + 1),
                     )
                 })
@@ -454,13 +448,13 @@ impl Plant {
     /// positive definite, a non-finite state): refused here, where it starts, by its name.
     fn check_inputs(&self, values: &Values) -> Result<(), ModelError> {
         for i in 0..self.layout.outputs[0].len() {
-            let u_max = self.robot.joints[i].motor.u_max;
+            let v_max = self.robot.joints[i].motor.v_max;
             for (name, first) in [("v", self.layout.inputs[0]), ("phi", self.layout.inputs[1])] {
                 let u = values.real(first.at(i));
-                if u.abs() > VOLTAGE_FACTOR * u_max {
+                if u.abs() > VOLTAGE_FACTOR * v_max {
                     return Err(ModelError::invalid(format!(
                         "the input {name}[{j}] = {u} V is more than {VOLTAGE_FACTOR} times the \
-                         voltage limit u_max[{j}] = {u_max} V of motor {j}: far outside the motor's \
+                         voltage limit v_max[{j}] = {v_max} V of motor {j}: far outside the motor's \
                          rating, the plant would diverge (limit the controller's voltage)",
                         j = i + 1
                     )));
@@ -479,28 +473,28 @@ impl Plant {
         for i in 0..self.layout.outputs[0].len() {
             let motor = &self.robot.joints[i].motor;
             let j = i + 1;
-            let no_load = motor.u_max / motor.back_emf_constant;
+            let no_load = motor.v_max / motor.back_emf_constant;
             let checks = [
                 (
                     "i_a",
                     plant.armature_current()[i],
-                    motor.u_max / motor.armature_resistance,
+                    motor.v_max / motor.armature_resistance,
                     "A",
-                    "the stall current u_max/R",
+                    "the stall current v_max/R",
                 ),
                 (
                     "dtheta_m",
                     plant.dtheta_m()[i],
                     no_load,
                     "rad/s",
-                    "the no-load speed u_max/Kb",
+                    "the no-load speed v_max/Kb",
                 ),
                 (
                     "dq",
                     plant.dq()[i],
                     motor.gear_ratio * no_load,
                     "(rad or m)/s",
-                    "the no-load speed r u_max/Kb",
+                    "the no-load speed r v_max/Kb",
                 ),
             ];
             for (name, value, rated, unit, what) in checks {
@@ -511,9 +505,9 @@ impl Plant {
                          than {STATE_FACTOR} times {what} = {rated:e} {unit} of motor {j}: the plant \
                          diverges (an unstable integration: reduce max_internal_step or use \
                          integration_method = 1; or inputs outside the motor's rating: v[{j}] = {} V, \
-                         u_max[{j}] = {} V)",
+                         v_max[{j}] = {} V)",
                         values.real(self.layout.inputs[0].at(i)),
-                        motor.u_max
+                        motor.v_max
                     )));
                 }
             }
@@ -906,9 +900,11 @@ mod tests {
     }
 
     #[test]
-    fn an_absurd_motor_constant_fails_the_step_instead_of_hanging_it() {
+    fn an_absurd_motor_constant_is_refused_by_the_setter_naming_it() {
         // Found by the fuzzer: with Kb[4] = DBL_MAX the exponential integrator's balancing of
-        // an infinite matrix never ended.
+        // an infinite matrix never ended (then: refused at the step). Now the table's declared
+        // max refuses it at fmi2SetReal, naming it; the largest Kb the table allows still runs
+        // or fails the step with a message, never hangs.
         let kb =
             fmi_export::model_description::<Plant>(&PlantConfig::new(RobotDescription::scara()))
                 .variables
@@ -916,11 +912,33 @@ mod tests {
                 .find(|v| v.name == "Kb[4]")
                 .unwrap()
                 .value_reference;
+        let max = JOINT_PARAMETERS
+            .iter()
+            .find(|p| p.symbol == "Kb")
+            .and_then(|p| p.max)
+            .unwrap();
+        let robot = RobotDescription::scara();
+        let guid = fmi_export::model_description::<Plant>(&PlantConfig::new(robot))
+            .guid()
+            .unwrap();
+        let refused = Messages::default();
+        let mut i = Instance::<Plant>::instantiate(
+            "p",
+            FmuType::CoSimulation,
+            &guid,
+            None,
+            false,
+            Box::new(refused.clone()),
+        )
+        .unwrap();
+        assert_eq!(i.set_real(&[kb], &[f64::MAX]), Status::Error);
+        assert!(refused.last().contains("Kb[4]"), "{}", refused.last());
         let (mut i, log) = plant(|i, _| {
-            assert_eq!(i.set_real(&[kb], &[f64::MAX]), Status::Ok);
+            assert_eq!(i.set_real(&[kb], &[max]), Status::Ok);
         });
-        assert_eq!(i.do_step(0.0, 1e-3), Status::Error);
-        assert!(!log.last().is_empty());
+        if i.do_step(0.0, 1e-3) != Status::Ok {
+            assert!(!log.last().is_empty());
+        }
     }
 
     #[test]
@@ -932,7 +950,7 @@ mod tests {
         assert_eq!(i.do_step(0.0, 1e-3), Status::Error);
         let message = log.last();
         assert!(
-            message.contains("v[2] = 1000000 V") && message.contains("u_max[2]"),
+            message.contains("v[2] = 1000000 V") && message.contains("v_max[2]"),
             "{message}"
         );
     }
@@ -948,7 +966,7 @@ mod tests {
         let robot = RobotDescription::scara();
         let bound = |j: usize| {
             let m = &robot.joints[j].motor;
-            STATE_FACTOR * m.gear_ratio * m.u_max / m.back_emf_constant
+            STATE_FACTOR * m.gear_ratio * m.v_max / m.back_emf_constant
         };
         let mut t = 0.0;
         for _ in 0..10_000 {
@@ -1002,8 +1020,10 @@ mod tests {
                         "{name}"
                     );
                     assert_eq!(*start, Some((parameter.get)(joint)), "{name}");
-                    assert_eq!(*min, parameter.rule.min(), "{name}");
-                    assert_eq!(max.is_some(), min.is_some(), "{name}");
+                    let bounds = parameter.bounds();
+                    assert_eq!(*min, bounds.map(|b| b.0), "{name}");
+                    assert_eq!(*max, bounds.map(|b| b.1), "{name}");
+                    assert_eq!(*max, parameter.max.or(min.map(|_| f64::MAX)), "{name}");
                     assert!(
                         variable.description.starts_with(&parameter.meaning(i + 1)),
                         "{name}: {}",

@@ -15,7 +15,7 @@ Schema (fixed, see the project's robots/scara.toml):
     com = [x, y, z]                    # centre of mass in frame i (standard DH)
     inertia = { xx, yy, zz, xy, xz, yz }   # about the COM, axes of frame i
     [joints.motor]
-    J, B, r, K, R, L, Kb, Km, u_max
+    J, B, r, K, R, L, Kb, Km, v_max
 
 Standard DH: A_i = Rz(theta_i) . Tz(d_i) . Tx(a_i) . Rx(alpha_i).
 
@@ -54,7 +54,7 @@ __all__ = [
 ]
 
 JOINT_KINDS = ("revolute", "prismatic")
-MOTOR_KEYS = ("J", "B", "r", "K", "R", "L", "Kb", "Km", "u_max")
+MOTOR_KEYS = ("J", "B", "r", "K", "R", "L", "Kb", "Km", "v_max")
 INERTIA_KEYS = ("xx", "yy", "zz", "xy", "xz", "yz")
 
 # The Plant FMU's name of each per-joint parameter (`K` is `K[i]`; `com[i,k]` is link.com[k-1])
@@ -96,7 +96,7 @@ class Motor:
     L: float
     Kb: float
     Km: float
-    u_max: float
+    v_max: float
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ pub struct AnalysisConfig {
     pub q0: Vec<f64>,
     /// Communication step h (s), docs/MODEL.md §2: 1 ms.
     pub step: f64,
-    /// k_p of (28).
+    /// kp of (28).
     pub kp: f64,
     /// k_d of (28).
     pub kd: f64,

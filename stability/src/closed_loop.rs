@@ -11,7 +11,7 @@ use crate::{Error, OperatingPoint, ZohDiscretisation};
 /// Q and the Lyapunov solution P of (28).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DafcGains {
-    /// k_p.
+    /// kp.
     pub kp: f64,
     /// k_d.
     pub kd: f64,

@@ -81,7 +81,7 @@ pub struct OperatingPointReport {
 /// The DAFC gains (docs/MODEL.md §2).
 #[derive(Debug, Clone, Serialize)]
 pub struct GainsReport {
-    /// k_p.
+    /// kp.
     pub kp: f64,
     /// k_d.
     pub kd: f64,

@@ -301,18 +301,18 @@ def test_dafc_int_e_and_de_outputs_are_the_report_s_fuzzy_inputs(dafc_sh):
 
 @needs_mfpic
 def test_mfpic_rate_bound_is_a_calculated_parameter_the_run_respects():
-    """tau_d_rate_max[i] = G0 (k_p s_r + k_i s_e), and |dtau_d/dt| never exceeds it."""
+    """tau_d_rate_max[i] = G0 (kp s_r + ki s_e), and |dtau_d/dt| never exceeds it."""
     if not _has("mfpic", "tau_d_rate_max[1]"):
         pytest.skip("the MFPIC FMU has no tau_d_rate_max[i] yet (added by the redesign-layer branch)")
     from fmpy import read_model_description
 
     md = {v.name: v for v in read_model_description(str(PATHS["mfpic"])).modelVariables}
     start = lambda nm: float(md[nm].start)  # noqa: E731
-    kp = [1.5 * start(f"k_p[{i}]") for i in range(1, N_J + 1)]
-    res = run("mfpic", 1.0, "sample-hold", controller_params={"k_p": kp, "G0": 0.8},
+    kp = [1.5 * start(f"kp[{i}]") for i in range(1, N_J + 1)]
+    res = run("mfpic", 1.0, "sample-hold", controller_params={"kp": kp, "G0": 0.8},
               record={"controller": [f"tau_d_rate_max[{i}]" for i in range(1, N_J + 1)]})
     bound = res.vector("controller", "tau_d_rate_max")[0]
-    want = [0.8 * (kp[j] * start(f"s_r[{j + 1}]") + start(f"k_i[{j + 1}]") * start(f"s_e[{j + 1}]")) for j in range(N_J)]
+    want = [0.8 * (kp[j] * start(f"s_r[{j + 1}]") + start(f"ki[{j + 1}]") * start(f"s_e[{j + 1}]")) for j in range(N_J)]
     np.testing.assert_allclose(bound, want, rtol=1e-14)
     rate = np.abs(np.diff(res.vector("controller", "tau_d"), axis=0)) / H
     assert np.all(rate <= bound * (1 + 1e-12))

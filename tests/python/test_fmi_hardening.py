@@ -304,7 +304,7 @@ result = {{"statuses": statuses, "message": h.messages[-1]["message"]}}
     r, _ = child(code)
     # Before: fmi2OK for many steps while |dq| grew to 1e92, then "D(q) is not positive definite".
     assert r["statuses"] == [fh.ERROR], r
-    assert "v[1] = 1000000 V" in r["message"] and "u_max[1]" in r["message"], r["message"]
+    assert "v[1] = 1000000 V" in r["message"] and "v_max[1]" in r["message"], r["message"]
 
 
 def test_an_unstable_integration_is_named_before_the_state_is_absurd(dirs):

@@ -5,11 +5,11 @@ Skips unless $FJR_FMU_DIR (default <repo>/target/fmu) holds Mfpic.fmu. Checks:
   saturate both rule banks and vary the automatic gain, voltages into saturation), v and tau_d
   equal transcriptions.Mfpic to 1e-12;
 - with |E|, |R| < 1 (banks linear) and beta = 1 (G held at G0 = 1), tau_d is the discrete PI
-  u_(k+1) = u_k + h (k_p e' + k_i e), computed here independently of the transcription;
+  u_(k+1) = u_k + h (kp e' + ki e), computed here independently of the transcription;
 - the inner loop: with the motor at rest (dtheta_m = 0) and within the limit,
   v = R tau_m* / Km with tau_m* = r (tau_d + k_tau (tau_d - tau_s)); with dtheta_m it adds
-  Kb dtheta_m; at the limit v saturates at +-u_max;
-- |d tau_d / dt| <= G0 (k_p s_r + k_i s_e), reached when both banks saturate: with Table 4,
+  Kb dtheta_m; at the limit v saturates at +-v_max;
+- |d tau_d / dt| <= G0 (kp s_r + ki s_e), reached when both banks saturate: with Table 4,
   joint 3 reaches only 6.3 N in 15 s, a quarter of its gravity load (m3 + m4) 9.81;
 - v[i] depends on exactly tau_s[i] and dtheta_m[i]; tau_d on nothing;
 - bad parameters make fmi2ExitInitializationMode fail with a message naming them.
@@ -34,7 +34,7 @@ H = 1e-3
 N_STEPS = 1000
 TOL = 1e-12
 INPUTS = ("q_ref", "dq_ref", "q", "dq", "tau_s", "dtheta_m")
-MOTOR = {"R": 1.6, "Km": 0.26, "Kb": 0.26, "r": 0.01, "u_max": 42.0}  # docs/MODEL.md §1, every joint
+MOTOR = {"R": 1.6, "Km": 0.26, "Kb": 0.26, "r": 0.01, "v_max": 42.0}  # docs/MODEL.md §1, every joint
 
 pytestmark = pytest.mark.skipif(not MFPIC_FMU.is_file(), reason=f"{MFPIC_FMU} missing (run build-fmu)")
 
@@ -149,8 +149,8 @@ def assert_within(actual, expected, name, tol=TOL):
     [
         {},
         {
-            "k_i": [0.8, 2.0, 0.3, 0.1],
-            "k_p": [1.5, 0.2, 0.6, 0.9],
+            "ki": [0.8, 2.0, 0.3, 0.1],
+            "kp": [1.5, 0.2, 0.6, 0.9],
             "s_e": [0.5, 2.0, 0.2, 1.0],
             "s_r": [3.0, 0.5, 1.0, 0.25],
             "G0": 40.0,
@@ -160,7 +160,7 @@ def assert_within(actual, expected, name, tol=TOL):
             "R": [1.2, 1.6, 2.0, 0.9],
             "Km": [0.3, 0.26, 0.2, 0.4],
             "Kb": [0.25, 0.3, 0.2, 0.35],
-            "u_max": [30.0, 42.0, 24.0, 12.0],
+            "v_max": [30.0, 42.0, 24.0, 12.0],
             "u0": [1.0, -2.0, 0.5, 0.0],
         },
     ],
@@ -175,8 +175,8 @@ def test_recorded_inputs_match_transcription(fmu, params):
     s_e = np.asarray(params.get("s_e", 1.0))
     E = (inputs[:, 0] - inputs[:, 2]) / s_e
     assert (np.abs(E) > 1).any() and (np.abs(E) < 0.5).any()
-    u_max = np.asarray(params.get("u_max", 42.0))
-    sat = np.abs(ref["v"]) == u_max
+    v_max = np.asarray(params.get("v_max", 42.0))
+    sat = np.abs(ref["v"]) == v_max
     assert sat.any() and not sat.all()
 
     fmi: dict[str, float] = {}
@@ -207,11 +207,11 @@ def test_linear_banks_and_constant_gain_give_the_discrete_pi(fmu):
     de = inputs[:, 1] - inputs[:, 3]
     assert np.abs(e).max() < 1 and np.abs(de).max() < 1, "banks must stay linear"
     assert np.abs(e).max() > 0.2 and np.abs(de).max() > 0.2
-    k_i = np.array(tr.PAPER_KI)
-    k_p = np.array(tr.PAPER_KP)
+    ki = np.array(tr.PAPER_KI)
+    kp = np.array(tr.PAPER_KP)
     tau_d0 = np.array([0.5, -0.25, 1.0, 0.0])
-    # u_(k+1) = u_k + h (k_p e'_k + k_i e_k): u_k = tau_d0 + h sum_(j<k) (...).
-    increments = H * (k_p * de + k_i * e)
+    # u_(k+1) = u_k + h (kp e'_k + ki e_k): u_k = tau_d0 + h sum_(j<k) (...).
+    increments = H * (kp * de + ki * e)
     want = tau_d0 + np.vstack([np.zeros((1, N_J)), np.cumsum(increments, axis=0)[:-1]])
     slave = Slave(fmu, {"beta": 1.0, "G0": 1.0, **dict(zip(names("tau_d0"), tau_d0))}).start()
     try:
@@ -222,7 +222,7 @@ def test_linear_banks_and_constant_gain_give_the_discrete_pi(fmu):
 
 
 def test_constant_error_ramps_tau_d_linearly(fmu):
-    """e = 0.4, e' = -0.3 held: tau_d(t_k) = k h (k_p (-0.3) + k_i 0.4) exactly (beta = 1)."""
+    """e = 0.4, e' = -0.3 held: tau_d(t_k) = k h (kp (-0.3) + ki 0.4) exactly (beta = 1)."""
     slave = Slave(fmu, {"beta": 1.0}).start()
     try:
         slave.set({**dict(zip(names("q_ref"), [0.4] * 4)), **dict(zip(names("dq"), [0.3] * 4))})
@@ -254,7 +254,7 @@ def test_inner_loop_at_rest_within_the_limit(fmu, k_tau):
         slave.close()
     tau_m = MOTOR["r"] * (tau_d + k_tau * (tau_d - tau_s))
     want = MOTOR["R"] * tau_m / MOTOR["Km"]
-    assert np.all(np.abs(want) < MOTOR["u_max"])
+    assert np.all(np.abs(want) < MOTOR["v_max"])
     assert np.array_equal(got_tau_d, tau_d)
     np.testing.assert_allclose(v, want, rtol=1e-14, atol=1e-15)
     np.testing.assert_allclose(
@@ -263,10 +263,10 @@ def test_inner_loop_at_rest_within_the_limit(fmu, k_tau):
 
 
 def test_inner_loop_saturates_at_u_max(fmu):
-    u_max = np.array([42.0, 42.0, 20.0, 5.0])
+    v_max = np.array([42.0, 42.0, 20.0, 5.0])
     # tau_m* = 0.01 (2 tau_d - tau_s): +-(R/Km) 0.01 (2 tau_d - tau_s) far beyond the limit.
     tau_d = np.array([400.0, -400.0, 200.0, -100.0])
-    slave = Slave(fmu, {**dict(zip(names("tau_d0"), tau_d)), **dict(zip(names("u_max"), u_max))}).start()
+    slave = Slave(fmu, {**dict(zip(names("tau_d0"), tau_d)), **dict(zip(names("v_max"), v_max))}).start()
     try:
         slave.set(dict(zip(names("tau_s"), [0.0] * 4)))
         v, _ = slave.outputs()
@@ -275,11 +275,11 @@ def test_inner_loop_saturates_at_u_max(fmu):
         v_in, _ = slave.outputs()
     finally:
         slave.close()
-    assert np.array_equal(v, np.sign(tau_d) * u_max)
+    assert np.array_equal(v, np.sign(tau_d) * v_max)
     want4 = 1.6 * 0.01 * (2 * -100.0 - (-200.0 + 5.0 * 0.26 / 1.6 / 0.01 * 0.999)) / 0.26
     assert abs(v_in[3]) < 5.0
     np.testing.assert_allclose(v_in[3], want4, rtol=1e-12)
-    assert np.array_equal(v_in[:3], np.sign(tau_d[:3]) * u_max[:3])
+    assert np.array_equal(v_in[:3], np.sign(tau_d[:3]) * v_max[:3])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -288,7 +288,7 @@ def test_inner_loop_saturates_at_u_max(fmu):
 
 
 def test_torque_command_is_rate_limited(fmu):
-    """Both banks saturated and |E| >= 1 (G = G0): tau_d grows at exactly G0 (k_p s_r + k_i s_e)
+    """Both banks saturated and |E| >= 1 (G = G0): tau_d grows at exactly G0 (kp s_r + ki s_e)
     per second, the largest rate there is. Joint 3 of Table 4: 0.42 N/s, 6.3 N after 15 s, far
     from its gravity load (m3 + m4) 9.81 = 26.78 N."""
     slave = Slave(fmu).start()
@@ -344,12 +344,12 @@ def test_declared_dependencies(fmu):
 @pytest.mark.parametrize(
     "values,says",
     [
-        ({"k_i[1]": -1.0}, "`k_i[1]`"),
+        ({"ki[1]": -1.0}, "`ki[1]`"),
         ({"s_e[3]": 0.0}, "`s_e[3]`"),
         ({"G0": -1.0}, "`G0`"),
         ({"beta": 1.5}, "`beta`"),
         ({"R[2]": 0.0}, "`R[2]`"),
-        ({"u_max[4]": 0.0}, "`u_max[4]`"),
+        ({"v_max[4]": 0.0}, "`v_max[4]`"),
     ],
     ids=lambda x: str(x),
 )

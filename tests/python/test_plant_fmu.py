@@ -395,7 +395,7 @@ def test_parameters_take_effect_m2_K1_g3(scara_plant):
     assert err <= DDQ_RTOL, f"ddq with {changes} differs from Pinocchio on the edited description: rel {err}"
 
 
-MOTOR_ONLY = re.compile(r"^(J|B|R|L|Kb|Km|u_max)\[\d+\]$")
+MOTOR_ONLY = re.compile(r"^(J|B|R|L|Kb|Km|v_max)\[\d+\]$")
 
 
 @pytest.mark.parametrize("which", ["scara", "puma"])
@@ -441,7 +441,7 @@ def test_every_parameter_is_read(which, request):
     plant: PlantFmu = request.getfixturevalue(f"{which}_plant")
     minima = parameter_minima(plant.path)
     bounded = {m.group(1) for name in minima if (m := _NAME.match(name)) and int(m.group(2)) == 1}
-    assert bounded == {"m", "I_xx", "I_yy", "I_zz", "J", "B", "r", "K", "R", "L", "Kb", "Km", "u_max"}
+    assert bounded == {"m", "I_xx", "I_yy", "I_zz", "J", "B", "r", "K", "R", "L", "Kb", "Km", "v_max"}
     problems, probed = [], 0
     for name in parameter_names(plant.n):
         if name in minima:
@@ -710,11 +710,11 @@ def test_default_integrator_error_is_fourth_order_truncation(which, reference_10
 
 
 def test_one_step_with_changed_motor_parameters(scara_plant):
-    """J, B, R, L, Kb, Km, K, r changed through FMI; v[1] beyond u_max (the plant applies it)."""
+    """J, B, R, L, Kb, Km, K, r changed through FMI; v[1] beyond v_max (the plant applies it)."""
     doc = toml_doc(SCARA_TOML)
     changes = {
         "J[1]": 0.0003, "B[2]": 0.002, "R[3]": 2.0, "L[4]": 0.002, "Kb[1]": 0.3, "Km[2]": 0.2,
-        "K[3]": 900.0, "r[4]": 0.02, "u_max[1]": 10.0,
+        "K[3]": 900.0, "r[4]": 0.02, "v_max[1]": 10.0,
     }  # fmt: skip
     for name, value in changes.items():
         doc_set(doc, name, value)
@@ -722,7 +722,7 @@ def test_one_step_with_changed_motor_parameters(scara_plant):
     rng = np.random.default_rng(SEED + 6)
     s = random_state(ref.robot, rng)
     v, phi = _random_inputs(4, rng)
-    v[0] = 30.0  # > u_max[1] = 10 V
+    v[0] = 30.0  # > v_max[1] = 10 V
     X = integrate(ref, state_vector(s), v, phi, 1e-3).y[:, -1]
     fmu = _fmu_trajectory(scara_plant, {**s, **changes}, v, phi, 1, max_internal_step=FINE_STEP)[-1]
     err = block_errors(fmu, X, 4)

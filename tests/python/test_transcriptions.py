@@ -206,7 +206,7 @@ def test_mfpic_triangles_vs_skfuzzy():
 
 def test_mfpic_by_hand():
     h = 1e-3
-    c = tr.Mfpic(n=1, h=h, k_i=[1.5], k_p=[0.5])
+    c = tr.Mfpic(n=1, h=h, ki=[1.5], kp=[0.5])
     o = c.outputs([0.3], [0.5], [0.0], [0.0], [2.0], [10.0])
     # u0 = 0: tau_d = 0, tau_m* = r (0 + 1 (0 - 2)) = -0.02, v = R tau_m*/Km + Kb dtheta_m
     assert o["tau_d"][0] == 0.0
@@ -218,16 +218,16 @@ def test_mfpic_by_hand():
     assert o["tau_d"][0] == pytest.approx(u1, rel=1e-14)
     assert o["v"][0] == pytest.approx(1.6 * 0.01 * 2 * u1 / 0.26, rel=1e-13)
     # saturation and |E| > 1 (G = G0)
-    c2 = tr.Mfpic(n=1, h=h, k_i=[1.0], k_p=[1.0], u0=[1e4])
+    c2 = tr.Mfpic(n=1, h=h, ki=[1.0], kp=[1.0], u0=[1e4])
     assert c2.outputs([0], [0], [0], [0], [0], [0])["v"][0] == 42.0
-    c3 = tr.Mfpic(n=1, h=h, k_i=[2.0], k_p=[0.0], G0=3.0, beta=0.2)
+    c3 = tr.Mfpic(n=1, h=h, ki=[2.0], kp=[0.0], G0=3.0, beta=0.2)
     c3.outputs([5.0], [0], [0], [0], [0], [0])
     c3.do_step()
     assert c3.outputs([0], [0], [0], [0], [0], [0])["tau_d"][0] == pytest.approx(h * 3.0 * 2.0 * 1.0, rel=1e-14)
 
 
 def test_mfpic_scaling_factors():
-    c = tr.Mfpic(n=1, h=1.0, k_i=[1.0], k_p=[1.0], s_e=[2.0], s_r=[4.0], beta=1.0)
+    c = tr.Mfpic(n=1, h=1.0, ki=[1.0], kp=[1.0], s_e=[2.0], s_r=[4.0], beta=1.0)
     c.outputs([1.0], [2.0], [0.0], [0.0], [0.0], [0.0])  # E = 0.5, R = 0.5
     c.do_step()
     assert c.u[0] == pytest.approx(4.0 * 0.5 + 2.0 * 0.5)

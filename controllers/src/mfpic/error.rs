@@ -1,7 +1,7 @@
 //! The controller's one error type.
 //!
 //! Joint indices in the variants are 0-based (Rust indexing); the messages name the FMI variable
-//! with its 1-based index (`k_p[1]` is joint 0), as in docs/MODEL.md §7.
+//! with its 1-based index (`kp[1]` is joint 0), as in docs/MODEL.md §7.
 
 /// What can go wrong when an MFPIC is built, fed or stepped.
 #[non_exhaustive]

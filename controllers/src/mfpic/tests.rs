@@ -75,13 +75,13 @@ fn automatic_gain_levels() {
 fn defaults_are_table_4_and_spec_1() {
     let p = MfpicParams::default();
     assert_eq!(p.joints.len(), 4);
-    let k_i: Vec<f64> = p.joints.iter().map(|j| j.k_i).collect();
-    let k_p: Vec<f64> = p.joints.iter().map(|j| j.k_p).collect();
-    assert_eq!(k_i, [1.5, 1.5, 0.02, 0.04]);
-    assert_eq!(k_p, [0.5, 0.25, 0.4, 0.05]);
+    let ki: Vec<f64> = p.joints.iter().map(|j| j.ki).collect();
+    let kp: Vec<f64> = p.joints.iter().map(|j| j.kp).collect();
+    assert_eq!(ki, [1.5, 1.5, 0.02, 0.04]);
+    assert_eq!(kp, [0.5, 0.25, 0.4, 0.05]);
     for j in &p.joints {
         assert_eq!(
-            (j.r, j.resistance, j.km, j.kb, j.u_max),
+            (j.r, j.resistance, j.km, j.kb, j.v_max),
             (0.01, 1.6, 0.26, 0.26, 42.0)
         );
         assert_eq!(
@@ -94,7 +94,7 @@ fn defaults_are_table_4_and_spec_1() {
 }
 
 /// With β = 1 (G = G0 = 1) and |E|, |R| < 1 (F_E = E, F_R = R), the torque command is the discrete
-/// PI u_{k+1} = u_k + h (k_p e' + k_i e), for any scalings s_e, s_r.
+/// PI u_{k+1} = u_k + h (kp e' + ki e), for any scalings s_e, s_r.
 #[test]
 fn linear_region_is_a_discrete_pi() {
     for (s_e, s_r) in [(1.0, 1.0), (2.0, 0.5), (0.3, 4.0)] {
@@ -121,8 +121,8 @@ fn linear_region_is_a_discrete_pi() {
                     epsilon = 1e-14,
                     max_relative = 1e-12
                 );
-                let (k_i, k_p) = (MfpicParams::SCARA_K_I[j], MfpicParams::SCARA_K_P[j]);
-                *u += h * (k_p * de + k_i * e);
+                let (ki, kp) = (MfpicParams::SCARA_K_I[j], MfpicParams::SCARA_K_P[j]);
+                *u += h * (kp * de + ki * e);
             }
             c.advance(h).unwrap();
         }
@@ -157,7 +157,7 @@ fn advance_uses_values_at_t_k_in_the_nonlinear_region() {
     let h = 0.01;
     c.advance(h).unwrap();
     let g = 3.0 * (0.2 + 0.8 * 0.6);
-    // k_p s_r F_R with F_R = −1 (saturated), k_i s_e F_E with F_E = E = 0.6.
+    // kp s_r F_R with F_R = −1 (saturated), ki s_e F_E with F_E = E = 0.6.
     let want = 2.0 + h * g * (-(0.5 * 2.0) + 1.5 * 0.5 * 0.6);
     assert_relative_eq!(c.joint_state(0).unwrap().tau_d, want, max_relative = 1e-14);
     // The output at t_{k+1} is the new u; inputs persist.
@@ -202,7 +202,7 @@ fn inner_torque_loop_and_saturation() {
         0.1,
         max_relative = 1e-15
     );
-    // Saturation at ±u_max.
+    // Saturation at ±v_max.
     for (tau_d0, tau_s, want) in [
         (1000.0, 0.0, 42.0),
         (-1000.0, 0.0, -42.0),
@@ -234,11 +234,11 @@ fn bad_parameters_inputs_and_steps_are_errors() {
         ("r", |p, v| p.r = v),
         ("R", |p, v| p.resistance = v),
         ("Km", |p, v| p.km = v),
-        ("u_max", |p, v| p.u_max = v),
+        ("v_max", |p, v| p.v_max = v),
     ];
     let non_negative: [(&str, Set); 4] = [
-        ("k_i", |p, v| p.k_i = v),
-        ("k_p", |p, v| p.k_p = v),
+        ("ki", |p, v| p.ki = v),
+        ("kp", |p, v| p.kp = v),
         ("k_tau", |p, v| p.k_tau = v),
         ("Kb", |p, v| p.kb = v),
     ];
@@ -387,7 +387,7 @@ fn defaults_for_other_joint_counts_use_the_fallback_gains() {
     let three = MfpicParams::defaults(3);
     assert_eq!(three.joints.len(), 3);
     for j in &three.joints {
-        assert_eq!((j.k_i, j.k_p), FALLBACK_GAINS);
+        assert_eq!((j.ki, j.kp), FALLBACK_GAINS);
         assert_eq!((j.g0, j.beta, j.s_e), (1.0, 0.5, 1.0));
     }
     assert_eq!(default_gains(4)[2], (0.02, 0.4));

@@ -53,13 +53,13 @@ fn defaults_are_table_4_and_the_robots_motors_with_honest_units() {
         .enumerate()
     {
         let n = i + 1;
-        assert_eq!(start_and_unit(&robot, &format!("k_i[{n}]")).0, Some(*ki));
-        assert_eq!(start_and_unit(&robot, &format!("k_p[{n}]")).0, Some(*kp));
+        assert_eq!(start_and_unit(&robot, &format!("ki[{n}]")).0, Some(*ki));
+        assert_eq!(start_and_unit(&robot, &format!("kp[{n}]")).0, Some(*kp));
         assert_eq!(start_and_unit(&robot, &format!("R[{n}]")).0, Some(1.6));
         assert_eq!(start_and_unit(&robot, &format!("Km[{n}]")).0, Some(0.26));
         assert_eq!(start_and_unit(&robot, &format!("Kb[{n}]")).0, Some(0.26));
         assert_eq!(start_and_unit(&robot, &format!("r[{n}]")).0, Some(0.01));
-        assert_eq!(start_and_unit(&robot, &format!("u_max[{n}]")).0, Some(42.0));
+        assert_eq!(start_and_unit(&robot, &format!("v_max[{n}]")).0, Some(42.0));
         assert_eq!(start_and_unit(&robot, &format!("tau_d0[{n}]")).0, Some(0.0));
     }
     assert_eq!(start_and_unit(&robot, "G0").0, Some(1.0));
@@ -69,11 +69,11 @@ fn defaults_are_table_4_and_the_robots_motors_with_honest_units() {
     for (name, unit) in [
         ("tau_s[3]", Some("N")),
         ("tau_d[1]", Some("N.m")),
-        ("k_i[1]", Some("N.m/(rad.s)")),
-        ("k_i[3]", Some("N/(m.s)")),
+        ("ki[1]", Some("N.m/(rad.s)")),
+        ("ki[3]", Some("N/(m.s)")),
         ("tau_d_rate_max[1]", Some("N.m/s")),
         ("tau_d_rate_max[3]", Some("N/s")),
-        ("k_p[3]", Some("N/m")),
+        ("kp[3]", Some("N/m")),
         ("r[3]", Some("m/rad")),
         ("r[1]", None),
     ] {
@@ -85,8 +85,8 @@ fn defaults_are_table_4_and_the_robots_motors_with_honest_units() {
     two.joints.truncate(2);
     two.joints[1].motor.armature_resistance = 2.5;
     assert_eq!(start_and_unit(&two, "R[2]").0, Some(2.5));
-    assert_eq!(start_and_unit(&two, "k_i[2]").0, Some(FALLBACK_GAINS.0));
-    assert_eq!(start_and_unit(&two, "k_p[2]").0, Some(FALLBACK_GAINS.1));
+    assert_eq!(start_and_unit(&two, "ki[2]").0, Some(FALLBACK_GAINS.0));
+    assert_eq!(start_and_unit(&two, "kp[2]").0, Some(FALLBACK_GAINS.1));
 }
 
 #[test]
@@ -101,13 +101,13 @@ fn documentation_states_the_rate_limit_with_the_numbers() {
 #[test]
 fn bad_parameters_fail_initialization_naming_them() {
     assert_rejected::<MfpicFmu>(&[
-        ("k_i[2]", -1.0, "`k_i[2]`"),
+        ("ki[2]", -1.0, "`ki[2]`"),
         ("s_r[4]", 0.0, "`s_r[4]`"),
         ("G0", 0.0, "`G0` must be positive"),
         ("beta", 1.5, "`beta` must be in [0, 1]"),
         ("k_tau", -0.1, "`k_tau` must be non-negative"),
         ("Km[3]", 0.0, "`Km[3]`"),
-        ("u_max[1]", -42.0, "`u_max[1]`"),
+        ("v_max[1]", -42.0, "`v_max[1]`"),
     ]);
 }
 
@@ -122,9 +122,9 @@ fn the_torque_rate_bound_is_g0_k_p_s_r_plus_k_i_s_e_and_holds() {
     let bound: Vec<f64> = (1..=4)
         .map(|i| fmu.get(&format!("tau_d_rate_max[{i}]")))
         .collect();
-    for (i, (k_i, k_p)) in table_4.iter().enumerate() {
+    for (i, (ki, kp)) in table_4.iter().enumerate() {
         let (s_e, s_r) = if i == 1 { (0.5, 3.0) } else { (1.0, 1.0) };
-        assert_eq!(bound[i], 2.0 * (k_p * s_r + k_i * s_e), "joint {}", i + 1);
+        assert_eq!(bound[i], 2.0 * (kp * s_r + ki * s_e), "joint {}", i + 1);
     }
     // Large errors both ways: tau_d never moves faster than the bound.
     let h = 1e-3;

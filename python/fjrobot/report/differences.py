@@ -262,7 +262,7 @@ def _s2(c: _Context, add: _Add) -> None:
             rows = mf["joints"]
             parts.append(
                 "Under this project's interpretation (docs/MODEL.md §4) the torque command is an incremental PI with "
-                "|F_E|, |F_R| ≤ 1 and G_k ≤ G0, so it can change at most |dτ_d/dt| ≤ G0 (k_p s_r + k_i s_e) per second: "
+                "|F_E|, |F_R| ≤ 1 and G_k ≤ G0, so it can change at most |dτ_d/dt| ≤ G0 (kp s_r + ki s_e) per second: "
                 + ", ".join(f"joint {d['joint']}: bound {num(d['rate_bound'])}, observed max {num(d['max_rate_observed'])} "
                             f"{torque_unit(units[d['joint'] - 1])}/s" for d in rows) + ".")
             parts.append(f"Over {mf.get('duration', stop_time):g} s τ_d can therefore reach at most " + ", ".join(

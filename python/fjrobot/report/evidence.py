@@ -67,12 +67,12 @@ def yhat_evidence(res: CosimResult, k1: float) -> dict[str, Any] | None:
 
 def mfpic_evidence(res: CosimResult, cvars: Mapping[str, Any], n: int) -> dict[str, Any]:
     """Observed torque-command rate against the MFPIC's own bound |dtau_d/dt| <= tau_d_rate_max[i]
-    = G0 (k_p s_r + k_i s_e) (a calculated parameter of the FMU, recorded at t_0)."""
+    = G0 (kp s_r + ki s_e) (a calculated parameter of the FMU, recorded at t_0)."""
     out: dict[str, Any] = {}
     tau = vector_or_none(res, "controller", "tau_d")
     for key in ("G0", "beta"):
         out[key] = start_value(cvars, key)
-    for key in ("k_p", "k_i", "s_e", "s_r"):
+    for key in ("kp", "ki", "s_e", "s_r"):
         out[key] = [start_value(cvars, f"{key}[{i}]") for i in range(1, n + 1)]
     if tau is None:
         return out

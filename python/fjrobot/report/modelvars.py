@@ -47,13 +47,13 @@ def torque_unit(q_unit: str) -> str:
 
 def voltage_limits(controller_vars: Mapping[str, Any], plant_vars: Mapping[str, Any], n: int,
                params: Mapping[str, Any] | None) -> list[float]:
-    """Saturation limit per joint: the controller's v_max / u_max[i] (as set or default), else
-    the plant's u_max[i], else 42 V (Table 3)."""
+    """Saturation limit per joint: the controller's v_max / v_max[i] (as set or default), else
+    the plant's v_max[i], else 42 V (Table 3)."""
     params = dict(params or {})
     out = []
     for i in range(1, n + 1):
         val = None
-        for name in ("v_max", f"v_max[{i}]", "u_max", f"u_max[{i}]"):
+        for name in ("v_max", f"v_max[{i}]", "v_max", f"v_max[{i}]"):
             if name in params:
                 val = float(params[name])
             elif name in controller_vars:
@@ -61,6 +61,6 @@ def voltage_limits(controller_vars: Mapping[str, Any], plant_vars: Mapping[str, 
             if val is not None:
                 break
         if val is None:
-            val = start_value(plant_vars, f"u_max[{i}]", 42.0)
+            val = start_value(plant_vars, f"v_max[{i}]", 42.0)
         out.append(float(val))
     return out

@@ -41,7 +41,7 @@ SCENARIOS: dict[str, Scenario] = {
     ),
     "S2": Scenario(
         "S2", "mfpic", "S2 — MFPIC (docs/MODEL.md §4 interpretation)",
-        "The MFPIC with its defaults (Table 4 gains k_i, k_p; s_e = s_r = 1, G0 = 1, beta = 0.5, "
+        "The MFPIC with its defaults (Table 4 gains ki, kp; s_e = s_r = 1, G0 = 1, beta = 0.5, "
         "k_tau = 1), plant tau_s and dtheta_m wired to the controller, same plant and trajectory.",
     ),
 }

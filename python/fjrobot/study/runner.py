@@ -58,11 +58,11 @@ def _starts(path: Path) -> dict[str, Any]:
 
 
 def _v_max(kind: str, params: Mapping[str, Any], starts: Mapping[str, Any], n: int) -> list[float]:
-    """The controller's voltage limit per joint (DAFC: v_max, MFPIC: u_max[j])."""
+    """The controller's voltage limit per joint (DAFC: v_max, MFPIC: v_max[j])."""
     ctrl = {**starts, **params}
     if kind == "dafc":
         return [float(ctrl["v_max"])] * n
-    return [float(ctrl[f"u_max[{j}]"]) for j in range(1, n + 1)]
+    return [float(ctrl[f"v_max[{j}]"]) for j in range(1, n + 1)]
 
 
 def _presets(study: Study, stability: Path) -> dict[str, dict[str, float]]:

@@ -46,7 +46,7 @@ PAPER_KI = (1.5, 1.5, 0.02, 0.04)
 PAPER_KP = (0.5, 0.25, 0.4, 0.05)
 PAPER_Q_END = (math.pi / 2, math.pi / 2, 0.1 * math.pi, math.pi / 2)
 # Table 3, all motors.
-PAPER_MOTOR = {"R": 1.6, "Kb": 0.26, "Km": 0.26, "r": 0.01, "u_max": 42.0}
+PAPER_MOTOR = {"R": 1.6, "Kb": 0.26, "Km": 0.26, "r": 0.01, "v_max": 42.0}
 
 
 def _per_joint(value: Any, n: int, name: str) -> list[float]:
@@ -282,8 +282,8 @@ class Mfpic:
         n: int = 4,
         h: float = 1e-3,
         *,
-        k_i: float | Sequence[float] = PAPER_KI,
-        k_p: float | Sequence[float] = PAPER_KP,
+        ki: float | Sequence[float] = PAPER_KI,
+        kp: float | Sequence[float] = PAPER_KP,
         s_e: float | Sequence[float] = 1.0,
         s_r: float | Sequence[float] = 1.0,
         G0: float = 1.0,
@@ -293,13 +293,13 @@ class Mfpic:
         R: float | Sequence[float] = PAPER_MOTOR["R"],
         Km: float | Sequence[float] = PAPER_MOTOR["Km"],
         Kb: float | Sequence[float] = PAPER_MOTOR["Kb"],
-        u_max: float | Sequence[float] = PAPER_MOTOR["u_max"],
+        v_max: float | Sequence[float] = PAPER_MOTOR["v_max"],
         u0: float | Sequence[float] = 0.0,
     ) -> None:
         self.n = n
         self.h = float(h)
-        self.k_i = _per_joint(k_i, n, "k_i")
-        self.k_p = _per_joint(k_p, n, "k_p")
+        self.ki = _per_joint(ki, n, "ki")
+        self.kp = _per_joint(kp, n, "kp")
         self.s_e = _per_joint(s_e, n, "s_e")
         self.s_r = _per_joint(s_r, n, "s_r")
         self.G0 = float(G0)
@@ -309,7 +309,7 @@ class Mfpic:
         self.R = _per_joint(R, n, "R")
         self.Km = _per_joint(Km, n, "Km")
         self.Kb = _per_joint(Kb, n, "Kb")
-        self.u_max = _per_joint(u_max, n, "u_max")
+        self.v_max = _per_joint(v_max, n, "v_max")
         self.u = _per_joint(u0, n, "u0")
         self._last: list[tuple[float, float]] | None = None
 
@@ -333,7 +333,7 @@ class Mfpic:
             td = self.u[i]  # tau_d,k = u_k
             tm = self.r[i] * (td + self.k_tau * (td - float(tau_s[i])))  # motor torque command
             vv = self.R[i] * tm / self.Km[i] + self.Kb[i] * float(dtheta_m[i])
-            v[i] = _sat(vv, self.u_max[i])
+            v[i] = _sat(vv, self.v_max[i])
             tau_d[i] = td
             last.append((E, Rr))
         self._last = last
@@ -346,7 +346,7 @@ class Mfpic:
             FE = fuzzy_bank(E)
             FR = fuzzy_bank(Rr)
             G = self.G0 * (self.beta + (1.0 - self.beta) * min(abs(E), 1.0))
-            self.u[i] = self.u[i] + self.h * G * (self.k_p[i] * self.s_r[i] * FR + self.k_i[i] * self.s_e[i] * FE)
+            self.u[i] = self.u[i] + self.h * G * (self.kp[i] * self.s_r[i] * FR + self.ki[i] * self.s_e[i] * FE)
         self._last = None
 
     def run(self, q_ref: Any, dq_ref: Any, q: Any, dq: Any, tau_s: Any, dtheta_m: Any) -> dict[str, np.ndarray]:
