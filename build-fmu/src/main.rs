@@ -891,3 +891,63 @@ fn main() -> ExitCode {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const UR5_TOML: &str = include_str!("../../flexible-robot/robots/ur5.toml");
+
+    #[test]
+    fn the_plant_is_named_after_its_robot_and_the_scara_stays_plant() {
+        let ur5 = RobotDescription::from_toml_str(UR5_TOML).unwrap();
+        assert_eq!(plant_identifier(None, &ur5).unwrap(), "UR5");
+        assert_eq!(
+            plant_identifier(None, &RobotDescription::scara()).unwrap(),
+            "Plant"
+        );
+        assert_eq!(
+            plant_identifier(Some("Arm_2"), &RobotDescription::scara()).unwrap(),
+            "Arm_2"
+        );
+        assert_eq!(plant_identifier(Some("Plant"), &ur5).unwrap(), "Plant");
+        let mut puma = RobotDescription::puma560();
+        assert_eq!(
+            plant_identifier(None, &puma).unwrap(),
+            "Puma_560_Corke_RTB_standard_DH_with_docs_MODEL_md_1_motors"
+        );
+        puma.name = "560 (Puma)".into();
+        let refused = plant_identifier(None, &puma).unwrap_err().to_string();
+        assert!(
+            refused
+                .starts_with("cannot name the plant after its robot: the robot name `560 (Puma)`")
+                && refused.ends_with("give it a name with --name"),
+            "{refused}"
+        );
+    }
+
+    #[test]
+    fn a_bad_or_taken_name_is_refused_naming_it() {
+        let scara = RobotDescription::scara();
+        let refused = |name: &str| {
+            plant_identifier(Some(name), &scara)
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(
+            refused("UR-5").starts_with("--name: `UR-5` holds '-'"),
+            "{}",
+            refused("UR-5")
+        );
+        assert!(refused("5R").contains("does not start with an ASCII letter"));
+        assert!(refused("int").contains("keyword of C"));
+        for taken in ["Dafc", "mfpic", "TRAJECTORY"] {
+            let message = refused(taken);
+            assert!(message.contains("that is the name of the"), "{message}");
+        }
+        let mut robot = scara.clone();
+        robot.name = "Dafc".into();
+        robot.joints[0].link.mass += 1.0;
+        assert!(plant_identifier(None, &robot).is_err());
+    }
+}

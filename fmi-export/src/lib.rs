@@ -82,3 +82,34 @@ pub fn model_description<M: Model>(config: &M::Config) -> ModelDescription {
         variables: interface.variables.list().to_vec(),
     }
 }
+
+#[cfg(test)]
+mod identity_tests {
+    use crate::test_model::Integrator;
+
+    /// The author (and copyright holder) of every FMU, FMI 2.0 and 3.0 alike, is the workspace's
+    /// `authors` in the root Cargo.toml, its one home: the crate inherits it (`authors.workspace
+    /// = true`), so a change there changes every model description.
+    #[test]
+    fn the_author_is_the_workspace_cargo_toml_authors() {
+        let manifest =
+            std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../Cargo.toml"))
+                .expect("the workspace manifest");
+        let line = manifest
+            .lines()
+            .skip_while(|l| l.trim() != "[workspace.package]")
+            .find(|l| l.trim_start().starts_with("authors"))
+            .expect("[workspace.package] authors");
+        let authors: Vec<&str> = line.split('"').skip(1).step_by(2).collect();
+        assert!(!authors.is_empty(), "{line}");
+        let description = crate::model_description::<Integrator>(&());
+        assert_eq!(description.author, authors.join(", "));
+        assert_eq!(
+            description.copyright,
+            format!("Copyright (c) 2026 {}", authors.join(", "))
+        );
+        let own =
+            std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/Cargo.toml")).unwrap();
+        assert!(own.contains("authors.workspace = true"));
+    }
+}

@@ -65,6 +65,9 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
                                     "(exact sample-and-hold coupling unless --order delayed).")
     ap.add_argument("--controller", choices=("dafc", "mfpic"), default="dafc", help="the controller FMU (default dafc)")
     ap.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
+    ap.add_argument("--plant", default="Plant", metavar="NAME",
+                    help="the plant FMU's name, NAME.fmu in the FMU folder (default Plant; a plant built with "
+                         "--robot is named after its robot, e.g. UR5)")
     ap.add_argument("--preset", default=None, metavar="NAME",
                     help="a named parameter set of the loop's SSP: paper (the defaults), stable (the stability "
                          "analysis's alpha for the robot built), stable-0.2ms (its strictly stable design at h = 0.2 ms, "
@@ -88,7 +91,7 @@ def _simulate(a: argparse.Namespace) -> int:
 
     return simulate(a.controller, _fmu_dir(a.fmu_dir), stop_time=a.stop_time, step=a.step, order=a.order,
                     controller_params=dict(a.param), plant_params=dict(a.plant_param), csv=a.csv, plot=a.plot,
-                    preset=a.preset)
+                    preset=a.preset, plant=a.plant)
 
 
 def _add_build(sub: argparse._SubParsersAction) -> None:
@@ -97,6 +100,8 @@ def _add_build(sub: argparse._SubParsersAction) -> None:
                                     "(needs the checkout and cargo). Options after -- go to build-fmu as they are.")
     ap.add_argument("--out", default=None, help="output folder (default target/fmu of the checkout)")
     ap.add_argument("--robot", default=None, help="robot description TOML for the plant (default the paper's SCARA)")
+    ap.add_argument("--name", default=None,
+                    help="the plant FMU's name (default Plant for the SCARA, else the robot file's name: UR5.fmu)")
     ap.add_argument("--only", action="append", default=[], metavar="NAME",
                     help="build only this FMU (Trajectory, Plant, Dafc, Mfpic; repeat for several: build-fmu's --only)")
     ap.add_argument("--no-ssp", action="store_true", help="do not write the closed-loop SSP packages")
@@ -114,6 +119,8 @@ def _build(a: argparse.Namespace) -> int:
     cmd = ["cargo", "run", "--release", "--quiet", "-p", "build-fmu", "--", "--out", str(out)]
     if a.robot:
         cmd += ["--robot", str(Path(a.robot).resolve())]
+    if a.name:
+        cmd += ["--name", a.name]
     for name in a.only:
         cmd += ["--only", name]
     if a.no_ssp:

@@ -78,17 +78,20 @@ ORDERS = ("sample-hold", "delayed")
 FMU_FILES = {"trajectory": "Trajectory.fmu", "plant": "Plant.fmu", "dafc": "Dafc.fmu", "mfpic": "Mfpic.fmu"}
 
 
-def fmu_paths(fmu_dir: str | Path | None = None) -> dict[str, Path]:
-    """{"trajectory", "plant", "dafc", "mfpic"} -> path in fmu_dir (existence not checked)."""
+def fmu_paths(fmu_dir: str | Path | None = None, plant: str = "Plant") -> dict[str, Path]:
+    """{"trajectory", "plant", "dafc", "mfpic"} -> path in fmu_dir (existence not checked).
+    plant: the plant FMU's name (model identifier), `Plant` for the paper's SCARA; a plant built
+    with `build-fmu --robot FILE` is named after its robot (`UR5.fmu`, docs/MODEL.md §7.1)."""
     d = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir()
-    return {k: d / v for k, v in FMU_FILES.items()}
+    return {k: d / (f"{plant}.fmu" if k == "plant" else v) for k, v in FMU_FILES.items()}
 
 
-def scenario_fmus(controller: str, fmu_dir: str | Path | None = None) -> tuple[Path, Path, Path]:
-    """(trajectory, controller, plant) FMU paths in fmu_dir; controller: "dafc" or "mfpic"."""
+def scenario_fmus(controller: str, fmu_dir: str | Path | None = None, plant: str = "Plant") -> tuple[Path, Path, Path]:
+    """(trajectory, controller, plant) FMU paths in fmu_dir; controller: "dafc" or "mfpic";
+    plant: the plant FMU's name (see fmu_paths)."""
     if controller not in ("dafc", "mfpic"):
         raise CosimError(f"controller must be 'dafc' or 'mfpic', got {controller!r}")
-    p = fmu_paths(fmu_dir)
+    p = fmu_paths(fmu_dir, plant)
     return p["trajectory"], p[controller], p["plant"]
 
 
@@ -508,8 +511,9 @@ class _Loop:
 def run_scenario(
     controller: str = "dafc",
     fmu_dir: str | Path | None = None,
+    plant: str = "Plant",
     **kwargs: Any,
 ) -> CosimResult:
-    """simulate_loop with Trajectory.fmu, Dafc.fmu or Mfpic.fmu, Plant.fmu from fmu_dir
-    (default: default_fmu_dir()). controller: "dafc" or "mfpic"."""
-    return simulate_loop(*scenario_fmus(controller, fmu_dir), **kwargs)
+    """simulate_loop with Trajectory.fmu, Dafc.fmu or Mfpic.fmu, and the plant FMU `<plant>.fmu`
+    (default Plant.fmu) from fmu_dir (default: default_fmu_dir()). controller: "dafc" or "mfpic"."""
+    return simulate_loop(*scenario_fmus(controller, fmu_dir, plant), **kwargs)

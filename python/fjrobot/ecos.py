@@ -364,9 +364,10 @@ def _check_run(times: np.ndarray, data: np.ndarray, read: Sequence[tuple[str, st
         raise CosimError(f"ecos: non-finite values in {bad[:5]} (a failing doStep is not reported by ecospy)")
 
 
-def run_scenario_ecos(controller: str = "dafc", fmu_dir: str | Path | None = None, **kwargs: Any) -> CosimResult:
-    """simulate_loop_ecos with Trajectory.fmu, Dafc.fmu or Mfpic.fmu, Plant.fmu from fmu_dir."""
-    return simulate_loop_ecos(*scenario_fmus(controller, fmu_dir), **kwargs)
+def run_scenario_ecos(controller: str = "dafc", fmu_dir: str | Path | None = None, plant: str = "Plant",
+        **kwargs: Any) -> CosimResult:
+    """simulate_loop_ecos with Trajectory.fmu, Dafc.fmu or Mfpic.fmu, `<plant>.fmu` (default Plant.fmu) from fmu_dir."""
+    return simulate_loop_ecos(*scenario_fmus(controller, fmu_dir, plant), **kwargs)
 
 
 def load_npz(path: str | Path) -> CosimResult:

@@ -314,9 +314,10 @@ def _as_recorded(raw: Mapping[str, np.ndarray], desc: Mapping[str, ModelDesc],
     return values, input_check
 
 
-def run_scenario_libcosim(controller: str = "dafc", fmu_dir: str | Path | None = None, **kwargs: Any) -> CosimResult:
-    """simulate_loop_libcosim with Trajectory.fmu, Dafc.fmu or Mfpic.fmu, Plant.fmu from fmu_dir."""
-    return simulate_loop_libcosim(*scenario_fmus(controller, fmu_dir), **kwargs)
+def run_scenario_libcosim(controller: str = "dafc", fmu_dir: str | Path | None = None, plant: str = "Plant",
+        **kwargs: Any) -> CosimResult:
+    """simulate_loop_libcosim with Trajectory.fmu, Dafc.fmu or Mfpic.fmu, `<plant>.fmu` (default Plant.fmu) from fmu_dir."""
+    return simulate_loop_libcosim(*scenario_fmus(controller, fmu_dir, plant), **kwargs)
 
 
 def _main(argv: Sequence[str] | None = None) -> int:

@@ -34,13 +34,13 @@ def _plot(res: Any, path: Path, controller: str) -> None:
 
 def simulate(controller: str, fmu_dir: Path, *, stop_time: float, step: float | None, order: str,
              controller_params: Mapping[str, Any], plant_params: Mapping[str, Any],
-             csv: str | None, plot: str | None, preset: str | None = None) -> int:
+             csv: str | None, plot: str | None, preset: str | None = None, plant: str = "Plant") -> int:
     """Run the loop; print the largest error per joint; exit status 1 with a message on a bad set-up."""
-    missing = [str(p) for p in scenario_fmus(controller, fmu_dir) if not p.is_file()]
+    missing = [str(p) for p in scenario_fmus(controller, fmu_dir, plant) if not p.is_file()]
     if missing:
         print(f"fjrobot simulate: FMU(s) missing: {', '.join(missing)} (build them with `fjrobot build`)", file=sys.stderr)
         return 1
-    fmus = scenario_fmus(controller, fmu_dir)
+    fmus = scenario_fmus(controller, fmu_dir, plant)
     try:
         params, step = presets.resolve(loop_ssp(fmus[1]), preset, controller_params, step)
     except CosimError as exc:

@@ -79,18 +79,26 @@ def embedded_robot_toml(fmu: Path) -> str | None:
             return None
 
 
+def built_plant(out: Path) -> Path:
+    """The one FMI 2.0 plant FMU in `out` (named after its robot, docs/MODEL.md §7.1)."""
+    plants = [f for f in out.glob("*.fmu") if not f.name.endswith("-fmi3.fmu")]
+    assert len(plants) == 1, f"expected one plant FMU in {out}, found {plants}"
+    return plants[0]
+
+
 def build_plant_fmu(robot_toml: Path, out: Path) -> Path:
-    """Builds Plant.fmu for `robot_toml` into `out`, checked to embed exactly that description."""
+    """Builds the plant FMU for `robot_toml` into `out` (named after the robot: `TwoLink.fmu`),
+    checked to embed exactly that description."""
     out.mkdir(parents=True, exist_ok=True)
     wanted = robot_toml.read_text()
     for _attempt in range(2):
         proc = run_build_fmu(out, robot_toml)
         if proc.returncode != 0:
             pytest.fail(f"build-fmu --robot {robot_toml} failed ({proc.returncode}):\n{proc.stderr}")
-        fmu = out / "Plant.fmu"
-        if fmu.is_file() and embedded_robot_toml(fmu) == wanted:
+        fmu = built_plant(out)
+        if embedded_robot_toml(fmu) == wanted:
             return fmu
-    pytest.fail(f"{out / 'Plant.fmu'} does not embed {robot_toml} (concurrent build-fmu runs?)")
+    pytest.fail(f"the plant FMU in {out} does not embed {robot_toml} (concurrent build-fmu runs?)")
 
 
 class PlantFmu:

@@ -34,5 +34,5 @@ def test_the_example_notebook_runs(tmp_path, monkeypatch):
     images = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if "image/png" in o.get("data", {})]
     assert len(images) == 2, "the error plot and the masters' difference"
     built = set(os.listdir(tmp_path / "fmu"))
-    assert {"ClosedLoop-Dafc.ssp", "Dafc.fmu", "Plant.fmu", "Trajectory.fmu"} <= built
+    assert {"ClosedLoop-Dafc.ssp", "Dafc.fmu", "TwoLink.fmu", "Trajectory.fmu"} <= built  # the plant named after its robot
     assert "Mfpic.fmu" not in built and "ClosedLoop-Mfpic.ssp" not in built

@@ -1,0 +1,182 @@
+"""Named plants (docs/MODEL.md §7.1): `build-fmu --robot flexible-robot/robots/ur5.toml` gives
+`UR5.fmu` with `modelIdentifier="UR5"` (FMI 2.0 and 3.0, every binary named `UR5.<ext>`), and it
+loads beside the SCARA's `Plant.fmu` in one fmpy process, each giving its own robot's dynamics:
+its joint count, its holding voltage, its fall under gravity, bit for bit what it gives alone.
+
+And the plant's input default (docs/MODEL.md §1.3): the inputs `v[i]` start at the holding voltage
+of q0 = 0, so `fmpy.simulate_fmu` of the plant started at its equilibrium, with no input at all,
+holds it.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fjrobot.cosim import default_fmu_dir
+
+REPO = Path(__file__).resolve().parents[2]
+PLANT = default_fmu_dir() / "Plant.fmu"
+UR5_TOML = REPO / "flexible-robot" / "robots" / "ur5.toml"
+
+
+@pytest.fixture(scope="module")
+def ur5_dir(tmp_path_factory) -> Path:
+    """UR5.fmu and UR5-fmi3.fmu built into a temporary folder, for every platform build-fmu builds
+    by default (as the test command's build)."""
+    if shutil.which("cargo") is None:
+        pytest.skip("cargo is not on PATH")
+    out = tmp_path_factory.mktemp("ur5")
+    proc = subprocess.run(["cargo", "run", "--release", "-q", "-p", "build-fmu", "--", "--robot", str(UR5_TOML),
+                           "--out", str(out), "--only", "Plant"], cwd=REPO, capture_output=True, text=True,
+                          timeout=1800)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return out
+
+
+def _need_plant():
+    if not PLANT.is_file():
+        pytest.skip(f"{PLANT} missing (cargo run --release -p build-fmu)")
+
+
+def test_the_ur5_plant_is_named_ur5_in_every_place(ur5_dir):
+    from fmpy import read_model_description
+
+    assert sorted(p.name for p in ur5_dir.glob("*.fmu")) == ["UR5-fmi3.fmu", "UR5.fmu"]
+    for name in ("UR5.fmu", "UR5-fmi3.fmu"):
+        md = read_model_description(str(ur5_dir / name))
+        assert md.coSimulation.modelIdentifier == "UR5", name
+        assert md.modelName == "UR5"
+        with zipfile.ZipFile(ur5_dir / name) as z:
+            binaries = [n for n in z.namelist() if n.startswith("binaries/") and not n.endswith("/")]
+            assert binaries, name
+            assert all(Path(n).stem == "UR5" for n in binaries), binaries
+            assert z.read("resources/model_identifier.txt").decode().strip() == "UR5"
+            assert z.read("resources/robot.toml").decode() == UR5_TOML.read_text()
+    n = sum(1 for v in read_model_description(str(ur5_dir / "UR5.fmu")).modelVariables if v.name.startswith("q["))
+    assert n == 6
+
+
+class Slave:
+    """One initialized FMI 2.0 plant instance of fmpy, in this process."""
+
+    def __init__(self, path: Path, name: str, params: dict[str, object] | None = None):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        md = read_model_description(str(path))
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.n = sum(1 for v in md.modelVariables if v.name.startswith("q["))
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        self.fmu.instantiate()
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        for key, value in (params or {}).items():
+            if isinstance(value, bool):
+                self.fmu.setBoolean([self.vr[key]], [value])
+            else:
+                self.fmu.setReal([self.vr[key]], [value])
+        self.fmu.exitInitializationMode()
+        self.t = 0.0
+
+    def get(self, base: str) -> np.ndarray:
+        return np.array(self.fmu.getReal([self.vr[f"{base}[{i}]"] for i in range(1, self.n + 1)]))
+
+    def step(self, h: float) -> None:
+        self.fmu.doStep(currentCommunicationPoint=self.t, communicationStepSize=h)
+        self.t += h
+
+    def free(self) -> None:
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+
+
+def _run(slaves: list[Slave], steps: int, h: float = 1e-3) -> list[np.ndarray]:
+    """Steps the slaves in turn (interleaved), recording q of each after every step."""
+    q: list[list[np.ndarray]] = [[] for _ in slaves]
+    for _ in range(steps):
+        for k, s in enumerate(slaves):
+            s.step(h)
+            q[k].append(s.get("q"))
+    return [np.array(x) for x in q]
+
+
+def test_the_ur5_and_the_scara_plant_run_side_by_side_each_with_its_own_robot(ur5_dir):
+    _need_plant()
+    ur5_path = ur5_dir / "UR5.fmu"
+    steps = 300
+    # Each alone first: the reference for the side-by-side run.
+    alone = []
+    for path in (PLANT, ur5_path):
+        s = Slave(path, "alone")
+        alone.append(_run([s], steps)[0])
+        s.free()
+    scara, ur5 = Slave(PLANT, "scara"), Slave(ur5_path, "ur5")
+    # Both loaded at once, from libraries of the same code under two names.
+    assert (scara.n, ur5.n) == (4, 6)
+    both = _run([scara, ur5], steps)
+    for k in range(2):
+        assert np.array_equal(both[k], alone[k]), "a plant ran differently beside the other"
+    # From the zero state (the default start; no constant voltage holds it, docs/MODEL.md §1.3)
+    # each moves where its own gravity loads it: the springs take up the load.
+    q_scara, q_ur5 = both
+    assert np.abs(q_scara[:, 2]).max() > 1e-3, "SCARA joint 3 (prismatic, vertical) carries links 3, 4"
+    assert np.abs(q_scara[:, [0, 1, 3]]).max() < 1e-9, "SCARA joints 1, 2, 4 carry no gravity"
+    assert np.abs(q_ur5[:, 1]).max() > 1e-3, "UR5 shoulder (joint 2) carries the stretched arm"
+    # Their holding voltages are their own robots': the SCARA's R r g3/Km on joint 3
+    # (docs/MODEL.md §1.3), and a UR5 shoulder load of tens of N.m.
+    hold_scara, hold_ur5 = scara.get("v_hold"), ur5.get("v_hold")
+    import tomllib
+
+    joints = tomllib.loads((REPO / "flexible-robot" / "robots" / "scara.toml").read_text())["joints"]
+    g3 = -(joints[2]["link"]["mass"] + joints[3]["link"]["mass"]) * 9.81  # the load of joint 3
+    m3 = joints[2]["motor"]
+    assert hold_scara[2] == pytest.approx(m3["R"] * m3["r"] * g3 / m3["Km"], rel=1e-12)
+    shoulder_torque = hold_ur5[1] * 0.12 / (0.5 / 101)  # g2 = v Km / (R r)
+    assert 20 < abs(shoulder_torque) < 100, hold_ur5
+    scara.free()
+    ur5.free()
+
+
+def _simulate_held(path: Path, stop_time: float = 2.0):
+    """`fmpy.simulate_fmu` of the plant with no input: only start_at_equilibrium set."""
+    from fmpy import read_model_description, simulate_fmu
+
+    md = read_model_description(str(path))
+    n = sum(1 for v in md.modelVariables if v.name.startswith("q["))
+    result = simulate_fmu(str(path), start_time=0.0, stop_time=stop_time, step_size=1e-3, output_interval=1e-3,
+                          start_values={"start_at_equilibrium": True}, output=[f"q[{i}]" for i in range(1, n + 1)])
+    return np.column_stack([result[f"q[{i}]"] for i in range(1, n + 1)]), result["time"]
+
+
+# The equilibrium is exact in exact arithmetic; in floating point theta_m(0) = (q0 + g/K)/r and the
+# holding voltage R r g/Km leave residual forces of the order of the rounding of g (1e-16 relative),
+# which in 2 s move q by less than 1e-12 (measured: the SCARA stays at exactly 0). The bound 1e-9
+# rad (m) leaves room for platform differences while a plant not held moves by 1e-2 (the fall of
+# the zero state, test above and tests/python/test_plant_held.py).
+HELD = 1e-9
+
+
+def test_plain_simulate_fmu_holds_the_scara_plant_at_its_equilibrium():
+    _need_plant()
+    from fmpy import read_model_description
+
+    md = read_model_description(str(PLANT))
+    starts = {v.name: float(v.start) for v in md.modelVariables if v.name.startswith("v[")}
+    # the holding voltage: joint 3 carries links 3 and 4; the others none (up to sin(pi) = 1.2e-16)
+    assert starts["v[3]"] < -1.0 and max(abs(starts[f"v[{i}]"]) for i in (1, 2, 4)) < 1e-20, starts
+    q, t = _simulate_held(PLANT)
+    assert t[-1] == pytest.approx(2.0)
+    assert np.abs(q).max() < HELD, np.abs(q).max()
+
+
+def test_plain_simulate_fmu_holds_the_ur5_plant_at_its_equilibrium(ur5_dir):
+    q, t = _simulate_held(ur5_dir / "UR5.fmu")
+    assert t[-1] == pytest.approx(2.0)
+    assert np.abs(q).max() < HELD, np.abs(q).max()
