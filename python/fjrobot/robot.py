@@ -196,7 +196,17 @@ def _parse_link(t: Any, where: str) -> Link:
     return Link(mass=mass, com=com, inertia=inertia)
 
 
+# Older names of motor keys, read as the key (docs/MODEL.md §7: the voltage limit was `u_max`).
+MOTOR_ALIASES = {"u_max": "v_max"}
+
+
 def _parse_motor(t: Any, where: str) -> Motor:
+    if isinstance(t, dict):
+        for old, new in MOTOR_ALIASES.items():
+            if old in t:
+                if new in t:
+                    raise _err(f"{where}.{old}", f"is an older name of {new}, which is given too: give one")
+                t = {(new if k == old else k): v for k, v in t.items()}
     _check_keys(t, where, MOTOR_KEYS)
     vals = {k: _num(t[k], f"{where}.{k}") for k in MOTOR_KEYS}
     return Motor(**vals)

@@ -311,9 +311,15 @@ def test_parameter_start_values_are_the_description(which, request):
             wrong.append((name, var.start, doc_get(doc, name)))
     assert not wrong, f"start values differ from the description (name, start, toml): {wrong}"
     for i in range(1, plant.n + 1):
-        for b in ("q0", "dq0", "theta_m0", "dtheta_m0", "i_a0", "v", "phi"):
+        for b in ("q0", "dq0", "theta_m0", "dtheta_m0", "i_a0", "phi"):
             assert float(plant.start(f"{b}[{i}]")) == 0.0
     assert plant.start("start_at_equilibrium") in (False, "false")
+    # v starts at the holding voltage R r g(0)/Km of q0 = 0 (docs/MODEL.md §1.3), from the
+    # independent rigid-body reference
+    ref = RigidBodyReference(plant.robot)
+    v_hold = ref.R * ref.r * ref.gravity(np.zeros(plant.n)) / ref.Km
+    starts = np.array([float(plant.start(f"v[{i}]")) for i in range(1, plant.n + 1)])
+    np.testing.assert_allclose(starts, v_hold, rtol=1e-12, atol=1e-12)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -435,32 +441,43 @@ _PRODUCTS = re.compile(r"^I_(xy|xz|yz)\[(\d+)\]$")
 @pytest.mark.parametrize("which", ["scara", "puma"])
 def test_every_parameter_is_read(which, request):
     """Every parameter's rule is declared as `min` in the model description, and a value below
-    it is refused naming the FMI variable; the inertia products, which only a whole tensor can
-    judge, reach the robot description the plant is built from and are refused there, naming
-    the variable and the tensor."""
+    it is refused naming the FMI variable; every magnitude bound (docs/MODEL.md §7.1) is declared
+    as `max` (and `min = -max` where no rule bounds from below), and a value beyond it is refused
+    naming the variable; the inertia products, which only a whole tensor can judge, reach the
+    robot description the plant is built from and are refused there, naming the variable and
+    the tensor."""
     plant: PlantFmu = request.getfixturevalue(f"{which}_plant")
     minima = parameter_minima(plant.path)
-    bounded = {m.group(1) for name in minima if (m := _NAME.match(name)) and int(m.group(2)) == 1}
-    assert bounded == {"m", "I_xx", "I_yy", "I_zz", "J", "B", "r", "K", "R", "L", "Kb", "Km", "v_max"}
+    rules = {name: low for name, low in minima.items() if low >= 0.0}
+    table = set(parameter_names(plant.n))
+    maxima = {name: float(v.max) for name, v in plant.vars.items()
+              if name in table and v.max is not None and float(v.max) < 1.7e308}
+    first = lambda names: {m.group(1) for name in names if (m := _NAME.match(name)) and int(m.group(2)) == 1}  # noqa: E731
+    assert first(rules) == {"m", "I_xx", "I_yy", "I_zz", "J", "B", "r", "K", "R", "L", "Kb", "Km", "v_max"}
+    assert first(maxima) == {"dh_a", "dh_d", "m", "com", "I_xx", "I_yy", "I_zz", "I_xy", "I_xz", "I_yz", "J", "B",
+                             "r", "K", "R", "L", "Kb", "Km", "v_max"}
+    for name, high in maxima.items():
+        assert name in rules or minima.get(name) == -high, name
     problems, probed = [], 0
     for name in parameter_names(plant.n):
-        if name in minima:
-            low = minima[name]
-            value, expect = (-1.0 if low == 0.0 else 0.0), [name]
-        elif m := _PRODUCTS.match(name):
-            value, expect = 10.0, [name, f"joint {m.group(2)} link.inertia"]
-        else:
-            continue
-        probed += 1
-        try:
-            plant.instance({name: value}).close()
-        except FMICallException as exc:
-            text = " ".join(msg[2] for msg in exc.fmu_messages)
-            if not all(e in text for e in expect):
-                problems.append(f"{name} = {value}: message does not name {expect}: {text!r}")
-        else:
-            problems.append(f"{name} = {value} accepted")
-    assert probed == 16 * plant.n
+        probes = []
+        if name in rules:
+            probes.append(((-1.0 if rules[name] == 0.0 else 0.0), [name]))
+        if name in maxima:
+            probes.append((2.0 * maxima[name], [name]))
+        if m := _PRODUCTS.match(name):
+            probes.append((10.0, [name, f"joint {m.group(2)} link.inertia"]))
+        for value, expect in probes:
+            probed += 1
+            try:
+                plant.instance({name: value}).close()
+            except FMICallException as exc:
+                text = " ".join(msg[2] for msg in exc.fmu_messages)
+                if not all(e in text for e in expect):
+                    problems.append(f"{name} = {value}: message does not name {expect}: {text!r}")
+            else:
+                problems.append(f"{name} = {value} accepted")
+    assert probed == (13 + 21 + 3) * plant.n
     assert not problems, "\n".join(problems)
 
 
@@ -541,7 +558,9 @@ def test_scara_joint3_falls_under_gravity_with_zero_voltage(scara_plant):
     ref = RigidBodyReference(scara_plant.robot)
     n = 4
     names = [f"{b}[{i}]" for b in OUTPUTS for i in range(1, n + 1)]
-    res = simulate_fmu(str(scara_plant.path), validate=True, stop_time=1.0, step_size=1e-3, output=names)
+    zero = {f"v[{i}]": 0.0 for i in range(1, n + 1)}  # v defaults to the holding voltage (§1.3)
+    res = simulate_fmu(str(scara_plant.path), validate=True, stop_time=1.0, step_size=1e-3, output=names,
+                       start_values=zero)
     t = res["time"]
     assert len(t) == 1001 and t[0] == 0.0 and t[-1] == pytest.approx(1.0)
     y = {b: np.array([res[f"{b}[{i}]"] for i in range(1, n + 1)]).T for b in OUTPUTS}  # (1001, n)

@@ -400,7 +400,8 @@ def test_report_refuses_a_plant_that_is_not_the_papers_robot_at_once(tmp_path):
         pytest.skip("cargo is not on PATH")
     fmu = tmp_path / "fmu"
     build = subprocess.run(["cargo", "run", "--release", "-q", "-p", "build-fmu", "--", "--robot",
-                            str(REPO / "examples" / "two_link.toml"), "--out", str(fmu), "--only", "Plant"],
+                            str(REPO / "examples" / "two_link.toml"), "--name", "Plant", "--out", str(fmu),
+                            "--only", "Plant"],
                            cwd=REPO, capture_output=True, text=True, timeout=900)
     assert build.returncode == 0, build.stderr[-2000:]
     t0 = time.perf_counter()

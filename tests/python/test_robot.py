@@ -158,3 +158,18 @@ def test_scara_forward_kinematics_by_hand(scara):
     # q1 = 90 deg, q2 = 90 deg: elbow at (0, 0.6), end at (-0.4, 0.6)
     Ts = forward_kinematics(scara, [math.pi / 2, math.pi / 2, 0.0, 0.0])
     np.testing.assert_allclose(Ts[1][:3, 3], [-0.4, 0.6, 0], atol=1e-14)
+
+
+def test_the_voltage_limit_reads_under_its_older_name_u_max():
+    """docs/MODEL.md §7: `motor.v_max`, formerly `u_max`, which still reads (as in Rust)."""
+    old = SCARA_TOML.replace("v_max = 42.0", "u_max = 42.0")
+    assert old != SCARA_TOML
+    assert [j.motor for j in parse_robot(old).joints] == [j.motor for j in parse_robot(SCARA_TOML).joints]
+    with pytest.raises(RobotDescriptionError, match="older name of v_max"):
+        parse_robot(SCARA_TOML.replace("v_max = 42.0", "v_max = 42.0\nu_max = 42.0", 1))
+
+
+def test_the_shipped_ur5_parses_here_as_in_rust():
+    r = load_robot(Path(__file__).resolve().parents[2] / "flexible-robot" / "robots" / "ur5.toml")
+    assert r.name == "UR5" and len(r.joints) == 6
+    assert all(j.motor.v_max == 48.0 for j in r.joints)
