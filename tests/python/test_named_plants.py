@@ -180,3 +180,49 @@ def test_plain_simulate_fmu_holds_the_ur5_plant_at_its_equilibrium(ur5_dir):
     q, t = _simulate_held(ur5_dir / "UR5.fmu")
     assert t[-1] == pytest.approx(2.0)
     assert np.abs(q).max() < HELD, np.abs(q).max()
+
+
+def test_the_fmi3_ur5_and_plant_run_side_by_side(ur5_dir):
+    """UR5-fmi3.fmu beside Plant-fmi3.fmu in one process: each instantiates against its own token,
+    steps, and its outputs are what it gives alone."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi3 import FMU3Slave
+
+    plant3 = PLANT.with_name("Plant-fmi3.fmu")
+    if not plant3.is_file():
+        pytest.skip(f"{plant3} missing")
+
+    def open_(path: Path, name: str):
+        md = read_model_description(str(path))
+        slave = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                          modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        slave.instantiate()
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        outs = [v for v in md.modelVariables if v.causality == "output"]
+        size = sum(int(v.dimensions[0].start) if v.dimensions else 1 for v in outs)
+        return md, slave, [v.valueReference for v in outs], size
+
+    def run(slaves, steps=50):
+        got = [[] for _ in slaves]
+        for k in range(steps):
+            for j, (_, slave, vrs, size) in enumerate(slaves):
+                slave.doStep(k * 1e-3, 1e-3)
+                got[j].append(slave.getFloat64(vrs, size))
+        return [np.array(g) for g in got]
+
+    alone = []
+    for path in (plant3, ur5_dir / "UR5-fmi3.fmu"):
+        s = open_(path, "alone")
+        alone.append(run([s])[0])
+        s[1].terminate()
+        s[1].freeInstance()
+    pair = [open_(plant3, "scara"), open_(ur5_dir / "UR5-fmi3.fmu", "ur5")]
+    assert pair[1][0].coSimulation.modelIdentifier == "UR5"
+    both = run(pair)
+    for k in range(2):
+        assert np.array_equal(both[k], alone[k])
+    assert both[0].shape[1] != both[1].shape[1]  # 4 joints and 6
+    for _, slave, _, _ in pair:
+        slave.terminate()
+        slave.freeInstance()
