@@ -354,8 +354,8 @@ fn defaults_for_other_joint_counts_use_the_fallback_gains() {
 }
 
 /// Three steps of joint 1 on a recorded input, against a computation by hand of docs/MODEL.md §4
-/// with the defaults (k_i = 1.5, k_p = 0.5, s_e = s_r = 1, G0 = 1, β = 0.5, k_τ = 1, r = 0.01,
-/// R = 1.6, Km = Kb = 0.26, u_max = 42, τ_d0 = 0, h = 1 ms). The banks are F = clamp(x, −1, 1).
+/// with the defaults (ki = 1.5, kp = 0.5, s_e = s_r = 1, G0 = 1, β = 0.5, k_τ = 1, r = 0.01,
+/// R = 1.6, Km = Kb = 0.26, v_max = 42, τ_d0 = 0, h = 1 ms). The banks are F = clamp(x, −1, 1).
 #[test]
 fn three_steps_on_a_recorded_input_match_a_hand_computation() {
     let mut c = Mfpic::new(MfpicParams::default()).unwrap();
@@ -382,7 +382,7 @@ fn three_steps_on_a_recorded_input_match_a_hand_computation() {
     c.advance(h).unwrap();
     let tau_d = tau_d + 2e-3;
     assert_relative_eq!(c.joint_state(0).unwrap().tau_d, tau_d, max_relative = 1e-14);
-    // Step 2: τ_s = −1e4 drives τ_m* ≈ 100 N m and v ≈ 615 V, saturated at u_max = 42 V.
+    // Step 2: τ_s = −1e4 drives τ_m* ≈ 100 N m and v ≈ 615 V, saturated at v_max = 42 V.
     c.set_inputs(0, inputs(0.0, 0.0, 0.0, 0.0, -1e4, 0.0))
         .unwrap();
     let o = c.output(0).unwrap();

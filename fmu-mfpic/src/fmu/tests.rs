@@ -112,7 +112,7 @@ fn bad_parameters_fail_initialization_naming_them() {
 }
 
 #[test]
-fn the_torque_rate_bound_is_g0_k_p_s_r_plus_k_i_s_e_and_holds() {
+fn the_torque_rate_bound_is_g0_kp_s_r_plus_ki_s_e_and_holds() {
     let mut fmu = NamedInstance::<MfpicFmu>::new();
     fmu.set_all(&[("G0", 2.0), ("s_e[2]", 0.5), ("s_r[2]", 3.0)]);
     // Readable in initialization mode, from the parameters as they stand.
