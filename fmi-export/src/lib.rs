@@ -66,7 +66,7 @@ pub fn model_description<M: Model>(config: &M::Config) -> ModelDescription {
         license: env!("CARGO_PKG_LICENSE").into(),
         generation_tool: concat!("fmi-export ", env!("CARGO_PKG_VERSION")).into(),
         co_simulation: model_description::CoSimulation {
-            model_identifier: M::MODEL_IDENTIFIER.into(),
+            model_identifier: M::model_identifier(config).into(),
             can_handle_variable_communication_step_size: true,
             can_get_and_set_fmu_state: true,
             can_serialize_fmu_state: true,
@@ -80,5 +80,36 @@ pub fn model_description<M: Model>(config: &M::Config) -> ModelDescription {
             .collect(),
         default_experiment: interface.default_experiment,
         variables: interface.variables.list().to_vec(),
+    }
+}
+
+#[cfg(test)]
+mod identity_tests {
+    use crate::test_model::Integrator;
+
+    /// The author (and copyright holder) of every FMU, FMI 2.0 and 3.0 alike, is the workspace's
+    /// `authors` in the root Cargo.toml, its one home: the crate inherits it (`authors.workspace
+    /// = true`), so a change there changes every model description.
+    #[test]
+    fn the_author_is_the_workspace_cargo_toml_authors() {
+        let manifest =
+            std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../Cargo.toml"))
+                .expect("the workspace manifest");
+        let line = manifest
+            .lines()
+            .skip_while(|l| l.trim() != "[workspace.package]")
+            .find(|l| l.trim_start().starts_with("authors"))
+            .expect("[workspace.package] authors");
+        let authors: Vec<&str> = line.split('"').skip(1).step_by(2).collect();
+        assert!(!authors.is_empty(), "{line}");
+        let description = crate::model_description::<Integrator>(&());
+        assert_eq!(description.author, authors.join(", "));
+        assert_eq!(
+            description.copyright,
+            format!("Copyright (c) 2026 {}", authors.join(", "))
+        );
+        let own =
+            std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/Cargo.toml")).unwrap();
+        assert!(own.contains("authors.workspace = true"));
     }
 }

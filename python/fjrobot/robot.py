@@ -15,7 +15,7 @@ Schema (fixed, see the project's robots/scara.toml):
     com = [x, y, z]                    # centre of mass in frame i (standard DH)
     inertia = { xx, yy, zz, xy, xz, yz }   # about the COM, axes of frame i
     [joints.motor]
-    J, B, r, K, R, L, Kb, Km, u_max
+    J, B, r, K, R, L, Kb, Km, v_max
 
 Standard DH: A_i = Rz(theta_i) . Tz(d_i) . Tx(a_i) . Rx(alpha_i).
 
@@ -54,7 +54,7 @@ __all__ = [
 ]
 
 JOINT_KINDS = ("revolute", "prismatic")
-MOTOR_KEYS = ("J", "B", "r", "K", "R", "L", "Kb", "Km", "u_max")
+MOTOR_KEYS = ("J", "B", "r", "K", "R", "L", "Kb", "Km", "v_max")
 INERTIA_KEYS = ("xx", "yy", "zz", "xy", "xz", "yz")
 
 # The Plant FMU's name of each per-joint parameter (`K` is `K[i]`; `com[i,k]` is link.com[k-1])
@@ -96,7 +96,7 @@ class Motor:
     L: float
     Kb: float
     Km: float
-    u_max: float
+    v_max: float
 
 
 @dataclass(frozen=True)
@@ -196,7 +196,17 @@ def _parse_link(t: Any, where: str) -> Link:
     return Link(mass=mass, com=com, inertia=inertia)
 
 
+# Older names of motor keys, read as the key (docs/MODEL.md §7: the voltage limit was `u_max`).
+MOTOR_ALIASES = {"u_max": "v_max"}
+
+
 def _parse_motor(t: Any, where: str) -> Motor:
+    if isinstance(t, dict):
+        for old, new in MOTOR_ALIASES.items():
+            if old in t:
+                if new in t:
+                    raise _err(f"{where}.{old}", f"is an older name of {new}, which is given too: give one")
+                t = {(new if k == old else k): v for k, v in t.items()}
     _check_keys(t, where, MOTOR_KEYS)
     vals = {k: _num(t[k], f"{where}.{k}") for k in MOTOR_KEYS}
     return Motor(**vals)
