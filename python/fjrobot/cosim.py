@@ -90,18 +90,23 @@ def fmu_file(name: str, fmi_version: int = 2) -> str:
     return f"{name}.fmu" if fmi_version == 2 else f"{name}-fmi3.fmu"
 
 
-def fmu_paths(fmu_dir: str | Path | None = None, fmi_version: int = 2) -> dict[str, Path]:
+def fmu_paths(fmu_dir: str | Path | None = None, fmi_version: int = 2, *, plant: str = "Plant") -> dict[str, Path]:
     """{"trajectory", "plant", "dafc", "mfpic"} -> path in fmu_dir of the FMI 2.0 or 3.0 FMU
-    (existence not checked)."""
+    (existence not checked). plant: the plant FMU's name (model identifier), `Plant` for the
+    paper's SCARA; a plant built with `build-fmu --robot FILE` is named after its robot (`UR5.fmu`,
+    `UR5-fmi3.fmu`, docs/MODEL.md §7.1)."""
     d = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir()
-    return {k: d / fmu_file(v, fmi_version) for k, v in FMU_NAMES.items()}
+    names = {**FMU_NAMES, "plant": plant}
+    return {k: d / fmu_file(v, fmi_version) for k, v in names.items()}
 
 
-def scenario_fmus(controller: str, fmu_dir: str | Path | None = None, fmi_version: int = 2) -> tuple[Path, Path, Path]:
-    """(trajectory, controller, plant) FMU paths in fmu_dir; controller: "dafc" or "mfpic"."""
+def scenario_fmus(controller: str, fmu_dir: str | Path | None = None, fmi_version: int = 2, *,
+                  plant: str = "Plant") -> tuple[Path, Path, Path]:
+    """(trajectory, controller, plant) FMU paths in fmu_dir; controller: "dafc" or "mfpic";
+    plant: the plant FMU's name (see fmu_paths)."""
     if controller not in ("dafc", "mfpic"):
         raise CosimError(f"controller must be 'dafc' or 'mfpic', got {controller!r}")
-    p = fmu_paths(fmu_dir, fmi_version)
+    p = fmu_paths(fmu_dir, fmi_version, plant=plant)
     return p["trajectory"], p[controller], p["plant"]
 
 
@@ -567,9 +572,12 @@ def run_scenario(
     controller: str = "dafc",
     fmu_dir: str | Path | None = None,
     fmi_version: int = 2,
+    *,
+    plant: str = "Plant",
     **kwargs: Any,
 ) -> CosimResult:
-    """simulate_loop with Trajectory.fmu, Dafc.fmu or Mfpic.fmu, Plant.fmu from fmu_dir
-    (default: default_fmu_dir()); fmi_version=3: the <Name>-fmi3.fmu files. controller: "dafc"
-    or "mfpic"."""
-    return simulate_loop(*scenario_fmus(controller, fmu_dir, fmi_version), fmi_version=fmi_version, **kwargs)
+    """simulate_loop with Trajectory.fmu, Dafc.fmu or Mfpic.fmu, and the plant FMU `<plant>.fmu`
+    (default Plant.fmu) from fmu_dir (default: default_fmu_dir()); fmi_version=3: the
+    <Name>-fmi3.fmu files. controller: "dafc" or "mfpic"."""
+    return simulate_loop(*scenario_fmus(controller, fmu_dir, fmi_version, plant=plant), fmi_version=fmi_version,
+                         **kwargs)

@@ -34,9 +34,10 @@ def _plot(res: Any, path: Path, controller: str) -> None:
 
 def simulate(controller: str, fmu_dir: Path, *, stop_time: float, step: float | None, order: str,
              controller_params: Mapping[str, Any], plant_params: Mapping[str, Any],
-             csv: str | None, plot: str | None, preset: str | None = None, fmi_version: int = 2) -> int:
+             csv: str | None, plot: str | None, preset: str | None = None, fmi_version: int = 2,
+             plant: str = "Plant") -> int:
     """Run the loop; print the largest error per joint; exit status 1 with a message on a bad set-up."""
-    fmus = scenario_fmus(controller, fmu_dir, fmi_version)
+    fmus = scenario_fmus(controller, fmu_dir, fmi_version, plant=plant)
     missing = [str(p) for p in fmus if not p.is_file()]
     if missing:
         print(f"fjrobot simulate: FMU(s) missing: {', '.join(missing)} (build them with `fjrobot build`)", file=sys.stderr)

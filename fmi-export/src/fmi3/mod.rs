@@ -60,11 +60,11 @@ pub fn write_description<M: Model>(resources: &Path, out: &Path) -> Result<(), S
     let xml = md3::to_xml(&description, &arrays).map_err(|e| {
         format!(
             "the FMI 3.0 model description of {} does not check out: {e}",
-            M::MODEL_IDENTIFIER
+            M::model_identifier(&config)
         )
     })?;
     let documentation = M::documentation(&config).map(|text| message(&text));
-    crate::describe::write_files::<M>(&xml, documentation.as_deref(), out)
+    crate::describe::write_files::<M>(&config, &xml, documentation.as_deref(), out)
 }
 
 /// The FMI 3.0 name of a function of the shared instance core, which names its calls after
