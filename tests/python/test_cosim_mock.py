@@ -167,6 +167,18 @@ def test_run_scenario_and_default_dir(tmp_path, monkeypatch):
     assert cosim.default_fmu_dir() == Path(cosim.__file__).resolve().parents[2] / "target" / "fmu"
 
 
+def test_fmu_paths_take_the_version_and_the_plant_name(tmp_path):
+    """The FMI version and the plant's name (docs/MODEL.md §7.1) pick the files together; a name
+    given where the version goes is refused, not taken for a version."""
+    p = cosim.fmu_paths(tmp_path, 3, plant="UR5")
+    assert p == {"trajectory": tmp_path / "Trajectory-fmi3.fmu", "plant": tmp_path / "UR5-fmi3.fmu",
+                 "dafc": tmp_path / "Dafc-fmi3.fmu", "mfpic": tmp_path / "Mfpic-fmi3.fmu"}
+    assert cosim.fmu_paths(tmp_path, plant="UR5")["plant"] == tmp_path / "UR5.fmu"
+    assert cosim.scenario_fmus("mfpic", tmp_path, 3, plant="UR5") == (
+        tmp_path / "Trajectory-fmi3.fmu", tmp_path / "Mfpic-fmi3.fmu", tmp_path / "UR5-fmi3.fmu")
+    with pytest.raises(CosimError, match="fmi_version must be 2 or 3, got 'UR5'"):
+        cosim.fmu_paths(tmp_path, "UR5")
+
 def test_expand_params():
     known = {"alpha[1]", "alpha[2]", "kp", "yhat0[1,1]", "yhat0[1,2]", "yhat0[2,1]", "yhat0[2,2]"}
     assert expand_params({"alpha": [1, 2], "kp": 3}, known) == {"alpha[1]": 1, "alpha[2]": 2, "kp": 3}

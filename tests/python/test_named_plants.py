@@ -58,6 +58,10 @@ def test_the_ur5_plant_is_named_ur5_in_every_place(ur5_dir):
             assert all(Path(n).stem == "UR5" for n in binaries), binaries
             assert z.read("resources/model_identifier.txt").decode().strip() == "UR5"
             assert z.read("resources/robot.toml").decode() == UR5_TOML.read_text()
+            # The one packager's per-version parts (FMI 2.0 §2.3, FMI 3.0 §2.5), named plant or not.
+            icon = "terminalsAndIcons/icon.png" if name.endswith("-fmi3.fmu") else "model.png"
+            assert icon in z.namelist(), (name, z.namelist())
+            assert "<title>UR5</title>" in z.read("documentation/index.html").decode()
     n = sum(1 for v in read_model_description(str(ur5_dir / "UR5.fmu")).modelVariables if v.name.startswith("q["))
     assert n == 6
 
@@ -226,3 +230,18 @@ def test_the_fmi3_ur5_and_plant_run_side_by_side(ur5_dir):
     for _, slave, _, _ in pair:
         slave.terminate()
         slave.freeInstance()
+
+
+def test_simulate_finds_the_named_plant_of_either_version(ur5_dir, capsys):
+    """`fjrobot simulate --plant UR5 --fmi 2|3` looks for UR5.fmu / UR5-fmi3.fmu beside the other
+    FMUs of that version: in a folder with the plant only, the others are what it reports missing."""
+    from fjrobot.cli import main
+    from fjrobot.cosim import fmu_file
+
+    for version in (2, 3):
+        assert main(["simulate", "--fmu-dir", str(ur5_dir), "--plant", "UR5", "--fmi", str(version),
+                     "--stop-time", "0.01"]) == 1
+        err = capsys.readouterr().err
+        assert "FMU(s) missing: " in err, err
+        missing = err.split("FMU(s) missing: ")[1].split(" (build")[0].split(", ")
+        assert sorted(Path(m).name for m in missing) == [fmu_file("Dafc", version), fmu_file("Trajectory", version)]
