@@ -9,6 +9,11 @@
 //! K internal steps per 1 ms) is run and compared with it and with its own half step; the
 //! error is INTEGRATOR.md's: the largest over the 5n outputs of max_t |s − s_ref| / max_t |s_ref|.
 //!
+//! `DETAIL=1` also prints each output's largest magnitude in the reference and each
+//! output's error; `TRACE=1` the running largest error of the worst output at a few times
+//! (where in the run the error builds up). This one example serves every study of
+//! INTEGRATOR.md: the scenario, the reference and the error measure have this one home.
+//!
 //! Scenarios (1 ms communication steps, 15 s, outputs after every step): the SCARA's is
 //! INTEGRATOR.md's (at rest, v = 2, 2, −1, 0.1 V). The Puma 560 and the chain start in
 //! static equilibrium at q0 = 0.2 rad (or m) under their holding voltage plus ±0.5 V
@@ -63,27 +68,36 @@ fn run(name: &str, method: IntegrationMethod, internal_step: f64) -> (Vec<f64>, 
     (out, start.elapsed().as_nanos() as f64 / STEPS as f64)
 }
 
-/// max over outputs of max_t |a − b| / max(max_t |b|, 1e-12), and the output's index.
+/// Per output c (of `width`): max_t |a − b| / max(max_t |b|, 1e-12).
+fn output_errors(a: &[f64], b: &[f64], width: usize) -> Vec<f64> {
+    (0..width)
+        .map(|c| {
+            let scale = b
+                .iter()
+                .skip(c)
+                .step_by(width)
+                .fold(0.0f64, |m, v| m.max(v.abs()))
+                .max(1e-12);
+            let diff = a
+                .iter()
+                .zip(b)
+                .skip(c)
+                .step_by(width)
+                .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+            diff / scale
+        })
+        .collect()
+}
+
+/// max over outputs of [`output_errors`], and the output's index.
 fn rel_err(a: &[f64], b: &[f64], width: usize) -> (f64, usize) {
-    let mut worst = (0.0, 0);
-    for c in 0..width {
-        let scale = b
-            .iter()
-            .skip(c)
-            .step_by(width)
-            .fold(0.0f64, |m, v| m.max(v.abs()))
-            .max(1e-12);
-        let diff = a
-            .iter()
-            .zip(b)
-            .skip(c)
-            .step_by(width)
-            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-        if diff / scale > worst.0 {
-            worst = (diff / scale, c);
-        }
-    }
-    worst
+    output_errors(a, b, width)
+        .into_iter()
+        .enumerate()
+        .fold(
+            (0.0, 0),
+            |worst, (c, e)| if e > worst.0 { (e, c) } else { worst },
+        )
 }
 
 fn main() {
@@ -123,6 +137,21 @@ fn main() {
     let n = width / 5;
     let names = ["q", "dq", "theta_m", "dtheta_m", "i_a"];
     let label = |c: usize| format!("{}[{}]", names[c / n], c % n + 1);
+    let detail = std::env::var_os("DETAIL").is_some();
+    let trace = std::env::var_os("TRACE").is_some();
+    if detail {
+        let maxima: Vec<String> = (0..width)
+            .map(|c| {
+                let m = reference
+                    .iter()
+                    .skip(c)
+                    .step_by(width)
+                    .fold(0.0f64, |m, v| m.max(v.abs()));
+                format!("{}={m:.3e}", label(c))
+            })
+            .collect();
+        println!("largest magnitudes: {}", maxima.join(" "));
+    }
     for item in args
         .get(3)
         .map(|s| s.split(',').collect())
@@ -152,5 +181,23 @@ fn main() {
             label(c),
             label(c2)
         );
+        if detail {
+            let each: Vec<String> = output_errors(&out, &reference, width)
+                .iter()
+                .enumerate()
+                .map(|(c, e)| format!("{}={e:.1e}", label(c)))
+                .collect();
+            println!("  per output: {}", each.join(" "));
+        }
+        if trace {
+            let mut line = format!("  {} over time:", label(c));
+            for ms in [10usize, 100, 1000, 3000, 5000, 10_000, 15_000] {
+                let worst = (0..ms)
+                    .map(|k| (out[k * width + c] - reference[k * width + c]).abs())
+                    .fold(0.0, f64::max);
+                line += &format!(" t={ms}ms {worst:.2e}");
+            }
+            println!("{line}");
+        }
     }
 }

@@ -1,30 +1,34 @@
 //! Exponential time-differencing Runge–Kutta (ETDRK4, Cox & Matthews 2002) for the plant.
 //!
 //! The right-hand side of eq. (5) is split as x' = A x + N(x). A holds eqs. (1)–(4) with the
-//! link inertia frozen at D0 = D(q_k) (start of the communication step), coupled across every
-//! group of joints whose motors and springs are identical (K, r, J, B, L, R, Kb, Km):
+//! link inertia frozen at D0 = D(q_k) (start of the communication step), coupled across all
+//! joints:
 //!
 //! ```text
-//! q_G''  = (D0⁻¹)_GG K (r θm − q)_G                    (1), D⁻¹ → its group block at q_k
-//! θm''   = (Km Ia − B θm' − r K (r θm − q)) / J          (2)+(4), exact
-//! Ia'    = (−R Ia − Kb θm') / L                          (3) without v − φ, exact
+//! q''   = D0⁻¹ K (r θm − q)                              (1), D⁻¹ → D0⁻¹
+//! θm''  = (Km Ia − B θm' − r K (r θm − q)) / J           (2)+(4)
+//! Ia'   = (−R Ia − Kb θm') / L                           (3) without v − φ
 //! ```
 //!
-//! Within a group the motor constants are scalars, so the orthogonal eigenvectors U of the
-//! symmetric (D0⁻¹)_GG = U Λ Uᵀ decouple the group exactly: in modal coordinates
-//! y = Uᵀ x (the same U on each of the five state blocks) the group is one 5×5 block per mode,
-//! the per-joint block of the paper's decentralised view (eqs. (9)–(12)) with c = λ_k. A group
-//! of one joint is that joint's block with c = (D0⁻¹)_ii. The SCARA's four joints form one
-//! group, so its whole linear part, including the inertial coupling of the 4176 rad/s joint-4
-//! mode into joints 1 and 2, is integrated exactly; the Puma 560 has two groups (arm, K = 5000;
-//! wrist, K = 750) and the coupling between them stays in N.
+//! The link part is the symmetric-definite pencil K v = μ D0 v: with the orthogonal
+//! eigenvectors W of S = K^½ D0⁻¹ K^½ = W M Wᵀ, the modal coordinates
+//! y = Wᵀ K^½ q, z = Wᵀ K^½ r θm, e = Wᵀ K^½ r Ia (and their derivatives) make the link block
+//! exactly diagonal: y_k'' = μ_k (z_k − y_k), for any K. The motor rows in these coordinates
+//! carry the matrices Wᵀ diag(p) W of the per-joint ratios p = r²K/J, B/J, Km/J, R/L, Kb/L;
+//! their diagonals go into A, mode by mode (a 5×5 block per mode: the per-joint block of the
+//! paper's decentralised view, eqs. (9)–(12), in modal form), and their off-diagonal parts,
+//! which vanish when all motors are equal, into N. So the stiff link-on-spring modes are
+//! exact across every joint, including the inertial coupling between joints with different
+//! springs (the Puma 560's arm and wrist), and only the motor-side mixing of modes, whose
+//! rates are those of the motors (r²K/J: hundreds of s⁻¹ against μ of 10⁷), stays explicit.
 //!
-//! N has two non-zero entries per mode: N_q' = Uᵀ q'' − λ_k K (r θm − q)_k (C q', g,
-//! D(q) − D0 over the step, the coupling between groups) and N_Ia = Uᵀ (v − φ)/L (held
-//! constant). λ_k is rounded to a relative grid (fine for modes that are fast at this step,
-//! coarse for slow ones), so that the φ-functions of each mode are recomputed only when the
-//! rounded value or the step changes. The eigen-decomposition (cyclic Jacobi) and the rounding
-//! are deterministic functions of the state, so a cache hit gives exactly the coefficients a
+//! N has three non-zero entries per mode, in the rows of y'', z'' and e':
+//! N = T f(x) − A y with T the modal transform: C q', g, D(q) − D0 over the step, v − φ
+//! and the off-diagonal motor mixing. μ_k and the diagonal ratios are rounded to a relative
+//! grid (fine for modes that are fast at this step, coarse for slow ones; the rounding also
+//! goes into N), so that the φ-functions of each mode are recomputed only when the rounded
+//! values or the step change. The eigen-decomposition (cyclic Jacobi) and the rounding are
+//! deterministic functions of the state, so a cache hit gives exactly the coefficients a
 //! recomputation would: restored plants replay bit for bit.
 //!
 //! Any A gives the same f; the choice only moves error (INTEGRATOR.md has the measurements).
@@ -32,7 +36,7 @@
 //! Nothing here allocates after [`ExponentialRk4::new`].
 
 use nalgebra::linalg::balancing::{balance_parlett_reinsch, unbalance};
-use nalgebra::{DVector, SMatrix, SVector};
+use nalgebra::{SMatrix, SVector};
 
 use crate::Robot;
 
@@ -53,7 +57,7 @@ const W_NC: usize = 5; // h (4φ3 − φ2)(hA)
 /// c varies by O(1) with the configuration but whose blocks hardly need to be exact) use a
 /// grid of 2^-COARSE_GRID_BITS (4 %), so their coefficients are seldom recomputed.
 const FAST_MODE_THRESHOLD: f64 = 0.05;
-const FINE_GRID_BITS: i32 = 22;
+const FINE_GRID_BITS: i32 = 26;
 const COARSE_GRID_BITS: i32 = 4;
 
 /// e^Z, φ1(Z), φ2(Z), φ3(Z) with φ_k(Z) = Σ_j Z^j/(j+k)!: Taylor series of degree 16 on
@@ -134,23 +138,13 @@ const INVERSE_FACTORIAL: [f64; 24] = {
 
 /// Rounds c > 0 to the relative grid 2^(m / 2^bits), m integer.
 fn round_to_grid(c: f64, bits: i32) -> f64 {
+    // Zero (no damping, no motor constant) stays zero; so does a NaN (the integrator
+    // reports non-finite states).
+    if c.is_nan() || c <= 0.0 {
+        return c;
+    }
     let scale = 2f64.powi(bits);
     libm::exp2(libm::round(libm::log2(c) * scale) / scale)
-}
-
-/// Whether two joints' linear blocks are the same function of c (same constants, bit for bit).
-fn constants_equal(a: &JointConstants, b: &JointConstants) -> bool {
-    let bits = |c: &JointConstants| [c.k, c.r, c.j, c.b, c.l, c.res, c.kb, c.km].map(f64::to_bits);
-    bits(a) == bits(b)
-}
-
-/// The m × m identity, row-major.
-fn identity(m: usize) -> Vec<f64> {
-    let mut u = vec![0.0; m * m];
-    for k in 0..m {
-        u[k * m + k] = 1.0;
-    }
-    u
 }
 
 /// Cyclic Jacobi eigen-decomposition of the symmetric m × m `a` (row-major, overwritten):
@@ -226,48 +220,84 @@ fn symmetric_eigen(a: &mut [f64], v: &mut [f64], m: usize) {
     }
 }
 
-/// One joint's constants of the linear block (everything but c).
-#[derive(Debug, Clone, Copy)]
-struct JointConstants {
-    k: f64,
-    r: f64,
-    j: f64,
+/// A mode's diagonal rates (the 5×5 block's entries besides the unit couplings).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ModeRates {
+    /// μ: y'' = μ (z − y).
+    mu: f64,
+    /// r²K/J: z'' = a (y − z) − b z' + km e.
+    a: f64,
+    /// B/J.
     b: f64,
-    l: f64,
-    res: f64,
-    kb: f64,
+    /// Km/J.
     km: f64,
+    /// R/L: e' = −rho e − kb z'.
+    rho: f64,
+    /// Kb/L.
+    kb: f64,
 }
 
-impl JointConstants {
-    /// A_i(c) on (q, q', θm, θm', Ia).
-    fn generator(&self, c: f64) -> Matrix5 {
+impl ModeRates {
+    const NAN: Self = Self {
+        mu: f64::NAN,
+        a: f64::NAN,
+        b: f64::NAN,
+        km: f64::NAN,
+        rho: f64::NAN,
+        kb: f64::NAN,
+    };
+
+    fn bits(&self) -> [u64; 6] {
+        [self.mu, self.a, self.b, self.km, self.rho, self.kb].map(f64::to_bits)
+    }
+
+    /// The block's generator on (y, y', z, z', e).
+    fn generator(&self) -> Matrix5 {
         let Self {
-            k,
-            r,
-            j,
+            mu,
+            a,
             b,
-            l,
-            res,
-            kb,
             km,
+            rho,
+            kb,
         } = *self;
         #[rustfmt::skip]
-        let a = Matrix5::new(
+        let g = Matrix5::new(
             0.0, 1.0, 0.0, 0.0, 0.0,
-            -c * k, 0.0, c * k * r, 0.0, 0.0,
+            -mu, 0.0, mu, 0.0, 0.0,
             0.0, 0.0, 0.0, 1.0, 0.0,
-            r * k / j, 0.0, -r * r * k / j, -b / j, km / j,
-            0.0, 0.0, 0.0, -kb / l, -res / l,
+            a, 0.0, -a, -b, km,
+            0.0, 0.0, 0.0, -kb, -rho,
         );
-        a
+        g
     }
 }
 
-/// A joint's cached coefficients and the (rounded c, dt) they were computed for.
+/// Per-joint ratios of the motor rows and the modal scalings.
 #[derive(Debug, Clone)]
-struct JointCoefficients {
-    c: f64,
+struct JointRatios {
+    /// K^½ (q, q' scaling) and K^½ r (θm, θm', Ia scaling).
+    link_scale: Vec<f64>,
+    motor_scale: Vec<f64>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    km: Vec<f64>,
+    rho: Vec<f64>,
+    kb: Vec<f64>,
+    /// 1/L (for the input (v − φ)/L).
+    inv_l: Vec<f64>,
+    /// Whether every joint has the same r²K/J, B/J, Km/J, R/L, Kb/L and L: then the motor
+    /// rows are diagonal in modal coordinates and their N is the input T (v − φ)/L alone.
+    equal_motors: bool,
+    k: Vec<f64>,
+    r: Vec<f64>,
+    j: Vec<f64>,
+}
+
+/// A mode's cached coefficients and the (rounded rates, dt) they were computed for.
+#[derive(Debug, Clone)]
+struct ModeCoefficients {
+    rates: ModeRates,
     dt: f64,
     functions: [Matrix5; 6],
 }
@@ -276,91 +306,99 @@ struct JointCoefficients {
 #[derive(Debug, Clone)]
 pub(crate) struct ExponentialRk4 {
     n: usize,
-    /// Per joint; equal within a group.
-    constants: Vec<JointConstants>,
-    /// Joints with identical motor and spring constants, in increasing order; mode k of a
-    /// group lives in the slot of the group's k-th joint.
-    groups: Vec<Vec<usize>>,
-    /// Per group, its modal basis U (m × m, row-major: U[i m + k] is joint i's component of
-    /// mode k), orthogonal eigenvectors of (D⁻¹)_GG at the start of the communication step.
-    basis: Vec<Vec<f64>>,
-    /// Per slot (n), its block's coefficients (c = the rounded eigenvalue of its mode).
-    coefficients: Vec<JointCoefficients>,
+    ratios: JointRatios,
+    /// Per mode, its block's coefficients (for the rounded rates).
+    coefficients: Vec<ModeCoefficients>,
     /// Number of coefficient recomputations (diagnostics for the benchmarks).
     recomputations: u64,
-    /// Stage values (5n each).
-    a: DVector<f64>,
-    b: DVector<f64>,
-    c: DVector<f64>,
-    /// Non-zero parts of N at the four stages: the q' entries (n each) ...
-    nq: [DVector<f64>; 4],
-    /// ... and the Ia entries (n each).
-    ni: DVector<f64>,
-    /// Scratch for the stage combination 2 N(b) − N(x) and 2 (N(a) + N(b)).
-    combo: DVector<f64>,
+    /// Stage values in modal coordinates (5n each).
+    a: Vec<f64>,
+    b: Vec<f64>,
+    c: Vec<f64>,
+    /// N at the four stages, in modal coordinates: the y'', z'' and e' rows (3n each).
+    nonlinear: [Vec<f64>; 4],
+    /// Scratch for the stage combinations (3n), the step's input rows (n, after n of
+    /// scratch), the motor rows' right-hand sides in joint coordinates (2n) and q'' (n).
+    combo: Vec<f64>,
+    motor_rhs: Vec<f64>,
+    scratch_rhs: Vec<f64>,
+    ddq: Vec<f64>,
     /// The step's state in modal coordinates (5n) and a stage in joint coordinates (5n).
-    modal: DVector<f64>,
-    physical: DVector<f64>,
-    /// Jacobi scratch (largest group size squared).
+    modal: Vec<f64>,
+    physical: Vec<f64>,
+    /// Jacobi scratch (n × n) and eigenvectors W (row-major, W[i n + k]: joint i, mode k).
     jacobi: Vec<f64>,
-    /// Per slot, the exact eigenvalue of its mode (before rounding).
-    modes_c: Vec<f64>,
-    /// Q (n × n, row-major): the groups' bases U placed at their joints, Q[i n + slot];
-    /// orthogonal and block-diagonal up to a permutation. `transform_t` is Qᵀ.
-    transform: Vec<f64>,
-    transform_t: Vec<f64>,
+    w: Vec<f64>,
+    /// Modal transforms, row-major n × n: `to_link[k n + i]` = W_ik K_i^½ (y = T_link q),
+    /// `to_motor[k n + i]` = W_ik K_i^½ r_i, and their inverses `from_link[i n + k]` =
+    /// W_ik / K_i^½, `from_motor[i n + k]` = W_ik / (K_i^½ r_i).
+    to_link: Vec<f64>,
+    to_motor: Vec<f64>,
+    from_link: Vec<f64>,
+    from_motor: Vec<f64>,
 }
 
 impl ExponentialRk4 {
     pub(crate) fn new(robot: &Robot) -> Self {
         let n = robot.joint_count();
         let m = &robot.motors;
-        let constants: Vec<JointConstants> = (0..n)
-            .map(|i| JointConstants {
-                k: m.joint_stiffness[i],
-                r: m.gear_ratio[i],
-                j: m.rotor_inertia[i],
-                b: m.rotor_damping[i],
-                l: m.armature_inductance[i],
-                res: m.armature_resistance[i],
-                kb: m.back_emf_constant[i],
-                km: m.torque_constant[i],
-            })
-            .collect();
-        let mut groups: Vec<Vec<usize>> = Vec::new();
-        for i in 0..n {
-            let same = |g: &Vec<usize>| constants_equal(&constants[g[0]], &constants[i]);
-            match groups.iter_mut().find(|g| same(g)) {
-                Some(g) => g.push(i),
-                None => groups.push(vec![i]),
-            }
-        }
-        let basis = groups.iter().map(|g| identity(g.len())).collect();
-        let largest = groups.iter().map(Vec::len).max().unwrap_or(0);
-        let empty = JointCoefficients {
-            c: f64::NAN,
+        let per_joint = |f: &dyn Fn(usize) -> f64| (0..n).map(f).collect::<Vec<f64>>();
+        let ratios = JointRatios {
+            link_scale: per_joint(&|i| libm::sqrt(m.joint_stiffness[i])),
+            motor_scale: per_joint(&|i| libm::sqrt(m.joint_stiffness[i]) * m.gear_ratio[i]),
+            a: per_joint(&|i| {
+                m.gear_ratio[i] * m.gear_ratio[i] * m.joint_stiffness[i] / m.rotor_inertia[i]
+            }),
+            b: per_joint(&|i| m.rotor_damping[i] / m.rotor_inertia[i]),
+            km: per_joint(&|i| m.torque_constant[i] / m.rotor_inertia[i]),
+            rho: per_joint(&|i| m.armature_resistance[i] / m.armature_inductance[i]),
+            kb: per_joint(&|i| m.back_emf_constant[i] / m.armature_inductance[i]),
+            inv_l: per_joint(&|i| 1.0 / m.armature_inductance[i]),
+            equal_motors: false,
+            k: m.joint_stiffness.iter().copied().collect(),
+            r: m.gear_ratio.iter().copied().collect(),
+            j: m.rotor_inertia.iter().copied().collect(),
+        };
+        let ratios = JointRatios {
+            equal_motors: [
+                &ratios.a,
+                &ratios.b,
+                &ratios.km,
+                &ratios.rho,
+                &ratios.kb,
+                &ratios.inv_l,
+            ]
+            .iter()
+            .all(|p| p.iter().all(|v| v.to_bits() == p[0].to_bits())),
+            ..ratios
+        };
+        let empty = ModeCoefficients {
+            rates: ModeRates::NAN,
             dt: f64::NAN,
             functions: [Matrix5::zeros(); 6],
         };
+        let zeros = |len: usize| vec![0.0; len];
         Self {
             n,
-            constants,
-            groups,
-            basis,
+            ratios,
             coefficients: vec![empty; n],
             recomputations: 0,
-            a: DVector::zeros(5 * n),
-            b: DVector::zeros(5 * n),
-            c: DVector::zeros(5 * n),
-            nq: std::array::from_fn(|_| DVector::zeros(n)),
-            ni: DVector::zeros(n),
-            combo: DVector::zeros(n),
-            modal: DVector::zeros(5 * n),
-            physical: DVector::zeros(5 * n),
-            jacobi: vec![0.0; largest * largest],
-            modes_c: vec![0.0; n],
-            transform: identity(n),
-            transform_t: identity(n),
+            a: zeros(5 * n),
+            b: zeros(5 * n),
+            c: zeros(5 * n),
+            nonlinear: std::array::from_fn(|_| zeros(3 * n)),
+            combo: zeros(3 * n),
+            motor_rhs: zeros(2 * n),
+            scratch_rhs: zeros(2 * n),
+            ddq: zeros(n),
+            modal: zeros(5 * n),
+            physical: zeros(5 * n),
+            jacobi: zeros(n * n),
+            w: zeros(n * n),
+            to_link: zeros(n * n),
+            to_motor: zeros(n * n),
+            from_link: zeros(n * n),
+            from_motor: zeros(n * n),
         }
     }
 
@@ -369,44 +407,68 @@ impl ExponentialRk4 {
         self.recomputations
     }
 
-    /// Diagonalises (D⁻¹)_GG of every group at the start of a communication step of length
-    /// `communication_step` (`inverse_mass`: D⁻¹, n × n) and makes the coefficients of every
+    /// Diagonalises K^½ D0⁻¹ K^½ at the start of a communication step of length
+    /// `communication_step` (`inverse_mass`: D0⁻¹, n × n) and makes the coefficients of every
     /// mode for internal step dt current (recomputing only what changed).
     pub(crate) fn prepare(&mut self, inverse_mass: &[f64], communication_step: f64, dt: f64) {
         let n = self.n;
-        for (group, basis) in self.groups.iter().zip(self.basis.iter_mut()) {
-            let m = group.len();
-            let a = &mut self.jacobi[..m * m];
-            for (r, &i) in group.iter().enumerate() {
-                for (c, &j) in group.iter().enumerate() {
-                    a[r * m + c] = inverse_mass[i * n + j];
-                }
-            }
-            symmetric_eigen(a, basis, m);
-            for (k, &slot) in group.iter().enumerate() {
-                self.modes_c[slot] = a[k * m + k];
-                for (i, &joint) in group.iter().enumerate() {
-                    self.transform[joint * n + slot] = basis[i * m + k];
-                    self.transform_t[slot * n + joint] = basis[i * m + k];
-                }
+        let s = &self.ratios.link_scale;
+        for i in 0..n {
+            for j in 0..n {
+                self.jacobi[i * n + j] = s[i] * inverse_mass[i * n + j] * s[j];
             }
         }
+        symmetric_eigen(&mut self.jacobi, &mut self.w, n);
+        let ratios = &self.ratios;
         for i in 0..n {
-            let constants = self.constants[i];
-            let c_exact = self.modes_c[i];
-            let omega_h = (c_exact * constants.k).sqrt() * communication_step;
+            let (sl, sm) = (ratios.link_scale[i], ratios.motor_scale[i]);
+            for k in 0..n {
+                let w = self.w[i * n + k];
+                self.to_link[k * n + i] = w * sl;
+                self.to_motor[k * n + i] = w * sm;
+                self.from_link[i * n + k] = w / sl;
+                self.from_motor[i * n + k] = w / sm;
+            }
+        }
+        for k in 0..n {
+            let mu_exact = self.jacobi[k * n + k];
+            let omega_h = libm::sqrt(mu_exact.max(0.0)) * communication_step;
             let bits = if omega_h > FAST_MODE_THRESHOLD {
                 FINE_GRID_BITS
             } else {
                 COARSE_GRID_BITS
             };
-            let c = round_to_grid(c_exact, bits);
-            let cached = &mut self.coefficients[i];
-            if cached.c.to_bits() == c.to_bits() && cached.dt.to_bits() == dt.to_bits() {
+            // (Wᵀ diag(p) W)_kk = Σ_i W_ik² p_i = p_1 + Σ_i W_ik² (p_i − p_1) (Σ_i W_ik² = 1):
+            // exactly p_1 when every joint has the same ratio (the SCARA, the chain), else
+            // rounded to the fine grid so that the coefficients are seldom recomputed.
+            let diagonal = |p: &[f64]| -> f64 {
+                if ratios.equal_motors {
+                    return p[0];
+                }
+                let mut sum = 0.0;
+                for i in 0..n {
+                    let w = self.w[i * n + k];
+                    sum += w * w * (p[i] - p[0]);
+                }
+                if sum == 0.0 {
+                    p[0]
+                } else {
+                    round_to_grid(p[0] + sum, FINE_GRID_BITS)
+                }
+            };
+            let rates = ModeRates {
+                mu: round_to_grid(mu_exact, bits),
+                a: diagonal(&ratios.a),
+                b: diagonal(&ratios.b),
+                km: diagonal(&ratios.km),
+                rho: diagonal(&ratios.rho),
+                kb: diagonal(&ratios.kb),
+            };
+            let cached = &mut self.coefficients[k];
+            if cached.rates.bits() == rates.bits() && cached.dt.to_bits() == dt.to_bits() {
                 continue;
             }
-            let generator = constants.generator(c);
-            let half = phi_functions(&(generator * (0.5 * dt)));
+            let half = phi_functions(&(rates.generator() * (0.5 * dt)));
             let [e_half, phi1_half, _, _] = half;
             let [e, phi1, phi2, phi3] = double(&half);
             cached.functions = [
@@ -417,85 +479,104 @@ impl ExponentialRk4 {
                 (phi2 - phi3 * 2.0) * dt,
                 (phi3 * 4.0 - phi2) * dt,
             ];
-            cached.c = c;
+            cached.rates = rates;
             cached.dt = dt;
             self.recomputations += 1;
         }
     }
 
-    /// out = F_base x + Σ_t F_t N_t (F = a function of every block, x and out 5n long), for
-    /// sparse N_t given by their q' entries `nq` and Ia entries `ni_scale` · `ni`: one pass
-    /// over the joints.
-    fn combine(
+    /// out = F_base y + Σ_t F_t N_t (F = a function of every block, y and out 5n long) for
+    /// N_t given by its y'', z'' and e' rows (3n; the other rows are zero): one pass over the
+    /// modes.
+    fn combine(&self, base: usize, y: &[f64], terms: &[(usize, &[f64])], out: &mut [f64]) {
+        let n = self.n;
+        for (k, coefficients) in self.coefficients.iter().enumerate() {
+            let functions = &coefficients.functions;
+            let state = Vector5::new(y[k], y[n + k], y[2 * n + k], y[3 * n + k], y[4 * n + k]);
+            let mut r = functions[base] * state;
+            for &(which, nonlinear) in terms {
+                let f = &functions[which];
+                r += f.column(1) * nonlinear[k]
+                    + f.column(3) * nonlinear[n + k]
+                    + f.column(4) * nonlinear[2 * n + k];
+            }
+            for (row, value) in r.iter().enumerate() {
+                out[row * n + k] = *value;
+            }
+        }
+    }
+
+    /// The joint state of the modal stage state `y` into `x` (all five blocks).
+    fn to_joint(&self, y: &[f64], x: &mut [f64]) {
+        transform_blocks(&self.from_link, &self.from_motor, y, x, self.n);
+    }
+
+    /// The modal state of the joint state `x` into `y` (all five blocks).
+    fn to_modal(&self, x: &[f64], y: &mut [f64]) {
+        transform_blocks(&self.to_link, &self.to_motor, x, y, self.n);
+    }
+
+    /// The input rows of N, T (v − φ)/L (e' rows), held over the step; used by
+    /// [`nonlinear`](Self::nonlinear) when the motors are equal.
+    fn input(&self, v: &[f64], phi: &[f64], scratch: &mut [f64], out: &mut [f64]) {
+        let n = self.n;
+        for i in 0..n {
+            scratch[i] = self.ratios.inv_l[i] * (v[i] - phi[i]);
+        }
+        mat_vec(&self.to_motor, &scratch[..n], out, n);
+    }
+
+    /// N at a stage: `x` the joint state, `y` the same state in modal coordinates, `ddq`
+    /// its q'' (eq. (1)); v − φ held, `input` = T (v − φ)/L. Writes the y'', z'' and e'
+    /// rows into `out` (3n).
+    #[allow(clippy::too_many_arguments)]
+    fn nonlinear(
         &self,
-        base: usize,
         x: &[f64],
-        terms: &[(usize, &[f64], f64)],
-        ni: &[f64],
+        y: &[f64],
+        ddq: &[f64],
+        v: &[f64],
+        phi: &[f64],
+        input: &[f64],
+        motor_rhs: &mut [f64],
         out: &mut [f64],
     ) {
         let n = self.n;
-        let (x0, rest) = x.split_at(n);
-        let (x1, rest) = rest.split_at(n);
-        let (x2, rest) = rest.split_at(n);
-        let (x3, x4) = rest.split_at(n);
-        let (o0, rest) = out.split_at_mut(n);
-        let (o1, rest) = rest.split_at_mut(n);
-        let (o2, rest) = rest.split_at_mut(n);
-        let (o3, o4) = rest.split_at_mut(n);
-        for (i, coefficients) in self.coefficients.iter().enumerate() {
-            let functions = &coefficients.functions;
-            let y = Vector5::new(x0[i], x1[i], x2[i], x3[i], x4[i]);
-            let mut r = functions[base] * y;
-            for &(which, nq, ni_scale) in terms {
-                let f = &functions[which];
-                r += f.column(1) * nq[i] + f.column(4) * (ni_scale * ni[i]);
-            }
-            o0[i] = r[0];
-            o1[i] = r[1];
-            o2[i] = r[2];
-            o3[i] = r[3];
-            o4[i] = r[4];
+        let p = &self.ratios;
+        let (n_link, rest) = out.split_at_mut(n);
+        let (n_motor, n_current) = rest.split_at_mut(n);
+        mat_vec(&self.to_link, ddq, n_link, n);
+        for (k, coefficients) in self.coefficients.iter().enumerate() {
+            n_link[k] -= coefficients.rates.mu * (y[2 * n + k] - y[k]);
         }
-    }
-
-    /// y = Qᵀ x on the first `blocks` blocks of n (joint → modal coordinates).
-    fn to_modal(&self, x: &[f64], y: &mut [f64], blocks: usize) {
-        let n = self.n;
-        for b in 0..blocks {
-            let (xb, yb) = (&x[b * n..(b + 1) * n], &mut y[b * n..(b + 1) * n]);
-            for (yk, column) in yb.iter_mut().zip(self.transform_t.chunks_exact(n)) {
-                *yk = column.iter().zip(xb).map(|(q, x)| q * x).sum();
-            }
+        if p.equal_motors {
+            // Wᵀ diag(p) W = p I: the motor rows of A are exact, N holds only the input.
+            n_motor.fill(0.0);
+            n_current.copy_from_slice(&input[..n]);
+            return;
         }
-    }
-
-    /// x = Q y on all five blocks (modal → joint coordinates).
-    fn to_joint(&self, y: &[f64], x: &mut [f64]) {
-        let n = self.n;
-        for b in 0..5 {
-            let (yb, xb) = (&y[b * n..(b + 1) * n], &mut x[b * n..(b + 1) * n]);
-            for (xi, row) in xb.iter_mut().zip(self.transform.chunks_exact(n)) {
-                *xi = row.iter().zip(yb).map(|(q, y)| q * y).sum();
-            }
-        }
-    }
-
-    /// The q' entries of N in modal coordinates, in place: on entry `nq` = Uᵀ q'', on exit
-    /// Uᵀ q'' − c_k K (r θm − q)_k with the modal stage state `x`.
-    fn remainder(&self, x: &[f64], nq: &mut [f64]) {
-        let n = self.n;
+        // θm'' and Ia' of eqs. (2)–(4) in joint coordinates.
+        let (theta_dd, current_d) = motor_rhs.split_at_mut(n);
         for i in 0..n {
-            let k = &self.constants[i];
-            let spring = k.k * (k.r * x[2 * n + i] - x[i]);
-            nq[i] -= self.coefficients[i].c * spring;
+            let (q, theta, dtheta, ia) = (x[i], x[2 * n + i], x[3 * n + i], x[4 * n + i]);
+            let spring = p.k[i] * (p.r[i] * theta - q);
+            theta_dd[i] = p.km[i] * ia - p.b[i] * dtheta - p.r[i] * spring / p.j[i];
+            current_d[i] = p.inv_l[i] * (v[i] - phi[i]) - p.rho[i] * ia - p.kb[i] * dtheta;
+        }
+        mat_vec(&self.to_motor, theta_dd, n_motor, n);
+        mat_vec(&self.to_motor, current_d, n_current, n);
+        for (k, coefficients) in self.coefficients.iter().enumerate() {
+            let r = &coefficients.rates;
+            let (yk, zk, dzk, ek) = (y[k], y[2 * n + k], y[3 * n + k], y[4 * n + k]);
+            n_motor[k] -= r.a * (yk - zk) - r.b * dzk + r.km * ek;
+            n_current[k] -= -r.rho * ek - r.kb * dzk;
         }
     }
 
     /// One ETDRK4 step (Cox & Matthews 2002, eqs. (26)–(29)) from x in place, with the dt
-    /// given to [`prepare`](Self::prepare), in the modal coordinates of the groups' linear
-    /// blocks. `ddq(x, out)` writes q'' of eq. (1) at a state x in joint coordinates; v and φ
-    /// are the held inputs; `first` is q'' at x if already known.
+    /// given to [`prepare`](Self::prepare), in the modal coordinates of the linear part.
+    /// `ddq(x, out)` writes q'' of eq. (1) at a state x in joint coordinates; v and φ are the
+    /// held inputs; `first` is q'' at x if already known.
     pub(crate) fn step<E>(
         &mut self,
         x: &mut [f64],
@@ -505,72 +586,90 @@ impl ExponentialRk4 {
         mut ddq: impl FnMut(&[f64], &mut [f64]) -> Result<(), E>,
     ) -> Result<(), E> {
         let n = self.n;
-        let take = |v: &mut DVector<f64>| std::mem::replace(v, DVector::zeros(0));
+        let take = std::mem::take::<Vec<f64>>;
         let (mut a, mut b, mut c) = (take(&mut self.a), take(&mut self.b), take(&mut self.c));
         let (mut modal, mut physical) = (take(&mut self.modal), take(&mut self.physical));
-        let mut nq = std::mem::replace(&mut self.nq, std::array::from_fn(|_| DVector::zeros(0)));
-        let (mut combo, mut ni) = (take(&mut self.combo), take(&mut self.ni));
+        let (mut combo, mut motor_rhs) = (take(&mut self.combo), take(&mut self.motor_rhs));
+        let mut scratch_rhs = take(&mut self.scratch_rhs);
+        let mut acceleration = take(&mut self.ddq);
+        let mut nonlinear = std::mem::replace(&mut self.nonlinear, std::array::from_fn(|_| vec![]));
         let result = (|| {
-            let (a, b, c) = (a.as_mut_slice(), b.as_mut_slice(), c.as_mut_slice());
-            let (modal, physical) = (modal.as_mut_slice(), physical.as_mut_slice());
-            let [n0, na, nb, nc] = &mut nq;
-            let (n0, na, nb, nc) = (
-                n0.as_mut_slice(),
-                na.as_mut_slice(),
-                nb.as_mut_slice(),
-                nc.as_mut_slice(),
-            );
-            let (combo, ni) = (combo.as_mut_slice(), ni.as_mut_slice());
-            // N_Ia = (v − φ)/L, constant over the step (L is equal within a group).
-            for i in 0..n {
-                combo[i] = (v[i] - phi[i]) / self.constants[i].l;
-            }
-            self.to_modal(combo, ni, 1);
-            let ni: &[f64] = ni;
-            self.to_modal(x, modal, 5);
-            // N(x_n). `combo` receives q'' (joint coordinates) at each stage.
+            let [n0, na, nb, nc] = &mut nonlinear;
+            self.to_modal(x, &mut modal);
+            let (scratch, input) = motor_rhs.split_at_mut(n);
+            self.input(v, phi, scratch, input);
+            let input: &[f64] = input;
+            // N(x_n).
             match first {
-                Some(known) => combo.copy_from_slice(known),
-                None => ddq(x, combo)?,
+                Some(known) => acceleration.copy_from_slice(known),
+                None => ddq(x, &mut acceleration)?,
             }
-            self.to_modal(combo, n0, 1);
-            self.remainder(modal, n0);
+            self.nonlinear(
+                x,
+                &modal,
+                &acceleration,
+                v,
+                phi,
+                input,
+                &mut scratch_rhs,
+                n0,
+            );
             // a = e^{hA/2} x + h/2 φ1(hA/2) N(x_n).
-            self.combine(E_HALF, modal, &[(PHI1_HALF, n0, 1.0)], ni, a);
-            self.to_joint(a, physical);
-            ddq(physical, combo)?;
-            self.to_modal(combo, na, 1);
-            self.remainder(a, na);
+            self.combine(E_HALF, &modal, &[(PHI1_HALF, n0)], &mut a);
+            self.to_joint(&a, &mut physical);
+            ddq(&physical, &mut acceleration)?;
+            self.nonlinear(
+                &physical,
+                &a,
+                &acceleration,
+                v,
+                phi,
+                input,
+                &mut scratch_rhs,
+                na,
+            );
             // b = e^{hA/2} x + h/2 φ1(hA/2) N(a).
-            self.combine(E_HALF, modal, &[(PHI1_HALF, na, 1.0)], ni, b);
-            self.to_joint(b, physical);
-            ddq(physical, combo)?;
-            self.to_modal(combo, nb, 1);
-            self.remainder(b, nb);
-            // c = e^{hA/2} a + h/2 φ1(hA/2) (2 N(b) − N(x_n)); N_Ia is constant, so its
-            // combination 2 N_Ia − N_Ia is N_Ia again.
-            for i in 0..n {
+            self.combine(E_HALF, &modal, &[(PHI1_HALF, na)], &mut b);
+            self.to_joint(&b, &mut physical);
+            ddq(&physical, &mut acceleration)?;
+            self.nonlinear(
+                &physical,
+                &b,
+                &acceleration,
+                v,
+                phi,
+                input,
+                &mut scratch_rhs,
+                nb,
+            );
+            // c = e^{hA/2} a + h/2 φ1(hA/2) (2 N(b) − N(x_n)).
+            for i in 0..3 * n {
                 combo[i] = 2.0 * nb[i] - n0[i];
             }
-            self.combine(E_HALF, a, &[(PHI1_HALF, combo, 1.0)], ni, c);
-            self.to_joint(c, physical);
-            ddq(physical, combo)?;
-            self.to_modal(combo, nc, 1);
-            self.remainder(c, nc);
-            // x_{n+1} = e^{hA} x + h[(φ1 − 3φ2 + 4φ3) N0 + 2(φ2 − 2φ3)(Na + Nb) + (4φ3 − φ2) Nc]
-            // (for the constant N_Ia the weights sum to h φ1(hA), as they must; 2 (N_a + N_b)
-            // in the Ia entries is 4 N_Ia).
-            for i in 0..n {
+            self.combine(E_HALF, &a, &[(PHI1_HALF, &combo)], &mut c);
+            self.to_joint(&c, &mut physical);
+            ddq(&physical, &mut acceleration)?;
+            self.nonlinear(
+                &physical,
+                &c,
+                &acceleration,
+                v,
+                phi,
+                input,
+                &mut scratch_rhs,
+                nc,
+            );
+            // x_{n+1} = e^{hA} x + h[(φ1 − 3φ2 + 4φ3) N0 + 2(φ2 − 2φ3)(Na + Nb) + (4φ3 − φ2) Nc].
+            for i in 0..3 * n {
                 combo[i] = 2.0 * (na[i] + nb[i]);
             }
             self.combine(
                 E_FULL,
-                modal,
-                &[(W_N0, n0, 1.0), (W_NAB, combo, 4.0), (W_NC, nc, 1.0)],
-                ni,
-                a,
+                &modal,
+                &[(W_N0, n0), (W_NAB, &combo), (W_NC, nc)],
+                &mut a,
             );
-            self.to_joint(a, x);
+            self.to_joint(&a, x);
             Ok(())
         })();
         self.a = a;
@@ -578,10 +677,50 @@ impl ExponentialRk4 {
         self.c = c;
         self.modal = modal;
         self.physical = physical;
-        self.nq = nq;
+        self.nonlinear = nonlinear;
         self.combo = combo;
-        self.ni = ni;
+        self.motor_rhs = motor_rhs;
+        self.scratch_rhs = scratch_rhs;
+        self.ddq = acceleration;
         result
+    }
+}
+
+/// out_b = L in_b for the two link blocks b = 0, 1 and out_b = M in_b for the three motor
+/// blocks (L, M row-major n × n; in and out 5n): one pass over L and M, five sums at a time.
+fn transform_blocks(link: &[f64], motor: &[f64], input: &[f64], out: &mut [f64], n: usize) {
+    let (link, motor) = (&link[..n * n], &motor[..n * n]);
+    let (i0, rest) = input[..5 * n].split_at(n);
+    let (i1, rest) = rest.split_at(n);
+    let (i2, rest) = rest.split_at(n);
+    let (i3, i4) = rest.split_at(n);
+    for r in 0..n {
+        let (lr, mr) = (&link[r * n..(r + 1) * n], &motor[r * n..(r + 1) * n]);
+        let mut s = [0.0; 5];
+        for c in 0..n {
+            let (l, m) = (lr[c], mr[c]);
+            s[0] += l * i0[c];
+            s[1] += l * i1[c];
+            s[2] += m * i2[c];
+            s[3] += m * i3[c];
+            s[4] += m * i4[c];
+        }
+        for (b, value) in s.iter().enumerate() {
+            out[b * n + r] = *value;
+        }
+    }
+}
+
+/// out = T x for the row-major n × n T.
+#[inline]
+fn mat_vec(t: &[f64], x: &[f64], out: &mut [f64], n: usize) {
+    let (t, x, out) = (&t[..n * n], &x[..n], &mut out[..n]);
+    for (row, o) in t.chunks_exact(n).zip(out.iter_mut()) {
+        let mut sum = 0.0;
+        for j in 0..n {
+            sum += row[j] * x[j];
+        }
+        *o = sum;
     }
 }
 
@@ -626,19 +765,120 @@ mod tests {
         assert!(smallest > 0.0 && smallest < 0.37 + 1e-12);
     }
 
-    /// The SCARA's four joints share their motors: one group; a robot whose joints all differ
-    /// gets one group per joint (the per-joint blocks).
+    /// The modal split of a robot whose springs differ joint to joint (the Puma 560: arm and
+    /// wrist): the transforms invert each other, the link rows of A are exact (N keeps only
+    /// the grid rounding of μ), and N's motor rows are exactly the mixing Wᵀ diag(p) W
+    /// leaves off the diagonal.
     #[test]
-    fn joints_with_equal_motors_form_one_group() {
-        let scara = ExponentialRk4::new(&Robot::scara());
-        assert_eq!(scara.groups, vec![vec![0, 1, 2, 3]]);
-        let mut d = crate::RobotDescription::scara();
-        for (i, j) in d.joints.iter_mut().enumerate() {
-            j.motor.joint_stiffness *= 1.0 + i as f64;
+    fn modal_split_reproduces_the_linear_part() {
+        let robot = Robot::new(crate::RobotDescription::puma560()).unwrap();
+        let n = robot.joint_count();
+        let mut e = ExponentialRk4::new(&robot);
+        let mut ws = crate::dynamics::Workspace::new(&robot);
+        let q: Vec<f64> = (0..n).map(|i| 0.3 + 0.1 * i as f64).collect();
+        let d = crate::dynamics::crba(&robot, &mut ws, &q).clone();
+        let inv = d.clone().try_inverse().unwrap();
+        let inv_rows: Vec<f64> = (0..n * n).map(|k| inv[(k / n, k % n)]).collect();
+        e.prepare(&inv_rows, 1e-3, 5e-4);
+        // A state and its joint-coordinate linear derivative with D frozen (no C, g, input).
+        let x: Vec<f64> = (0..5 * n)
+            .map(|k| ((k * 7 % 11) as f64 - 5.0) * 0.01)
+            .collect();
+        let m = &robot.motors;
+        let mut spring = vec![0.0; n];
+        for i in 0..n {
+            spring[i] = m.joint_stiffness[i] * (m.gear_ratio[i] * x[2 * n + i] - x[i]);
         }
-        let distinct = ExponentialRk4::new(&Robot::new(d).unwrap());
-        assert_eq!(distinct.groups, vec![vec![0], vec![1], vec![2], vec![3]]);
-        let puma = ExponentialRk4::new(&Robot::new(crate::RobotDescription::puma560()).unwrap());
-        assert_eq!(puma.groups, vec![vec![0, 1, 2], vec![3, 4, 5]]);
+        let ddq: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|j| inv[(i, j)] * spring[j]).sum())
+            .collect();
+        let mut y = vec![0.0; 5 * n];
+        e.to_modal(&x, &mut y);
+        let mut back = vec![0.0; 5 * n];
+        e.to_joint(&y, &mut back);
+        for k in 0..5 * n {
+            assert!((back[k] - x[k]).abs() < 1e-14, "round trip {k}");
+        }
+        let mut motor = vec![0.0; 2 * n];
+        let mut out = vec![0.0; 3 * n];
+        let zero = vec![0.0; n];
+        let mut input = vec![0.0; n];
+        e.input(&zero, &zero, &mut motor, &mut input);
+        e.nonlinear(&x, &y, &ddq, &zero, &zero, &input, &mut motor, &mut out);
+        // The link rows are exact: N_y'' holds only the rounding of μ_k to its grid,
+        // (μ_exact − μ̄) (z − y) (the coarse 4 % grid for the slow modes).
+        for k in 0..n {
+            let (mu_exact, mu) = (e.jacobi[k * n + k], e.coefficients[k].rates.mu);
+            let expected = (mu_exact - mu) * (y[2 * n + k] - y[k]);
+            let tolerance = 1e-9 * mu_exact * (y[2 * n + k].abs() + y[k].abs());
+            assert!(
+                (out[k] - expected).abs() < tolerance,
+                "link row {k}: {} vs {expected}",
+                out[k]
+            );
+        }
+        // The motors differ (arm K = 5000, wrist K = 750), so r²K/J mixes the modes on the
+        // motor side: N_z'' is the off-diagonal part of Wᵀ diag(r²K/J) W (plus the rounding
+        // of its diagonal) applied to y − z; B/J and Km/J are equal on every joint.
+        let a: Vec<f64> = (0..n)
+            .map(|i| m.gear_ratio[i].powi(2) * m.joint_stiffness[i] / m.rotor_inertia[i])
+            .collect();
+        let mut largest: f64 = 0.0;
+        for k in 0..n {
+            let mixed: f64 = (0..n)
+                .map(|j| {
+                    let akj: f64 = (0..n).map(|i| e.w[i * n + k] * a[i] * e.w[i * n + j]).sum();
+                    akj * (y[j] - y[2 * n + j])
+                })
+                .sum();
+            let expected = mixed - e.coefficients[k].rates.a * (y[k] - y[2 * n + k]);
+            let size = a[0] * y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            assert!(
+                (out[n + k] - expected).abs() < 1e-12 * size,
+                "motor row {k}: {} vs {expected}",
+                out[n + k]
+            );
+            largest = largest.max(expected.abs());
+        }
+        assert!(largest > 1e-3, "the motor rows must mix: {largest}");
+    }
+
+    /// With all motors equal (the SCARA) the motor rows are diagonal too: N holds only
+    /// rounding (of the stiff terms, and of the rates to their grid).
+    #[test]
+    fn equal_motors_leave_no_linear_part_in_n() {
+        let robot = Robot::scara();
+        let n = 4;
+        let mut e = ExponentialRk4::new(&robot);
+        let mut ws = crate::dynamics::Workspace::new(&robot);
+        let q = [0.3, -0.5, 0.1, 0.7];
+        let d = crate::dynamics::crba(&robot, &mut ws, &q).clone();
+        let inv = d.clone().try_inverse().unwrap();
+        let inv_rows: Vec<f64> = (0..n * n).map(|k| inv[(k / n, k % n)]).collect();
+        e.prepare(&inv_rows, 1e-3, 5e-4);
+        let x: Vec<f64> = (0..5 * n)
+            .map(|k| ((k * 7 % 11) as f64 - 5.0) * 0.01)
+            .collect();
+        let mut y = vec![0.0; 5 * n];
+        e.to_modal(&x, &mut y);
+        let spring: Vec<f64> = (0..n)
+            .map(|i| 750.0 * (0.01 * x[2 * n + i] - x[i]))
+            .collect();
+        let ddq: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|j| inv[(i, j)] * spring[j]).sum())
+            .collect();
+        let mut motor = vec![0.0; 2 * n];
+        let mut out = vec![0.0; 3 * n];
+        let mut input = vec![0.0; n];
+        e.input(&[0.0; 4], &[0.0; 4], &mut motor, &mut input);
+        e.ratios.equal_motors = false; // the general path, which must find N ≈ 0 itself
+        e.nonlinear(
+            &x, &y, &ddq, &[0.0; 4], &[0.0; 4], &input, &mut motor, &mut out,
+        );
+        let size = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (k, v) in out.iter().enumerate() {
+            // μ up to 1.7e7, the rates' grid 2.4e-7 relative: |N| ≲ 1e-6 μ |y|.
+            assert!(v.abs() < 2e-6 * 1.7e7 * size, "{k}: {v}");
+        }
     }
 }

@@ -827,8 +827,11 @@ mod tests {
             "state moved by {worst:e}: {}",
             (&x - &x0).transpose()
         );
+        // q'' = D⁻¹ K (r θm − q) − ...: the joint-4 mode's μ = 1.7e7 s⁻² turns a deflection
+        // of 3e-15 rad (about 100 ulp of q) into 5e-8 rad/s², so this bound is the state's
+        // rounding seen through the stiffest spring (measured 3.7e-8).
         assert!(
-            plant.ddq().unwrap().iter().all(|a| a.abs() < 1e-8),
+            plant.ddq().unwrap().iter().all(|a| a.abs() < 1e-7),
             "{:?}",
             plant.ddq()
         );
