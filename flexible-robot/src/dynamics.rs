@@ -525,6 +525,21 @@ pub(crate) fn forward_dynamics_from_kinematics(
     Ok(())
 }
 
+/// As [`forward_dynamics_from_kinematics`], but with the Cholesky factor of D already in
+/// `ws` (from a previous call at a nearby q): RNEA only, no CRBA or factorisation.
+pub(crate) fn forward_dynamics_with_factor(
+    robot: &Robot,
+    ws: &mut Workspace,
+    dq: &[f64],
+    tau: &[f64],
+) {
+    rnea_from_kinematics(robot, ws, Some(dq), None, true);
+    for i in 0..ws.n {
+        ws.ddq[i] = tau[i] - ws.tau[i];
+    }
+    cholesky_solve(&ws.chol, ws.ddq.as_mut_slice());
+}
+
 /// Kinetic energy of the links, ½ q'ᵀ D(q) q'.
 pub fn kinetic_energy(robot: &Robot, ws: &mut Workspace, q: &[f64], dq: &[f64]) -> f64 {
     let d = crba(robot, ws, q);

@@ -36,12 +36,11 @@
 //! Nothing here allocates after [`ExponentialRk4::new`].
 
 use nalgebra::linalg::balancing::{balance_parlett_reinsch, unbalance};
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SMatrix;
 
 use crate::Robot;
 
 type Matrix5 = SMatrix<f64, 5, 5>;
-type Vector5 = SVector<f64, 5>;
 
 /// Index of each function in a joint's coefficient set.
 const E_HALF: usize = 0; // e^{hA/2}
@@ -152,6 +151,18 @@ fn round_to_grid(c: f64, bits: i32) -> f64 {
 /// orthonormal eigenvectors as columns, a = V diag Vᵀ. Bounded: at most 50 sweeps (it
 /// converges quadratically; a few sweeps reach rounding for the sizes here).
 fn symmetric_eigen(a: &mut [f64], v: &mut [f64], m: usize) {
+    // The shipped robots' sizes get a copy with the size known to the compiler.
+    match m {
+        4 => symmetric_eigen_impl(a, v, 4),
+        6 => symmetric_eigen_impl(a, v, 6),
+        12 => symmetric_eigen_impl(a, v, 12),
+        _ => symmetric_eigen_impl(a, v, m),
+    }
+}
+
+#[inline(always)]
+fn symmetric_eigen_impl(a: &mut [f64], v: &mut [f64], m: usize) {
+    let (a, v) = (&mut a[..m * m], &mut v[..m * m]);
     v.fill(0.0);
     for k in 0..m {
         v[k * m + k] = 1.0;
@@ -492,13 +503,21 @@ impl ExponentialRk4 {
         let n = self.n;
         for (k, coefficients) in self.coefficients.iter().enumerate() {
             let functions = &coefficients.functions;
-            let state = Vector5::new(y[k], y[n + k], y[2 * n + k], y[3 * n + k], y[4 * n + k]);
-            let mut r = functions[base] * state;
+            let state = [y[k], y[n + k], y[2 * n + k], y[3 * n + k], y[4 * n + k]];
+            // Column-major 5 × 5: entry (row, column) at column * 5 + row.
+            let f = functions[base].as_slice();
+            let mut r = [0.0; 5];
+            for (column, value) in state.iter().enumerate() {
+                for row in 0..5 {
+                    r[row] += f[column * 5 + row] * value;
+                }
+            }
             for &(which, nonlinear) in terms {
-                let f = &functions[which];
-                r += f.column(1) * nonlinear[k]
-                    + f.column(3) * nonlinear[n + k]
-                    + f.column(4) * nonlinear[2 * n + k];
+                let f = functions[which].as_slice();
+                let (n1, n3, n4) = (nonlinear[k], nonlinear[n + k], nonlinear[2 * n + k]);
+                for row in 0..5 {
+                    r[row] += f[5 + row] * n1 + f[15 + row] * n3 + f[20 + row] * n4;
+                }
             }
             for (row, value) in r.iter().enumerate() {
                 out[row * n + k] = *value;
@@ -575,15 +594,18 @@ impl ExponentialRk4 {
 
     /// One ETDRK4 step (Cox & Matthews 2002, eqs. (26)–(29)) from x in place, with the dt
     /// given to [`prepare`](Self::prepare), in the modal coordinates of the linear part.
-    /// `ddq(x, out)` writes q'' of eq. (1) at a state x in joint coordinates; v and φ are the
-    /// held inputs; `first` is q'' at x if already known.
+    /// `ddq(x, out, reuse)` writes q'' of eq. (1) at a state x in joint coordinates, with
+    /// `reuse` = solve with the factor of D of its previous call instead of D(q) (stage b,
+    /// whose q differs from stage a's by O(h³)); v and φ are the held inputs; `first` is q''
+    /// at x if already known, else x must be the end of the previous step (whose last call,
+    /// stage c, was at the same time: its factor serves too).
     pub(crate) fn step<E>(
         &mut self,
         x: &mut [f64],
         v: &[f64],
         phi: &[f64],
         first: Option<&[f64]>,
-        mut ddq: impl FnMut(&[f64], &mut [f64]) -> Result<(), E>,
+        mut ddq: impl FnMut(&[f64], &mut [f64], bool) -> Result<(), E>,
     ) -> Result<(), E> {
         let n = self.n;
         let take = std::mem::take::<Vec<f64>>;
@@ -602,7 +624,9 @@ impl ExponentialRk4 {
             // N(x_n).
             match first {
                 Some(known) => acceleration.copy_from_slice(known),
-                None => ddq(x, &mut acceleration)?,
+                // x is the end of the previous internal step, at the time of its stage c:
+                // that stage's factor of D serves, as for stage b.
+                None => ddq(x, &mut acceleration, true)?,
             }
             self.nonlinear(
                 x,
@@ -617,7 +641,7 @@ impl ExponentialRk4 {
             // a = e^{hA/2} x + h/2 φ1(hA/2) N(x_n).
             self.combine(E_HALF, &modal, &[(PHI1_HALF, n0)], &mut a);
             self.to_joint(&a, &mut physical);
-            ddq(&physical, &mut acceleration)?;
+            ddq(&physical, &mut acceleration, false)?;
             self.nonlinear(
                 &physical,
                 &a,
@@ -631,7 +655,9 @@ impl ExponentialRk4 {
             // b = e^{hA/2} x + h/2 φ1(hA/2) N(a).
             self.combine(E_HALF, &modal, &[(PHI1_HALF, na)], &mut b);
             self.to_joint(&b, &mut physical);
-            ddq(&physical, &mut acceleration)?;
+            // b is at the same time as a, and q_b − q_a = O(h³): D(q_a)'s factor serves
+            // (INTEGRATOR.md measures what it costs in accuracy: little).
+            ddq(&physical, &mut acceleration, true)?;
             self.nonlinear(
                 &physical,
                 &b,
@@ -648,7 +674,7 @@ impl ExponentialRk4 {
             }
             self.combine(E_HALF, &a, &[(PHI1_HALF, &combo)], &mut c);
             self.to_joint(&c, &mut physical);
-            ddq(&physical, &mut acceleration)?;
+            ddq(&physical, &mut acceleration, false)?;
             self.nonlinear(
                 &physical,
                 &c,
@@ -688,7 +714,43 @@ impl ExponentialRk4 {
 
 /// out_b = L in_b for the two link blocks b = 0, 1 and out_b = M in_b for the three motor
 /// blocks (L, M row-major n × n; in and out 5n): one pass over L and M, five sums at a time.
+/// The shipped robots' sizes get loops the compiler unrolls (the joint count is only known
+/// at run time).
 fn transform_blocks(link: &[f64], motor: &[f64], input: &[f64], out: &mut [f64], n: usize) {
+    match n {
+        4 => transform_blocks_sized::<4>(link, motor, input, out),
+        6 => transform_blocks_sized::<6>(link, motor, input, out),
+        12 => transform_blocks_sized::<12>(link, motor, input, out),
+        _ => transform_blocks_any(link, motor, input, out, n),
+    }
+}
+
+fn transform_blocks_sized<const N: usize>(
+    link: &[f64],
+    motor: &[f64],
+    input: &[f64],
+    out: &mut [f64],
+) {
+    let (link, motor) = (&link[..N * N], &motor[..N * N]);
+    let input = &input[..5 * N];
+    let out = &mut out[..5 * N];
+    for r in 0..N {
+        let mut s = [0.0; 5];
+        for c in 0..N {
+            let (l, m) = (link[r * N + c], motor[r * N + c]);
+            s[0] += l * input[c];
+            s[1] += l * input[N + c];
+            s[2] += m * input[2 * N + c];
+            s[3] += m * input[3 * N + c];
+            s[4] += m * input[4 * N + c];
+        }
+        for (b, value) in s.iter().enumerate() {
+            out[b * N + r] = *value;
+        }
+    }
+}
+
+fn transform_blocks_any(link: &[f64], motor: &[f64], input: &[f64], out: &mut [f64], n: usize) {
     let (link, motor) = (&link[..n * n], &motor[..n * n]);
     let (i0, rest) = input[..5 * n].split_at(n);
     let (i1, rest) = rest.split_at(n);

@@ -143,6 +143,7 @@ fn link_acceleration(
     ws: &mut Workspace,
     spring: &mut DVector<f64>,
     x: &[f64],
+    reuse_factor: bool,
 ) -> Result<(), RhsFailure> {
     let n = robot.joint_count();
     let m = &robot.motors;
@@ -154,6 +155,10 @@ fn link_acceleration(
         spring[i] = m.joint_stiffness[i] * (m.gear_ratio[i] * theta_m[i] - q[i]);
     }
     dynamics::update_kinematics(robot, ws, q);
+    if reuse_factor {
+        dynamics::forward_dynamics_with_factor(robot, ws, dq, spring.as_slice());
+        return Ok(());
+    }
     dynamics::forward_dynamics_from_kinematics(robot, ws, dq, spring.as_slice()).map_err(|pivot| {
         // A NaN anywhere ends up as a failed pivot: say which state it came from. A state so
         // large that D(q) overflows (a finite but absurd stage state) is reported as the
@@ -180,7 +185,7 @@ fn evaluate_at_state(
     ddq: &mut DVector<f64>,
     inverse_mass: &mut [f64],
 ) -> Result<(), RhsFailure> {
-    link_acceleration(robot, ws, spring, x.as_slice())?;
+    link_acceleration(robot, ws, spring, x.as_slice(), false)?;
     ddq.copy_from(&ws.ddq);
     dynamics::inverse_mass_matrix_from_factor(ws, inverse_mass);
     Ok(())
@@ -197,7 +202,7 @@ fn plant_rhs(
     dx: &mut [f64],
 ) -> Result<(), RhsFailure> {
     let n = robot.joint_count();
-    link_acceleration(robot, ws, spring, x)?;
+    link_acceleration(robot, ws, spring, x, false)?;
     let m = &robot.motors;
     let (_, rest) = x.split_at(n);
     let (dq, rest) = rest.split_at(n);
@@ -466,8 +471,8 @@ impl FlexibleJointPlant {
             let stepped = match settings.method {
                 IntegrationMethod::ExponentialRk4 => {
                     let first = (k == 0).then_some(ddq.as_slice());
-                    exponential.step(x, v, phi, first, |x, ddq| {
-                        link_acceleration(robot, ws, spring, x)?;
+                    exponential.step(x, v, phi, first, |x, ddq, reuse| {
+                        link_acceleration(robot, ws, spring, x, reuse)?;
                         ddq.copy_from_slice(ws.ddq.as_slice());
                         Ok(())
                     })
