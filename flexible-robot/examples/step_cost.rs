@@ -13,13 +13,16 @@
 //! done
 //! ```
 //!
+//! The internal step is the robot file's `max_internal_step` where it has one (what the Plant
+//! FMU uses by default), else the default 0.5 ms; a fourth argument (s) overrides it.
+//!
 //! Inputs: the SCARA scenario of INTEGRATOR.md (v = 2, 2, −1, 0.1 V); the Puma 560 and the
 //! 12-joint chain: ±1 V alternating by joint (as in benches/plant.rs).
 use flexible_robot::{FlexibleJointPlant, IntegratorSettings, Robot, RobotDescription};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let usage = "usage: step_cost scara|puma560|chain12 STEPS [WARM_UP_STEPS]";
+    let usage = "usage: step_cost scara|puma560|chain12 STEPS [WARM_UP_STEPS [INTERNAL_STEP_S]]";
     let description = match args.get(1).map(String::as_str) {
         Some("scara") => RobotDescription::scara(),
         Some("puma560") => RobotDescription::puma560(),
@@ -52,8 +55,24 @@ fn main() {
             .collect()
     };
     let phi = vec![0.0; n];
+    let internal_step = match args.get(4) {
+        Some(s) => s.parse().unwrap_or_else(|_| {
+            eprintln!("{usage}: `{s}` is not a step in seconds");
+            std::process::exit(2)
+        }),
+        None => description
+            .max_internal_step
+            .unwrap_or(IntegratorSettings::DEFAULT_MAX_INTERNAL_STEP),
+    };
+    let settings = IntegratorSettings {
+        max_internal_step: internal_step,
+        ..IntegratorSettings::default()
+    };
     let robot = Robot::new(description).expect("shipped robot is valid");
-    let mut plant = FlexibleJointPlant::new(robot, IntegratorSettings::default()).unwrap();
+    let mut plant = FlexibleJointPlant::new(robot, settings).unwrap_or_else(|e| {
+        eprintln!("{usage}: {e}");
+        std::process::exit(2)
+    });
     let mut checksum = 0.0;
     for k in 0..warm_up + steps {
         plant.advance(1e-3, &v, &phi).unwrap();
@@ -62,5 +81,8 @@ fn main() {
             checksum = 0.0;
         }
     }
-    println!("{steps} steps, checksum {checksum:e}, q = {:?}", plant.q());
+    println!(
+        "{steps} steps of 1 ms (internal step {internal_step:e} s), checksum {checksum:e}, q = {:?}",
+        plant.q()
+    );
 }

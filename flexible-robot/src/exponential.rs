@@ -35,8 +35,8 @@
 //!
 //! Nothing here allocates after [`ExponentialRk4::new`].
 
-use nalgebra::linalg::balancing::{balance_parlett_reinsch, unbalance};
 use nalgebra::SMatrix;
+use nalgebra::linalg::balancing::{balance_parlett_reinsch, unbalance};
 
 use crate::Robot;
 
@@ -50,11 +50,13 @@ const W_N0: usize = 3; // h (φ1 − 3φ2 + 4φ3)(hA)
 const W_NAB: usize = 4; // h (φ2 − 2φ3)(hA)   (applied to 2 (N_a + N_b))
 const W_NC: usize = 5; // h (4φ3 − φ2)(hA)
 
-/// Joints whose link-on-spring mode has ω h above this (h: communication step) are "fast":
-/// c_i is rounded to a relative grid of 2^-FINE_GRID_BITS (spacing 2.4e-7; on the SCARA the
-/// joint-4 value then changes a handful of times in 15 s). The slow ones (ω h ≤ 0.05, whose
-/// c varies by O(1) with the configuration but whose blocks hardly need to be exact) use a
-/// grid of 2^-COARSE_GRID_BITS (4 %), so their coefficients are seldom recomputed.
+/// Modes with ω h = √μ h above this (h: communication step) are "fast": μ is rounded to a
+/// relative grid of 2^-FINE_GRID_BITS (spacing 1.5e-8). The rounding goes into N, where for a
+/// fast mode it is a small resonant forcing: at 2^-22 it was the SCARA's largest error at the
+/// default step (INTEGRATOR.md). The slow ones (ω h ≤ 0.05, whose μ varies by O(1) with the
+/// configuration but whose blocks hardly need to be exact) use a grid of 2^-COARSE_GRID_BITS
+/// (4 %), so their coefficients are seldom recomputed. The motor ratios' diagonals, where the
+/// motors differ, use the fine grid.
 const FAST_MODE_THRESHOLD: f64 = 0.05;
 const FINE_GRID_BITS: i32 = 26;
 const COARSE_GRID_BITS: i32 = 4;

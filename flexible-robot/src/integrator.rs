@@ -16,9 +16,9 @@ pub enum IntegrationMethod {
     Rk4,
     /// Exponential time-differencing RK4 (ETDRK4, Cox & Matthews 2002; 4 right-hand-side
     /// evaluations per step) with the stiff linear part — the links on their springs, coupled
-    /// through D(q) within each group of joints with equal motors, and the motors/armatures —
-    /// integrated exactly in modal coordinates (see the `exponential` module and
-    /// `INTEGRATOR.md`). The default.
+    /// through D(q) across all joints, and the motors/armatures (their mixing of the modes
+    /// where motors differ stays explicit) — integrated exactly in modal coordinates (see the
+    /// `exponential` module and `INTEGRATOR.md`). The default.
     ExponentialRk4,
 }
 

@@ -121,7 +121,7 @@ pub struct FlexibleJointPlant {
     /// Copy of x at the start of an advance, to undo a failed one.
     backup: DVector<f64>,
     /// q'' at the current state, valid when `ddq_valid`. One evaluation of the dynamics at
-    /// the current state gives the `ddq` output, c_i of the next step and its first ETDRK4
+    /// the current state gives the `ddq` output, D0⁻¹ of the next step and its first ETDRK4
     /// stage; every value is a function of x alone, so using it or recomputing it gives the
     /// same bits.
     ddq: DVector<f64>,
@@ -454,8 +454,8 @@ impl FlexibleJointPlant {
         } = self;
         let exponential_method = settings.method == IntegrationMethod::ExponentialRk4;
         if exponential_method {
-            // Link inertias of the exact blocks: the modes of D⁻¹(q_k) within each group of
-            // equal motors, frozen over this step, from the evaluation at the current state
+            // Link inertias of the exact blocks: the modes of K^½ D⁻¹(q_k) K^½ over all
+            // joints, frozen over this step, from the evaluation at the current state
             // (which also gives the first stage).
             if !*ddq_valid {
                 evaluate_at_state(robot, ws, spring, &state.x, ddq, inverse_mass)
@@ -740,8 +740,8 @@ mod tests {
             plant.advance(H, &[0.0; 4], &[0.0; 4]).unwrap();
             worst = worst.max((plant.energy().mechanical() - e0).abs() / e0);
         }
-        // Measured drift at the default step: 4.3e-7 (3.4e-8 at half the step; RK4 at
-        // 25 µs: 7.3e-7), see INTEGRATOR.md. A modelling error (a coupling with a wrong sign
+        // Measured drift at the default step: 2.0e-10 (the previous version, with a coarser
+        // grid for the fast mode's rate: 4.3e-7; RK4 at 25 µs: 7.3e-7), see INTEGRATOR.md. A modelling error (a coupling with a wrong sign
         // or factor) shows up as O(1).
         assert!(worst < 1e-6, "relative energy drift {worst:e} over 10 s");
     }
@@ -861,7 +861,7 @@ mod tests {
     /// Halving the default internal step changes no output (q, q', θm, θm', Ia) of the 15 s
     /// constant-voltage scenario by more than 2e-8 relative to the signal's largest
     /// magnitude over the run (1/5 of the 1e-7 error budget of INTEGRATOR.md; measured
-    /// 1.4e-8). Slow in debug builds: run with
+    /// 7.8e-9). Slow in debug builds: run with
     /// `cargo test -p flexible-robot --release -- --ignored` there.
     #[test]
     #[cfg_attr(
