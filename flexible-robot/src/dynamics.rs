@@ -262,7 +262,23 @@ fn rnea_from_kinematics(
     ddq: Option<&[f64]>,
     with_gravity: bool,
 ) {
-    let n = ws.n;
+    match ws.n {
+        4 => rnea_sized(robot, ws, dq, ddq, with_gravity, 4),
+        6 => rnea_sized(robot, ws, dq, ddq, with_gravity, 6),
+        12 => rnea_sized(robot, ws, dq, ddq, with_gravity, 12),
+        n => rnea_sized(robot, ws, dq, ddq, with_gravity, n),
+    }
+}
+
+#[inline(always)]
+fn rnea_sized(
+    robot: &Robot,
+    ws: &mut Workspace,
+    dq: Option<&[f64]>,
+    ddq: Option<&[f64]>,
+    with_gravity: bool,
+    n: usize,
+) {
     let mut w = Vector3::zeros();
     let mut dw = Vector3::zeros();
     // Gravity enters as an upward acceleration of the base (Luh–Walker–Paul).
@@ -334,7 +350,16 @@ fn rnea_from_kinematics(
 
 /// Composite rigid-body algorithm on the kinematics already in `ws`; writes `ws.mass_matrix`.
 fn crba_from_kinematics(robot: &Robot, ws: &mut Workspace) {
-    let n = ws.n;
+    match ws.n {
+        4 => crba_sized(robot, ws, 4),
+        6 => crba_sized(robot, ws, 6),
+        12 => crba_sized(robot, ws, 12),
+        n => crba_sized(robot, ws, n),
+    }
+}
+
+#[inline(always)]
+fn crba_sized(robot: &Robot, ws: &mut Workspace, n: usize) {
     // Composite inertia of links i..n about O_i in frame i, tip to base.
     for i in (0..n).rev() {
         let link = &robot.links[i];
@@ -392,9 +417,19 @@ fn crba_from_kinematics(robot: &Robot, ws: &mut Workspace) {
 
 /// In-place Cholesky D = L Lᵀ into `ws.chol`; Err(pivot index) if D is not positive definite.
 fn cholesky_factor(ws: &mut Workspace) -> Result<(), usize> {
-    let n = ws.n;
     // D is symmetric: its column-major storage read row-major is D itself.
     let (a, l) = (ws.mass_matrix.as_slice(), &mut ws.chol[..]);
+    match ws.n {
+        4 => cholesky_factor_sized(a, l, 4),
+        6 => cholesky_factor_sized(a, l, 6),
+        12 => cholesky_factor_sized(a, l, 12),
+        n => cholesky_factor_sized(a, l, n),
+    }
+}
+
+#[inline(always)]
+fn cholesky_factor_sized(a: &[f64], l: &mut [f64], n: usize) -> Result<(), usize> {
+    let (a, l) = (&a[..n * n], &mut l[..n * n]);
     for j in 0..n {
         let (done, rest) = l.split_at_mut(j * n);
         let row_j = &mut rest[..n];
@@ -421,7 +456,18 @@ fn cholesky_factor(ws: &mut Workspace) -> Result<(), usize> {
 
 /// Solves L Lᵀ x = b in place (`x` holds b on entry; L row-major, n × n).
 fn cholesky_solve(chol: &[f64], x: &mut [f64]) {
-    let n = x.len();
+    // The shipped robots' sizes get a copy with the size known to the compiler.
+    match x.len() {
+        4 => cholesky_solve_sized(chol, x, 4),
+        6 => cholesky_solve_sized(chol, x, 6),
+        12 => cholesky_solve_sized(chol, x, 12),
+        n => cholesky_solve_sized(chol, x, n),
+    }
+}
+
+#[inline(always)]
+fn cholesky_solve_sized(chol: &[f64], x: &mut [f64], n: usize) {
+    let (chol, x) = (&chol[..n * n], &mut x[..n]);
     for i in 0..n {
         let row = &chol[i * n..i * n + i + 1];
         let mut s = x[i];
