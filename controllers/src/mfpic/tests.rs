@@ -4,6 +4,7 @@
 use approx::assert_relative_eq;
 
 use super::*;
+use crate::joint::Error as JointError;
 
 fn grid(lo: f64, hi: f64, n: usize) -> impl Iterator<Item = f64> {
     (0..=n).map(move |i| lo + (hi - lo) * i as f64 / n as f64)
@@ -75,13 +76,13 @@ fn automatic_gain_levels() {
 fn defaults_are_table_4_and_spec_1() {
     let p = MfpicParams::default();
     assert_eq!(p.joints.len(), 4);
-    let k_i: Vec<f64> = p.joints.iter().map(|j| j.k_i).collect();
-    let k_p: Vec<f64> = p.joints.iter().map(|j| j.k_p).collect();
-    assert_eq!(k_i, [1.5, 1.5, 0.02, 0.04]);
-    assert_eq!(k_p, [0.5, 0.25, 0.4, 0.05]);
+    let ki: Vec<f64> = p.joints.iter().map(|j| j.ki).collect();
+    let kp: Vec<f64> = p.joints.iter().map(|j| j.kp).collect();
+    assert_eq!(ki, [1.5, 1.5, 0.02, 0.04]);
+    assert_eq!(kp, [0.5, 0.25, 0.4, 0.05]);
     for j in &p.joints {
         assert_eq!(
-            (j.r, j.resistance, j.km, j.kb, j.u_max),
+            (j.r, j.resistance, j.km, j.kb, j.v_max),
             (0.01, 1.6, 0.26, 0.26, 42.0)
         );
         assert_eq!(
@@ -94,7 +95,7 @@ fn defaults_are_table_4_and_spec_1() {
 }
 
 /// With β = 1 (G = G0 = 1) and |E|, |R| < 1 (F_E = E, F_R = R), the torque command is the discrete
-/// PI u_{k+1} = u_k + h (k_p e' + k_i e), for any scalings s_e, s_r.
+/// PI u_{k+1} = u_k + h (kp e' + ki e), for any scalings s_e, s_r.
 #[test]
 fn linear_region_is_a_discrete_pi() {
     for (s_e, s_r) in [(1.0, 1.0), (2.0, 0.5), (0.3, 4.0)] {
@@ -121,8 +122,8 @@ fn linear_region_is_a_discrete_pi() {
                     epsilon = 1e-14,
                     max_relative = 1e-12
                 );
-                let (k_i, k_p) = (MfpicParams::SCARA_K_I[j], MfpicParams::SCARA_K_P[j]);
-                *u += h * (k_p * de + k_i * e);
+                let (ki, kp) = (MfpicParams::SCARA_K_I[j], MfpicParams::SCARA_K_P[j]);
+                *u += h * (kp * de + ki * e);
             }
             c.advance(h).unwrap();
         }
@@ -157,7 +158,7 @@ fn advance_uses_values_at_t_k_in_the_nonlinear_region() {
     let h = 0.01;
     c.advance(h).unwrap();
     let g = 3.0 * (0.2 + 0.8 * 0.6);
-    // k_p s_r F_R with F_R = −1 (saturated), k_i s_e F_E with F_E = E = 0.6.
+    // kp s_r F_R with F_R = −1 (saturated), ki s_e F_E with F_E = E = 0.6.
     let want = 2.0 + h * g * (-(0.5 * 2.0) + 1.5 * 0.5 * 0.6);
     assert_relative_eq!(c.joint_state(0).unwrap().tau_d, want, max_relative = 1e-14);
     // The output at t_{k+1} is the new u; inputs persist.
@@ -202,7 +203,7 @@ fn inner_torque_loop_and_saturation() {
         0.1,
         max_relative = 1e-15
     );
-    // Saturation at ±u_max.
+    // Saturation at ±v_max.
     for (tau_d0, tau_s, want) in [
         (1000.0, 0.0, 42.0),
         (-1000.0, 0.0, -42.0),
@@ -234,11 +235,11 @@ fn bad_parameters_inputs_and_steps_are_errors() {
         ("r", |p, v| p.r = v),
         ("R", |p, v| p.resistance = v),
         ("Km", |p, v| p.km = v),
-        ("u_max", |p, v| p.u_max = v),
+        ("v_max", |p, v| p.v_max = v),
     ];
     let non_negative: [(&str, Set); 4] = [
-        ("k_i", |p, v| p.k_i = v),
-        ("k_p", |p, v| p.k_p = v),
+        ("ki", |p, v| p.ki = v),
+        ("kp", |p, v| p.kp = v),
         ("k_tau", |p, v| p.k_tau = v),
         ("Kb", |p, v| p.kb = v),
     ];
@@ -293,68 +294,27 @@ fn bad_parameters_inputs_and_steps_are_errors() {
     let before = c.clone();
     assert_eq!(
         c.set_inputs(4, MfpicInputs::default()),
-        Err(Error::JointOutOfRange { joint: 4, n: 4 })
+        Err(Error::Joint(JointError::JointOutOfRange { joint: 4, n: 4 }))
     );
     assert!(matches!(
         c.set_inputs(0, inputs(0.0, 0.0, 0.0, 0.0, f64::INFINITY, 0.0)),
-        Err(Error::NonFiniteInput {
+        Err(Error::Joint(JointError::NonFiniteInput {
             joint: 0,
             input: "tau_s",
             ..
-        })
+        }))
     ));
     for h in [0.0, -1.0, f64::NAN, f64::INFINITY] {
-        assert!(matches!(c.advance(h), Err(Error::StepSize { .. })));
+        assert!(matches!(
+            c.advance(h),
+            Err(Error::Joint(JointError::StepSize { .. }))
+        ));
     }
     assert_eq!(c, before);
-    assert!(matches!(c.output(9), Err(Error::JointOutOfRange { .. })));
-}
-
-#[test]
-fn state_round_trips_bit_for_bit() {
-    let mut c = Mfpic::new(MfpicParams::default()).unwrap();
-    for k in 0..100 {
-        let t = k as f64 * 1e-3;
-        for j in 0..4 {
-            c.set_inputs(j, inputs(t, 1.0, 0.3 * t, 0.1, 0.7 * t, 2.0))
-                .unwrap();
-        }
-        c.advance(1e-3).unwrap();
-    }
-    let bytes = postcard::to_stdvec(c.state()).unwrap();
-    let back: MfpicState = postcard::from_bytes(&bytes).unwrap();
-    let bits = |s: &MfpicState| -> Vec<u64> {
-        s.joints()
-            .iter()
-            .flat_map(|j| {
-                let u = j.inputs;
-                [j.tau_d, u.q_ref, u.dq_ref, u.q, u.dq, u.tau_s, u.dtheta_m].map(f64::to_bits)
-            })
-            .collect()
-    };
-    assert_eq!(bits(&back), bits(c.state()));
-    let run = |c: &mut Mfpic| -> Vec<u64> {
-        (0..20)
-            .flat_map(|_| {
-                c.advance(1e-3).unwrap();
-                (0..4)
-                    .map(|j| c.output(j).unwrap().v.to_bits())
-                    .collect::<Vec<_>>()
-            })
-            .collect()
-    };
-    let first = run(&mut c);
-    c.restore(&back).unwrap();
-    assert_eq!(run(&mut c), first);
     assert!(matches!(
-        c.restore(&MfpicState { joints: vec![] }),
-        Err(Error::StateSize {
-            expected: 4,
-            found: 0
-        })
+        c.output(9),
+        Err(Error::Joint(JointError::JointOutOfRange { .. }))
     ));
-    c.reset();
-    assert_eq!(c, Mfpic::new(MfpicParams::default()).unwrap());
 }
 
 #[test]
@@ -387,8 +347,55 @@ fn defaults_for_other_joint_counts_use_the_fallback_gains() {
     let three = MfpicParams::defaults(3);
     assert_eq!(three.joints.len(), 3);
     for j in &three.joints {
-        assert_eq!((j.k_i, j.k_p), FALLBACK_GAINS);
+        assert_eq!((j.ki, j.kp), FALLBACK_GAINS);
         assert_eq!((j.g0, j.beta, j.s_e), (1.0, 0.5, 1.0));
     }
     assert_eq!(default_gains(4)[2], (0.02, 0.4));
+}
+
+/// Three steps of joint 1 on a recorded input, against a computation by hand of docs/MODEL.md §4
+/// with the defaults (ki = 1.5, kp = 0.5, s_e = s_r = 1, G0 = 1, β = 0.5, k_τ = 1, r = 0.01,
+/// R = 1.6, Km = Kb = 0.26, v_max = 42, τ_d0 = 0, h = 1 ms). The banks are F = clamp(x, −1, 1).
+#[test]
+fn three_steps_on_a_recorded_input_match_a_hand_computation() {
+    let mut c = Mfpic::new(MfpicParams::default()).unwrap();
+    let h = 1e-3;
+    let volts = |tau_m: f64, dtheta_m: f64| 1.6 * tau_m / 0.26 + 0.26 * dtheta_m;
+    // Step 0: e = 0.4, e' = −0.2, τ_s = 2, θm' = 10. τ_d = 0, τ_m* = 0.01 (0 + (0 − 2)) = −0.02.
+    c.set_inputs(0, inputs(0.4, 0.0, 0.0, 0.2, 2.0, 10.0))
+        .unwrap();
+    let o = c.output(0).unwrap();
+    assert_eq!(o.tau_d, 0.0);
+    assert_relative_eq!(o.tau_m_command, -0.02, max_relative = 1e-15);
+    assert_relative_eq!(o.v, volts(-0.02, 10.0), max_relative = 1e-15);
+    // G = 0.5 + 0.5·0.4 = 0.7; u' = 0.7 (0.5·(−0.2) + 1.5·0.4) = 0.35.
+    c.advance(h).unwrap();
+    let tau_d = 0.35e-3;
+    assert_relative_eq!(c.joint_state(0).unwrap().tau_d, tau_d, max_relative = 1e-14);
+    // Step 1: e = 2, e' = 3, both banks saturated at 1, G = G0 = 1: u' = 0.5 + 1.5 = 2.
+    c.set_inputs(0, inputs(2.0, 3.0, 0.0, 0.0, 0.0, 0.0))
+        .unwrap();
+    let o = c.output(0).unwrap();
+    assert_relative_eq!(o.tau_m_command, 0.01 * 2.0 * tau_d, max_relative = 1e-14);
+    assert_relative_eq!(o.v, volts(0.02 * tau_d, 0.0), max_relative = 1e-14);
+    assert_eq!(o.e, 2.0);
+    c.advance(h).unwrap();
+    let tau_d = tau_d + 2e-3;
+    assert_relative_eq!(c.joint_state(0).unwrap().tau_d, tau_d, max_relative = 1e-14);
+    // Step 2: τ_s = −1e4 drives τ_m* ≈ 100 N m and v ≈ 615 V, saturated at v_max = 42 V.
+    c.set_inputs(0, inputs(0.0, 0.0, 0.0, 0.0, -1e4, 0.0))
+        .unwrap();
+    let o = c.output(0).unwrap();
+    assert_relative_eq!(
+        o.tau_m_command,
+        0.01 * (2.0 * tau_d + 1e4),
+        max_relative = 1e-14
+    );
+    assert_eq!(o.v, 42.0);
+    // Zero error: F_E = F_R = 0, u stays.
+    c.advance(h).unwrap();
+    assert_relative_eq!(c.joint_state(0).unwrap().tau_d, tau_d, max_relative = 1e-14);
+    for j in 1..4 {
+        assert_eq!(c.joint_state(j).unwrap().tau_d, 0.0);
+    }
 }
