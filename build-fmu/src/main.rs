@@ -912,6 +912,8 @@ mod tests {
         );
         assert_eq!(plant_identifier(Some("Plant"), &ur5).unwrap(), "Plant");
         let mut puma = RobotDescription::puma560();
+        assert_eq!(plant_identifier(None, &puma).unwrap(), "Puma560");
+        puma.name = "Puma 560 (Corke RTB, standard DH) with docs/MODEL.md §1 motors".into();
         assert_eq!(
             plant_identifier(None, &puma).unwrap(),
             "Puma_560_Corke_RTB_standard_DH_with_docs_MODEL_md_1_motors"
