@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import difflib
 import itertools
-import shutil
 import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -59,11 +58,13 @@ from .wiring import (
     whole_steps,
 
 )
-from . import presets
+from . import direct, presets
 from .ssp import loop_connections, loop_ssp
+from .unpack import release, shared_unpacking, unpack
 
 __all__ = [
     "ORDERS",
+    "ENGINES",
     "ROLES",
     "CosimError",
     "CosimResult",
@@ -72,9 +73,11 @@ __all__ = [
     "default_fmu_dir",
     "fmu_paths",
     "expand_params",
+    "shared_unpacking",
 ]
 
 ORDERS = ("sample-hold", "delayed")
+ENGINES = ("direct", "reference")  # how the loop steps (direct.py); the same FMI calls, the same bits
 FMU_FILES = {"trajectory": "Trajectory.fmu", "plant": "Plant.fmu", "dafc": "Dafc.fmu", "mfpic": "Mfpic.fmu"}
 
 
@@ -198,15 +201,13 @@ class _RealIO:
 
 class _Fmu(ModelDesc):
     def __init__(self, path: str | Path, role: str, instance_name: str) -> None:
-        from fmpy import extract
-
         super().__init__(path, role)
         self.instance_name = instance_name
         self.unzipdir: str | None = None
         self.slave: Any = None
         self.instantiated = False
         self.initialized = False
-        self.unzipdir = str(extract(str(self.path)))
+        self.unzipdir, self.own_unzipdir = unpack(self.path)  # shared inside unpack.shared_unpacking()
 
     def instantiate(self, logging_on: bool) -> None:
         from fmpy.fmi2 import FMU2Slave
@@ -262,9 +263,8 @@ class _Fmu(ModelDesc):
                 pass
             self.instantiated = False
         self.slave = None
-        if self.unzipdir is not None:
-            shutil.rmtree(self.unzipdir, ignore_errors=True)
-            self.unzipdir = None
+        release(self.unzipdir, getattr(self, "own_unzipdir", True))
+        self.unzipdir = None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -293,6 +293,7 @@ def simulate_loop(
     time_grid: str = "float",
     ssp: str | Path | None = None,
     preset: str | None = None,
+    engine: str = "direct",
 ) -> CosimResult:
     """Run the closed loop from start_time to stop_time with communication step `step`.
 
@@ -310,12 +311,17 @@ def simulate_loop(
     and doStep(t_k, t_k+1 - t_k) (so the step varies by an ulp); with order="delayed" this
     reproduces libcosim's fixed-step loop bit for bit (see libcosim.py). ssp: the SSP whose
     connections wire the loop (default: ssp.loop_ssp(controller_fmu), the ClosedLoop-*.ssp that
-    build-fmu writes beside the FMUs). Returns a CosimResult.
+    build-fmu writes beside the FMUs). engine: "direct" (default) steps the loop on the raw FMI
+    2.0 functions, writing into one preallocated row per communication point (direct.py; FMI 2.0
+    FMUs); "reference" through per-FMU buffers and fmpy's wrappers. Both make the same FMI calls
+    in the same order and give the same result bit for bit. Returns a CosimResult.
     """
     if order not in ORDERS:
         raise CosimError(f"order must be one of {ORDERS}, got {order!r}")
     if time_grid not in ("float", "ns"):
         raise CosimError(f"time_grid must be 'float' or 'ns', got {time_grid!r}")
+    if engine not in ENGINES:
+        raise CosimError(f"engine must be one of {ENGINES}, got {engine!r}")
     ssp = ssp if ssp is not None else loop_ssp(controller_fmu)
     controller_params, step = presets.resolve(ssp, preset, controller_params, step)
     t0 = float(start_time)
@@ -328,13 +334,15 @@ def simulate_loop(
     unknown_roles = set(record) - set(ROLES)
     if unknown_roles:
         raise CosimError(f"record: unknown roles {sorted(unknown_roles)}; roles are {ROLES}")
-    loop = _Loop(order, t0, h, n_steps, time_grid)
+    loop = _Loop(order, t0, h, n_steps, time_grid, engine)
     try:
         loop.load({"trajectory": trajectory_fmu, "controller": controller_fmu, "plant": plant_fmu})
         loop.wire(ssp, phi, record)
         loop.initialise({"trajectory": trajectory_params, "controller": controller_params, "plant": plant_params},
                         logging_on)
+        t_run, c_run = _time.perf_counter(), _time.process_time()
         loop.run(progress, progress_every)
+        loop.stepping = (_time.perf_counter() - t_run, _time.process_time() - c_run)
         result = loop.result()
     finally:
         loop.close()
@@ -347,8 +355,9 @@ class _Loop:
     """The state of one simulate_loop call: the three FMUs, the wiring as index arrays, the
     value buffers and the recording arrays."""
 
-    def __init__(self, order: str, t0: float, h: float, n_steps: int, time_grid: str) -> None:
+    def __init__(self, order: str, t0: float, h: float, n_steps: int, time_grid: str, engine: str = "direct") -> None:
         self.order, self.t0, self.h, self.n_steps, self.time_grid = order, t0, h, n_steps, time_grid
+        self.engine = engine
         self.t_stop = t0 + n_steps * h
         self.fmus: dict[str, _Fmu] = {}
         self.wall0 = _time.perf_counter()
@@ -457,6 +466,11 @@ class _Loop:
         return exchange_in_dependency_order, exchange_jacobi
 
     def run(self, progress: Callable[[float, float], None] | None, progress_every: int) -> None:
+        if self.engine == "direct" and direct.supports(self):
+            self.engine_used = "direct"
+            direct.run(self, progress, progress_every)
+            return
+        self.engine_used = "reference"
         first, jacobi = self._exchanges()
         exchange = first if self.order == "sample-hold" else jacobi
         times, steps, n_steps, t_stop = self.times, self.steps, self.n_steps, self.t_stop
@@ -492,6 +506,10 @@ class _Loop:
             wall_time=_time.perf_counter() - self.wall0,
             info={
                 "time_grid": self.time_grid,
+                "engine": getattr(self, "engine_used", self.engine),
+                # the stepping alone (t_0's exchange and the N steps): wall and process CPU time, s
+                "stepping_wall_time": getattr(self, "stepping", (None, None))[0],
+                "stepping_cpu_time": getattr(self, "stepping", (None, None))[1],
                 "fmus": {role: str(f.path) for role, f in fmus.items()},
                 "model_names": {role: f.md.modelName for role, f in fmus.items()},
                 "controller_inputs_from_trajectory": [self.ctrl_in[p] for p, _ in self.from_traj],

@@ -413,3 +413,20 @@ def test_closed_loop_is_deterministic_across_runs_and_processes(controller, orde
     assert other.keys() == first.values.keys()
     for name, hexed in other.items():
         assert np.asarray(first.values[name]).tobytes().hex() == hexed, name
+
+
+@needs_loop
+@needs_mfpic
+@pytest.mark.parametrize("controller,order,params", [
+    ("dafc", "sample-hold", {}), ("dafc", "sample-hold", {"alpha": [16.8, 16.9, 16.6, 31.5]}),
+    ("dafc", "delayed", {}), ("mfpic", "sample-hold", {}), ("mfpic", "delayed", {})])
+def test_direct_engine_gives_the_reference_engine_s_15_s_loop_bit_for_bit(controller, order, params):
+    """The default engine (cosim's direct.py: raw FMI calls into one preallocated row per
+    communication point) against the reference engine (per-FMU buffers through fmpy's wrappers,
+    the loop as it was before): the paper's 15 s loop, every recorded variable, the same bits."""
+    ref = run(controller, 15.0, order, controller_params=params or None, engine="reference")
+    new = run(controller, 15.0, order, controller_params=params or None)
+    assert (ref.info["engine"], new.info["engine"]) == ("reference", "direct")
+    assert list(new.values) == list(ref.values) and new.time.size == 15001
+    for name in ref.values:
+        assert new[name].tobytes() == ref[name].tobytes(), name

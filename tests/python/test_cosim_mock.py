@@ -220,10 +220,13 @@ def test_ssp_checked_against_the_fmus(mocks, tmp_path):
         simulate_loop(mocks["trajectory"], mocks["dafc"], mocks["plant"], stop_time=0.1, step=0.01, ssp=bad)
 
 
-def test_fmu_error_propagates_and_cleans_up(mocks, monkeypatch):
+@pytest.mark.parametrize("engine", cosim.ENGINES)
+def test_fmu_error_propagates_and_cleans_up(mocks, monkeypatch, engine):
     import fmpy
     from fmpy.fmi1 import FMICallException
     from fmpy.fmi2 import FMU2Slave
+
+    from fjrobot import direct
 
     extracted = []
     real_extract = fmpy.extract
@@ -234,18 +237,73 @@ def test_fmu_error_propagates_and_cleans_up(mocks, monkeypatch):
         return d
 
     monkeypatch.setattr(fmpy, "extract", spy)
-    res = run(mocks, "sample-hold", n_steps=5)
-    assert res.time.size == 6
+    res = run(mocks, "sample-hold", n_steps=5, engine=engine)
+    assert res.time.size == 6 and res.info["engine"] == engine
     assert len(extracted) == 3 and not any(os.path.exists(d) for d in extracted)
 
     # a wrong communication point: the mock's fmi2DoStep returns fmi2Error -> exception, and
     # the instances are still freed and the extracted folders removed
     extracted.clear()
-    orig = FMU2Slave.doStep
-    monkeypatch.setattr(FMU2Slave, "doStep", lambda self, t, h, *a: orig(self, t + 0.5, h, *a))
+    if engine == "reference":
+        orig = FMU2Slave.doStep
+        monkeypatch.setattr(FMU2Slave, "doStep", lambda self, t, h, *a: orig(self, t + 0.5, h, *a))
+    else:  # the direct engine calls the raw function it bound
+        orig_init = direct.RawFmi2.__init__
+
+        def late_clock(self, slave):
+            orig_init(self, slave)
+            raw = self.do_step
+            self.do_step = lambda c, t, h, flag: raw(c, t + 0.5, h, flag)
+
+        monkeypatch.setattr(direct.RawFmi2, "__init__", late_clock)
     with pytest.raises(FMICallException, match="fmi2DoStep"):
-        simulate_loop(mocks["trajectory"], mocks["dafc"], mocks["plant"], stop_time=0.1, step=0.01)
+        simulate_loop(mocks["trajectory"], mocks["dafc"], mocks["plant"], stop_time=0.1, step=0.01, engine=engine)
     assert len(extracted) == 3 and not any(os.path.exists(d) for d in extracted)
+
+
+@pytest.mark.parametrize("case", ["sample-hold", "delayed", "delayed-ns", "phi", "phi-delayed", "record", "mfpic",
+                                  "zero-steps"])
+def test_direct_engine_equals_the_reference_engine_bit_for_bit(mocks, case):
+    """The default engine (direct.py: raw calls into one row per point) and the reference engine
+    (per-FMU buffers, fmpy's wrappers) give the same names in the same order and the same bits."""
+    kw: dict = {"order": "delayed" if "delayed" in case else "sample-hold"}
+    if case == "delayed-ns":
+        kw["time_grid"] = "ns"
+    if case.startswith("phi"):
+        kw["phi"] = lambda t: np.array([math.sin(7 * t), 0.5])
+    if case == "record":
+        kw["record"] = {"controller": ["kp"], "plant": ["c", "v[1]"], "trajectory": ["t_f"]}
+    ctrl = "mfpic" if case == "mfpic" else "dafc"
+    n = 0 if case == "zero-steps" else 300
+    order = kw.pop("order")
+    ref = run(mocks, order, ctrl, n_steps=n, engine="reference", **kw)
+    new = run(mocks, order, ctrl, n_steps=n, **kw)
+    assert (ref.info["engine"], new.info["engine"]) == ("reference", "direct")
+    assert list(new.values) == list(ref.values)
+    assert new.time.tobytes() == ref.time.tobytes()
+    for name in ref.values:
+        assert new[name].tobytes() == ref[name].tobytes(), name
+    with pytest.raises(CosimError, match="engine"):
+        run(mocks, order, ctrl, n_steps=1, engine="fast")
+
+
+def test_shared_unpacking_unpacks_each_fmu_once_and_removes_it_at_the_end(mocks, monkeypatch):
+    import fmpy
+
+    extracted = []
+    real_extract = fmpy.extract
+    monkeypatch.setattr(fmpy, "extract", lambda *a, **k: extracted.append(str(real_extract(*a, **k))) or extracted[-1])
+    with cosim.shared_unpacking():
+        first = run(mocks, "sample-hold", n_steps=20)
+        with cosim.shared_unpacking():  # nested: the outer block's folders
+            second = run(mocks, "delayed", n_steps=20)
+        third = run(mocks, "sample-hold", n_steps=20)
+        assert len(extracted) == 3 and all(os.path.isdir(d) for d in extracted)
+    assert not any(os.path.exists(d) for d in extracted)
+    assert first["plant.q[1]"].tobytes() == third["plant.q[1]"].tobytes()
+    assert second.order == "delayed"
+    run(mocks, "sample-hold", n_steps=2)  # outside the block: unpacked again, removed at once
+    assert len(extracted) == 6 and not any(os.path.exists(d) for d in extracted)
 
 
 def test_long_run_speed(mocks):
