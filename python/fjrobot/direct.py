@@ -35,6 +35,7 @@ import numpy as np
 __all__ = ["RawFmi2", "Layout", "supports", "run"]
 
 FMI2_WARNING = 1  # fmi2Warning: the largest status that is not a failure (as fmpy's _call)
+BLOCK = 256  # staging rows of the inlined stepper (_block_stepper)
 
 _GETSET = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p)
 _DOSTEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
@@ -50,6 +51,15 @@ class RawFmi2:
         self.get_real = _GETSET(("fmi2GetReal", dll))
         self.set_real = _GETSET(("fmi2SetReal", dll))
         self.do_step = _DOSTEP(("fmi2DoStep", dll))
+        # the same three without argtypes, for arguments that are ctypes objects made once
+        # (ctypes passes those as they are: about 40 % less time per call than converting ints)
+        self.untyped = {name: _untyped(name, dll) for name in ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep")}
+
+
+def _untyped(name: str, dll: Any) -> Any:
+    f = ctypes.CFUNCTYPE(ctypes.c_int)((name, dll))
+    f.argtypes = None
+    return f
 
 
 def _failed(function: str, status: int) -> Exception:
@@ -127,14 +137,17 @@ def run(loop: Any, progress: Callable[[float, float], None] | None, every: int) 
     if progress is not None:
         progress(times[0], loop.t_stop)
     general = loop.phi_fn is not None or not all(spec[3] for spec in (b.get_t, b.get_p, b.get_c, b.set_c, b.set_p))
-    step = _stepper(b, exchange, times, steps, loop.order, general)
+    step = _stepper(b, exchange, times, steps, loop.order) if general else _block_stepper(b, rows, times, steps, loop.order)
     k, every = 0, max(1, int(every))
+    report_at = every
     while k < loop.n_steps:
-        k_end = min(loop.n_steps, k + every)
+        k_end = min(loop.n_steps, k + BLOCK, report_at)
         step(k, k_end)
         k = k_end
-        if progress is not None:
-            progress(times[k], loop.t_stop)
+        if k == report_at or k == loop.n_steps:
+            report_at += every
+            if progress is not None:
+                progress(times[k], loop.t_stop)
     for role, cols in lay.cols.items():
         loop.rec[role] = rows[:, cols]
 
@@ -194,41 +207,60 @@ def _do_steps(b: _Bound, t: float, h: float) -> None:
 
 
 def _stepper(b: _Bound, exchange: Callable[[int, float, str], None], times: list[float], steps: list[float],
-             order: str, general: bool) -> Callable[[int, int], None]:
+             order: str) -> Callable[[int, int], None]:
     """step(k0, k1): communication steps k0..k1-1 (doStep of the three FMUs from t_k, then the
-    exchange at t_k+1). `general` (phi given, or an FMU with nothing to read or write): the
-    exchange function; otherwise the same calls inlined."""
-    if general:
-        def step_general(k0: int, k1: int) -> None:
-            for k in range(k0, k1):
-                _do_steps(b, times[k], steps[k])
-                exchange(k + 1, times[k + 1], order)
-        return step_general
-    (td, tc), (cd, cc), (pd, pc) = b.do
-    tg, _, vt, nt, ot = b.get_t
-    pg, _, vp, np_, op = b.get_p
-    cg, _, vc, nc, oc = b.get_c
-    cs, _, vcin, ncin, ocin = b.set_c
-    ps, _, vpin, npin, opin = b.set_p
-    base, stride, W = b.base, b.stride, FMI2_WARNING
-    jacobi = order != "sample-hold"
+    exchange at t_k+1), one exchange call per point (phi given, or an FMU with nothing to read or
+    write)."""
+    def step(k0: int, k1: int) -> None:
+        for k in range(k0, k1):
+            _do_steps(b, times[k], steps[k])
+            exchange(k + 1, times[k + 1], order)
+
+    return step
+
+
+def _block_stepper(b: _Bound, rows: np.ndarray, times: list[float], steps: list[float],
+                   order: str) -> Callable[[int, int], None]:
+    """step(k0, k1), k1 - k0 <= BLOCK: the same calls inlined, on ctypes objects made once: the
+    components, value references and counts, every t_k and h_k as c_double, and the pointers
+    into BLOCK staging rows; the block is copied into `rows` after its steps."""
+    stage = np.zeros((BLOCK, rows.shape[1]))
+    sb, ss = stage.ctypes.data, stage.strides[0]
+    specs = (b.get_t, b.get_p, b.get_c, b.set_c, b.set_p)
+    P_t, P_p, P_c, P_cin, P_pin = ([ctypes.c_void_p(sb + i * ss + spec[4]) for i in range(BLOCK)] for spec in specs)
+    obj = {}  # one c_double per distinct value
+    T = [obj.setdefault(x, ctypes.c_double(x)) if x not in obj else obj[x] for x in times]
+    H = [obj.setdefault(x, ctypes.c_double(x)) if x not in obj else obj[x] for x in steps]
+    raw = b.raw
+    u = {r: raw[r].untyped for r in raw}
+    comp = {r: ctypes.c_void_p(raw[r].component) for r in raw}
+    vr = [ctypes.c_void_p(spec[2]) for spec in specs]
+    cnt = [ctypes.c_size_t(spec[3]) for spec in specs]
+    td, cd, pd = (u[r]["fmi2DoStep"] for r in ("trajectory", "controller", "plant"))
+    tg, pg, cg = (u[r]["fmi2GetReal"] for r in ("trajectory", "plant", "controller"))
+    cs, ps = u["controller"]["fmi2SetReal"], u["plant"]["fmi2SetReal"]
+    tc, cc, pc = comp["trajectory"], comp["controller"], comp["plant"]
+    (vt, vp, vc, vcin, vpin), (nt, np_, nc, ncin, npin) = vr, cnt
+    true, W, jacobi = ctypes.c_int(1), FMI2_WARNING, order != "sample-hold"
 
     def step(k0: int, k1: int) -> None:
-        row = base + k0 * stride
-        for k in range(k0, k1):
-            t, h = times[k], steps[k]
-            row += stride
-            if (st := td(tc, t, h, 1)) > W or (st := cd(cc, t, h, 1)) > W or (st := pd(pc, t, h, 1)) > W:
+        if k1 - k0 > BLOCK:
+            raise ValueError(f"at most {BLOCK} steps at a time, got {k1 - k0}")
+        for i in range(k1 - k0):
+            t, h = T[k0 + i], H[k0 + i]
+            if (st := td(tc, t, h, true)) > W or (st := cd(cc, t, h, true)) > W or (st := pd(pc, t, h, true)) > W:
                 raise _failed("fmi2DoStep", st)
-            if (st := tg(tc, vt, nt, row + ot)) > W or (st := pg(pc, vp, np_, row + op)) > W:
+            if (st := tg(tc, vt, nt, P_t[i])) > W or (st := pg(pc, vp, np_, P_p[i])) > W:
                 raise _failed("fmi2GetReal", st)
-            if jacobi and (st := cg(cc, vc, nc, row + oc)) > W:
+            if jacobi and (st := cg(cc, vc, nc, P_c[i])) > W:
                 raise _failed("fmi2GetReal", st)
-            if (st := cs(cc, vcin, ncin, row + ocin)) > W:
+            if (st := cs(cc, vcin, ncin, P_cin[i])) > W:
                 raise _failed("fmi2SetReal", st)
-            if not jacobi and (st := cg(cc, vc, nc, row + oc)) > W:
+            if not jacobi and (st := cg(cc, vc, nc, P_c[i])) > W:
                 raise _failed("fmi2GetReal", st)
-            if (st := ps(pc, vpin, npin, row + opin)) > W:
+            if (st := ps(pc, vpin, npin, P_pin[i])) > W:
                 raise _failed("fmi2SetReal", st)
+        rows[k0 + 1:k1 + 1] = stage[:k1 - k0]
 
+    step.alive = (stage, P_t, P_p, P_c, P_cin, P_pin, T, H, comp, vr, cnt, b)  # what the pointers point into
     return step

@@ -5,6 +5,7 @@ Booleans), phi, recording, CSV and clean-up, before the project's Rust FMUs exis
 """
 
 import csv
+import ctypes
 import math
 import os
 from pathlib import Path
@@ -252,8 +253,9 @@ def test_fmu_error_propagates_and_cleans_up(mocks, monkeypatch, engine):
 
         def late_clock(self, slave):
             orig_init(self, slave)
-            raw = self.do_step
+            raw, untyped = self.do_step, self.untyped["fmi2DoStep"]
             self.do_step = lambda c, t, h, flag: raw(c, t + 0.5, h, flag)
+            self.untyped["fmi2DoStep"] = lambda c, t, h, flag: untyped(c, ctypes.c_double(t.value + 0.5), h, flag)
 
         monkeypatch.setattr(direct.RawFmi2, "__init__", late_clock)
     with pytest.raises(FMICallException, match="fmi2DoStep"):
@@ -274,11 +276,15 @@ def test_direct_engine_equals_the_reference_engine_bit_for_bit(mocks, case):
     if case == "record":
         kw["record"] = {"controller": ["kp"], "plant": ["c", "v[1]"], "trajectory": ["t_f"]}
     ctrl = "mfpic" if case == "mfpic" else "dafc"
-    n = 0 if case == "zero-steps" else 300
+    n = 0 if case == "zero-steps" else 600  # more than two blocks of direct.BLOCK
     order = kw.pop("order")
-    ref = run(mocks, order, ctrl, n_steps=n, engine="reference", **kw)
-    new = run(mocks, order, ctrl, n_steps=n, **kw)
+    calls: dict[str, list] = {"reference": [], "direct": []}
+    ref = run(mocks, order, ctrl, n_steps=n, engine="reference", progress_every=7,
+              progress=lambda t, t_end: calls["reference"].append((t, t_end)), **kw)
+    new = run(mocks, order, ctrl, n_steps=n, progress_every=7, progress=lambda t, t_end: calls["direct"].append((t, t_end)),
+              **kw)
     assert (ref.info["engine"], new.info["engine"]) == ("reference", "direct")
+    assert calls["direct"] == calls["reference"] and len(calls["direct"]) == 1 + -(-n // 7)
     assert list(new.values) == list(ref.values)
     assert new.time.tobytes() == ref.time.tobytes()
     for name in ref.values:
