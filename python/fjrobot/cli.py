@@ -39,6 +39,9 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
     ap.add_argument("--no-diagnostics", action="store_true",
                     help="skip the diagnostic runs (equilibrium start, delayed exchange, the strictly stable design at "
                          f"h = {STRICT_STEP * 1e3:g} ms with its second stability analysis) behind 'Differences from the paper'")
+    ap.add_argument("--jobs", type=int, default=None,
+                    help="worker processes rendering the figures and CSVs while the scenarios simulate "
+                         "(default: the cores, at most 2; 0: render in the main process)")
     ap.set_defaults(func=_report)
 
 

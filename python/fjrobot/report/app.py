@@ -1,5 +1,10 @@
 """`fjrobot report`: run the scenarios, the stability analysis and the diagnostic runs, and write
-report.md, summary.json, the CSVs and the figures."""
+report.md, summary.json, the CSVs and the figures.
+
+The simulations run one after the other in this process (each FMU unpacked once for all of
+them); the stability analyses run from the start in the background, and each scenario's CSV and
+figures are rendered in worker processes while the next scenario simulates (parallel.py,
+`--jobs`)."""
 
 from __future__ import annotations
 
@@ -13,15 +18,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from ..cosim import fmu_paths
+from ..cosim import fmu_paths, shared_unpacking
 from ..progress import Progress
 from .differences import differences
 from .evidence import mfpic_evidence, start_evidence, yhat_evidence
-from .figures import comparison_figure, figures_for
 from .fmt import jsonable, num, table
 from .metrics import joint_metrics
 from .modelvars import joint_units, model_vars, start_value, voltage_limits
-from .paper import PAPER, SCENARIOS, STRICT_JSON
+from .paper import PAPER, SCENARIOS, STRICT_JSON, STRICT_STEP
+from .parallel import Background, Renderer, default_jobs, render_comparison, render_csv, render_figures, slim
 from .robot_check import refusal, short_run_note
 from .runs import Diagnostic, Run, diagnostic_runs, holding_point, run_one, strict_design_diagnostic
 from .sections import comparison_section, diagnostics_section, scenario_section, stability_section
@@ -47,6 +52,12 @@ class Job:
     diffs: list[dict[str, Any]] = field(default_factory=list)
     wall0: float = field(default_factory=_time.perf_counter)
     robot_file: Path | None = None
+    renderer: Renderer | None = None
+    background: Background | None = None
+    pending_st: Any = None  # Future of the stability analysis (job.st once collected)
+    pending_strict: Any = None  # Future of the second analysis, at h = STRICT_STEP
+    renders: list[tuple[Run, Any, Any]] = field(default_factory=list)  # (run, Futures of its CSV and its figures)
+    timing: dict[str, Any] = field(default_factory=dict)
 
     @property
     def n(self) -> int:
@@ -57,12 +68,25 @@ class Job:
         return self.progress.note
 
 
-def _stability(job: Job, requested: list[str]) -> None:
+def _start_stability(job: Job, requested: list[str]) -> None:
+    """Start the analyses in the background: the one of S1-stable's design and, when the
+    diagnostics will want it, the second at h = STRICT_STEP (strict_design_diagnostic)."""
     a = job.args
-    if a.no_stability or not ("S1-stable" in requested or "S1" in requested or a.stability_json):
+    (job.out / STRICT_JSON).unlink(missing_ok=True)  # only this report's second analysis may be in the folder
+    if not a.no_stability and ("S1-stable" in requested or "S1" in requested or a.stability_json):
+        job.pending_st = job.background.submit(run_stability, job.out, Path(a.stability_json) if a.stability_json else None,
+                                               n=job.n, note=job.note, robot=job.robot_file)
+    if "S1-stable" in requested and not a.no_diagnostics:
+        job.pending_strict = job.background.submit(run_stability, job.out, n=job.n, note=job.note, step=STRICT_STEP,
+                                                   name=STRICT_JSON)
+
+
+def _stability(job: Job) -> None:
+    """Collect the analysis started by _start_stability (waits for it once)."""
+    if job.pending_st is None:
         return
-    st = run_stability(job.out, Path(a.stability_json) if a.stability_json else None, n=job.n, note=job.note,
-                       robot=job.robot_file)
+    st, job.pending_st = job.pending_st.result(), None
+    job.timing["stability"] = st.wall_time
     job.note(f"== stability analysis: {'ok' if st.ok else ('no stable design' if st.ran else 'FAILED')}"
              + (f" (paper rho {st.paper_spectral_radius})" if st.ran else "")
              + (f", design alpha {st.design_alpha}" if st.ok else f": {st.message}"))
@@ -97,6 +121,7 @@ def _evidence(job: Job, run: Run) -> None:
 def _scenario(job: Job, name: str) -> None:
     run = job.runs[name] = Run(SCENARIOS[name])
     if name == "S1-stable":
+        _stability(job)
         reason = _skip_reason(job.st)
         if reason is not None:
             run.status, run.reason = "skipped", reason
@@ -108,27 +133,39 @@ def _scenario(job: Job, name: str) -> None:
     if run.status != "ok":
         return
     _evidence(job, run)
-    t0 = _time.perf_counter()
-    csv = job.out / f"{name}.csv"
-    run.result.to_csv(csv)
-    run.files.append(csv.name)
-    job.note(f"[{name}] wrote {csv} ({_time.perf_counter() - t0:.1f} s)")
-    t0 = _time.perf_counter()
-    figures_for(run, job.out, job.units)
-    job.note(f"[{name}] wrote {len(run.files) - 1} figures ({_time.perf_counter() - t0:.1f} s)")
+    figs = job.renderer.submit(render_figures, run, job.out, job.units)  # the longer task first
+    job.renders.append((run, job.renderer.submit(render_csv, run, job.out), figs))
+
+
+def _collect_renders(job: Job, comparison: Any) -> None:
+    """Wait for the CSVs and figures rendered in the workers; their files join the runs'."""
+    render = job.timing.setdefault("render", {})  # wall and CPU s of each task, in the worker
+    for run, csv, figs in job.renders:
+        (csv_files, t_csv, c_csv), (fig_files, t_fig, c_fig) = csv.result(), figs.result()
+        run.files.extend(csv_files + fig_files)
+        render[run.scenario.name] = {"csv": [t_csv, c_csv], "figures": [t_fig, c_fig]}
+        job.note(f"[{run.scenario.name}] wrote {job.out / csv_files[0]} ({t_csv:.1f} s) and {len(fig_files)} figures "
+                 f"({t_fig:.1f} s)")
+    if comparison is not None:
+        files, t, c = comparison.result()
+        job.common_files.extend(files)
+        render["comparison"] = {"figures": [t, c]}
 
 
 def _diagnostics(job: Job) -> None:
     a = job.args
     job.hold = holding_point(job.paths)
-    (job.out / STRICT_JSON).unlink(missing_ok=True)  # only this report's second analysis may be in the folder
     if a.no_diagnostics:
         return
     job.note("== diagnostic runs (variations that test the explanations)")
     job.diags = diagnostic_runs(job.runs, job.paths, job.hold, job.plant_vars, job.n, a.stop_time, a.step, job.progress)
-    strict = strict_design_diagnostic(job.runs, job.paths, job.plant_vars, job.n, a.stop_time, job.out, job.progress)
+    strict = strict_design_diagnostic(job.runs, job.paths, job.plant_vars, job.n, a.stop_time, job.out, job.progress,
+                                      analysis=job.pending_strict)
     if strict is not None:
         job.diags.append(strict)
+    if job.pending_strict is not None and (strict is None or "stability" not in strict.extra):
+        job.pending_strict.result()  # started, not used (S1-stable did not run): as if never run
+        (job.out / STRICT_JSON).unlink(missing_ok=True)
 
 
 def _failed(job: Job) -> list[str]:
@@ -194,7 +231,39 @@ def _summary(job: Job, now: str, exit_code: int) -> dict[str, Any]:
                          "extra": d.extra, "joints": d.metrics} for d in job.diags],
         "comparison_figure": job.common_files, "differences": job.diffs,
         "failed": _failed(job), "exit_code": exit_code, "wall_time": _time.perf_counter() - job.wall0,
+        "timing": job.timing,
     }
+
+
+def _cpu() -> dict[str, float]:
+    """CPU s so far of this process and of its finished children (workers, stability bins);
+    empty where the resource module is missing (Windows)."""
+    try:
+        import resource
+    except ImportError:
+        return {}
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return {"main": me.ru_utime + me.ru_stime, "children": kids.ru_utime + kids.ru_stime}
+
+
+def _run_all(job: Job, requested: list[str]) -> None:
+    """Every simulation, analysis and rendering of the report, done when this returns."""
+    t0 = _time.perf_counter()
+    _start_stability(job, requested)
+    with shared_unpacking():
+        for name in requested:
+            _scenario(job, name)
+        ok = [slim(r, lambda k: k.startswith(("trajectory.q_ref[", "plant.q["))) for r in job.runs.values() if r.status == "ok"]
+        comparison = job.renderer.submit(render_comparison, ok, job.out, job.units) if len(ok) >= 2 else None
+        t_sim = _time.perf_counter()
+        _diagnostics(job)
+        job.timing["diagnostics"] = _time.perf_counter() - t_sim
+    _stability(job)
+    t_wait = _time.perf_counter()
+    _collect_renders(job, comparison)
+    job.timing["waited_for_rendering"] = _time.perf_counter() - t_wait
+    job.timing["simulations_and_rendering"] = _time.perf_counter() - t0
+    job.timing["jobs"] = job.renderer.jobs
 
 
 def run_report(args: argparse.Namespace) -> int:
@@ -216,11 +285,14 @@ def run_report(args: argparse.Namespace) -> int:
     n = len([nm for nm in plant_vars if nm.startswith("q[")]) or 4
     job = Job(args, out, Path(args.fmu_dir), paths, Progress(), plant_vars, joint_units(plant_vars, n),
               robot_file=robot_file)
-    _stability(job, requested)
-    for name in requested:
-        _scenario(job, name)
-    _diagnostics(job)
-    comparison_figure(list(job.runs.values()), out, job.units, job.common_files)
+    job.renderer = Renderer(getattr(args, "jobs", None) if getattr(args, "jobs", None) is not None else default_jobs())
+    job.background = Background()
+    try:
+        _run_all(job, requested)
+    finally:
+        job.renderer.close()
+        job.background.close()
+    job.timing["cpu"] = _cpu()
     job.diffs = differences(job.runs, job.st, job.units, job.hold, plant_vars, args.stop_time, job.diags)
     failed = _failed(job)
     exit_code = 1 if failed else 0

@@ -89,10 +89,12 @@ class Diagnostic:
 
 
 def strict_design_diagnostic(runs: Mapping[str, Run], paths: Mapping[str, Path], plant_vars: Mapping[str, Any],
-                              n: int, stop_time: float, out: Path, progress: Progress) -> Diagnostic | None:
+                              n: int, stop_time: float, out: Path, progress: Progress,
+                              analysis: Any = None) -> Diagnostic | None:
     """S1-stable rerun at h = STRICT_STEP with the design alpha of the stability analysis run at
     that step (its JSON kept as STRICT_JSON), used only if the analysis says `strictly_stable`;
-    otherwise the diagnostic is skipped with the reason. None if S1-stable was not requested."""
+    otherwise the diagnostic is skipped with the reason. None if S1-stable was not requested.
+    analysis: that analysis already started (a Future of run_stability's result), else it is run here."""
     base = runs.get("S1-stable")
     if base is None:
         return None
@@ -105,7 +107,8 @@ def strict_design_diagnostic(runs: Mapping[str, Run], paths: Mapping[str, Path],
         d.status, d.reason = "skipped", f"S1-stable did not run ({base.reason or base.status}); there is no 1 ms run to compare with"
         progress.note(f"[{d.name}] SKIPPED: {d.reason}")
         return d
-    st2 = run_stability(out, n=n, note=progress.note, step=STRICT_STEP, name=STRICT_JSON)
+    st2 = analysis.result() if analysis is not None else run_stability(out, n=n, note=progress.note, step=STRICT_STEP,
+                                                                       name=STRICT_JSON)
     d.extra["stability"] = {
         "json": STRICT_JSON, "command": st2.command, "wall_time": st2.wall_time, "ran": st2.ran, "ok": st2.ok,
         "message": st2.message, "step": st2.step, "alpha": st2.design_alpha, "criterion": st2.design_criterion,
