@@ -311,17 +311,13 @@ def simulate_loop(
     and doStep(t_k, t_k+1 - t_k) (so the step varies by an ulp); with order="delayed" this
     reproduces libcosim's fixed-step loop bit for bit (see libcosim.py). ssp: the SSP whose
     connections wire the loop (default: ssp.loop_ssp(controller_fmu), the ClosedLoop-*.ssp that
-    build-fmu writes beside the FMUs). engine: "direct" (default) steps the loop on the raw FMI
-    2.0 functions, writing into one preallocated row per communication point (direct.py; FMI 2.0
-    FMUs); "reference" through per-FMU buffers and fmpy's wrappers. Both make the same FMI calls
-    in the same order and give the same result bit for bit. Returns a CosimResult.
+    build-fmu writes beside the FMUs). engine: "direct" (default, direct.py) or "reference"
+    (see _Loop.run; the same FMI calls and bits). Returns a CosimResult.
     """
     if order not in ORDERS:
         raise CosimError(f"order must be one of {ORDERS}, got {order!r}")
     if time_grid not in ("float", "ns"):
         raise CosimError(f"time_grid must be 'float' or 'ns', got {time_grid!r}")
-    if engine not in ENGINES:
-        raise CosimError(f"engine must be one of {ENGINES}, got {engine!r}")
     ssp = ssp if ssp is not None else loop_ssp(controller_fmu)
     controller_params, step = presets.resolve(ssp, preset, controller_params, step)
     t0 = float(start_time)
@@ -340,9 +336,7 @@ def simulate_loop(
         loop.wire(ssp, phi, record)
         loop.initialise({"trajectory": trajectory_params, "controller": controller_params, "plant": plant_params},
                         logging_on)
-        t_run, c_run = _time.perf_counter(), _time.process_time()
         loop.run(progress, progress_every)
-        loop.stepping = (_time.perf_counter() - t_run, _time.process_time() - c_run)
         result = loop.result()
     finally:
         loop.close()
@@ -357,6 +351,8 @@ class _Loop:
 
     def __init__(self, order: str, t0: float, h: float, n_steps: int, time_grid: str, engine: str = "direct") -> None:
         self.order, self.t0, self.h, self.n_steps, self.time_grid = order, t0, h, n_steps, time_grid
+        if engine not in ENGINES:
+            raise CosimError(f"engine must be one of {ENGINES}, got {engine!r}")
         self.engine = engine
         self.t_stop = t0 + n_steps * h
         self.fmus: dict[str, _Fmu] = {}
@@ -466,11 +462,20 @@ class _Loop:
         return exchange_in_dependency_order, exchange_jacobi
 
     def run(self, progress: Callable[[float, float], None] | None, progress_every: int) -> None:
+        """Step the loop: engine "direct" (direct.py: the raw FMI 2.0 functions, every value read
+        and written in place in one preallocated row per communication point), or "reference"
+        (per-FMU buffers through fmpy's wrappers; also the FMUs direct.supports() refuses). Both
+        make the same FMI calls in the same order. self.stepping: (wall s, CPU s) of this."""
+        t0, c0 = _time.perf_counter(), _time.process_time()
         if self.engine == "direct" and direct.supports(self):
             self.engine_used = "direct"
             direct.run(self, progress, progress_every)
-            return
-        self.engine_used = "reference"
+        else:
+            self.engine_used = "reference"
+            self._run_reference(progress, progress_every)
+        self.stepping = (_time.perf_counter() - t0, _time.process_time() - c0)
+
+    def _run_reference(self, progress: Callable[[float, float], None] | None, progress_every: int) -> None:
         first, jacobi = self._exchanges()
         exchange = first if self.order == "sample-hold" else jacobi
         times, steps, n_steps, t_stop = self.times, self.steps, self.n_steps, self.t_stop
