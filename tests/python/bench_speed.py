@@ -1,7 +1,7 @@
 """Speed of the fmpy closed loop and of `fjrobot report`, the two places a user waits.
 
     python tests/python/bench_speed.py [--fmu-dir DIR] [--repeat 3] [--no-report] [--no-loop]
-                                       [--baseline PYTHON_DIR] [--json FILE]
+                                       [--baseline PYTHON_DIR] [--report-repeat N] [--json FILE]
 
 Loop: the 15 s SCARA closed loop (Trajectory -> controller -> Plant, 1 ms exact sample-and-hold,
 15,000 steps) in this process, with `engine="reference"` (per-FMU buffers through fmpy's wrapper
@@ -18,7 +18,7 @@ repository root, the report run itself (the FMUs and the stability bin already b
 ./report.sh after its set-up): wall seconds, CPU seconds of it and its children, and its phases
 from summary.json["timing"]. --baseline PYTHON_DIR times the same command with another version
 of the package first on PYTHONPATH, in the same run (e.g. `git archive main python | tar -x -C
-/tmp/base` then `--baseline /tmp/base/python`).
+/tmp/base` then `--baseline /tmp/base/python`); --report-repeat N alternates the versions N times.
 
 The machine may be shared: the load average is printed with every figure; the CPU seconds are
 the steadier number. A benchmark, not a test.
@@ -168,6 +168,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--no-loop", action="store_true")
     ap.add_argument("--no-report", action="store_true")
     ap.add_argument("--baseline", type=Path, default=None, help="python/ folder of another version to time the report with")
+    ap.add_argument("--report-repeat", type=int, default=1,
+                    help="report runs per version, the versions alternating (the load changes meanwhile)")
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     from fjrobot.paths import default_fmu_dir
@@ -179,7 +181,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         doc["master_alone"] = bench_master_alone(a.repeat)
         _print_loop(doc["loop"], doc["master_alone"])
     if not a.no_report:
-        doc["report"] = ([bench_report(fmu_dir, a.baseline)] if a.baseline else []) + [bench_report(fmu_dir, REPO / "python")]
+        versions = ([a.baseline] if a.baseline else []) + [REPO / "python"]
+        doc["report"] = [bench_report(fmu_dir, v) for _ in range(max(1, a.report_repeat)) for v in versions]
         _print_report(doc["report"])
     if a.json:
         Path(a.json).write_text(json.dumps(doc, indent=1))
