@@ -6,20 +6,26 @@ per-FMU buffers, `engine="reference"`), so the results are equal bit for bit
 (tests/python/test_cosim_mock.py and test_cosim.py compare the two); only the master's own work
 per step is less:
 
-* fmi2GetReal, fmi2SetReal and fmi2DoStep are bound once per instance, as fresh ctypes
-  prototypes over the FMU's library taking plain integers for pointers (fmpy's own function
-  objects are not touched), and called directly: no wrapper, no array built per call;
-* every communication point t_k has one row of one preallocated array, and each get writes
-  straight into it, each set reads straight from it: per step one fmi2GetReal per FMU for all
-  the values the master reads from it and one fmi2SetReal for all the inputs of each FMU, and no
-  copy at all. The row is laid out so that the values an FMU's inputs take are contiguous:
+* fmi2GetReal, fmi2SetReal and fmi2DoStep are bound once per instance as fresh ctypes
+  function objects over the FMU's library (fmpy's own are not touched) and called directly: no
+  wrapper, no array built per call. In the steps they are called without argtypes on ctypes
+  objects made before the loop (components, value references, counts, every t_k and h_k as
+  c_double, the pointers into the rows), which ctypes passes as they are: about 40 % less time
+  per call than converting Python ints;
+* every communication point t_k has one row, and each get writes straight into it, each set
+  reads straight from it: per step one fmi2GetReal per FMU for all the values the master reads
+  from it and one fmi2SetReal for all the inputs of each FMU, and no copy per value. The row is
+  laid out so that the values an FMU's inputs take are contiguous:
 
       [trajectory: other | -> controller][plant: -> controller | other][controller: other | -> plant][phi]
 
   (a value read from the trajectory or the plant feeds the controller from where it was read,
   the controller's v feeds the plant from where it was read; "other" are the remaining recorded
-  outputs and extra variables). After the run the columns are gathered into the recording
-  arrays of the reference engine, so `_Loop.result` is shared.
+  outputs and extra variables). The steps work in BLOCK staging rows, copied into the run's rows
+  after each block; after the run the columns are gathered into the recording arrays of the
+  reference engine, so `_Loop.result` is shared. With phi given (a Python function per step),
+  or an FMU with nothing to read or write, every point goes through `_exchange` instead (the
+  same calls, ints for pointers).
 
 Every call's status is checked as fmpy checks it (above fmi2Warning raises
 `fmpy.fmi1.FMICallException` naming the function), before the next call is made.
