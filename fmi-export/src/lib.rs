@@ -18,6 +18,8 @@ pub mod fmi3;
 pub mod fsm;
 mod instance;
 mod model;
+#[cfg(test)]
+mod mutation_tests;
 pub mod resource_uri;
 pub mod snapshot;
 #[cfg(test)]

@@ -1,0 +1,327 @@
+//! Tests written for mutants that survived the layer's other tests (scripts/mutants.sh rust;
+//! README.md, "Mutation testing"), each against the FMI 2.0.4 rules: the state machine's table
+//! of allowed calls (§4.2.4), the fixed answers of fmi2GetTypesPlatform and fmi2GetVersion
+//! (§2.1.4), min ≤ value ≤ max for a settable variable and for a restored FMU state (§2.2.7),
+//! and the length of a declared vector.
+
+use std::ffi::CStr;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::fsm::{self, Mask, State};
+use crate::model::{Interface, Model, RealRef, Role, Variables};
+use crate::values::Values;
+use crate::{FmuType, Instance, Log, Status};
+
+/// The FMI 2.0.4 co-simulation table of §4.2.4, transcribed by state name (this layer's states;
+/// `stepInProgress` and `stepCanceled` never occur: no asynchronous steps). Two deliberate
+/// extensions, documented in fsm.rs: fmi2Terminate also from Error, fmi2FreeInstance and
+/// fmi2FreeFMUstate also after Fatal.
+const TABLE: [(&str, Mask, &[State]); 17] = {
+    use State::*;
+    const ALIVE: &[State] = &[
+        Instantiated,
+        InitializationMode,
+        StepComplete,
+        StepFailed,
+        Terminated,
+        Error,
+    ];
+    [
+        ("fmi2SetDebugLogging", fsm::SET_DEBUG_LOGGING, ALIVE),
+        (
+            "fmi2SetupExperiment",
+            fsm::SETUP_EXPERIMENT,
+            &[Instantiated],
+        ),
+        (
+            "fmi2EnterInitializationMode",
+            fsm::ENTER_INITIALIZATION_MODE,
+            &[Instantiated],
+        ),
+        (
+            "fmi2ExitInitializationMode",
+            fsm::EXIT_INITIALIZATION_MODE,
+            &[InitializationMode],
+        ),
+        (
+            "fmi2Terminate",
+            fsm::TERMINATE,
+            &[StepComplete, StepFailed, Error],
+        ),
+        ("fmi2Reset", fsm::RESET, ALIVE),
+        (
+            "fmi2FreeInstance",
+            fsm::FREE_INSTANCE,
+            &[
+                Instantiated,
+                InitializationMode,
+                StepComplete,
+                StepFailed,
+                Terminated,
+                Error,
+                Fatal,
+            ],
+        ),
+        (
+            "fmi2GetReal",
+            fsm::GET,
+            &[
+                InitializationMode,
+                StepComplete,
+                StepFailed,
+                Terminated,
+                Error,
+            ],
+        ),
+        (
+            "fmi2SetReal",
+            fsm::SET,
+            &[Instantiated, InitializationMode, StepComplete],
+        ),
+        ("fmi2GetFMUstate", fsm::FMU_STATE, ALIVE),
+        (
+            "fmi2FreeFMUstate",
+            fsm::FREE_FMU_STATE,
+            &[
+                Instantiated,
+                InitializationMode,
+                StepComplete,
+                StepFailed,
+                Terminated,
+                Error,
+                Fatal,
+            ],
+        ),
+        (
+            "fmi2GetDirectionalDerivative",
+            fsm::DIRECTIONAL_DERIVATIVE,
+            &[
+                InitializationMode,
+                StepComplete,
+                StepFailed,
+                Terminated,
+                Error,
+            ],
+        ),
+        (
+            "fmi2SetRealInputDerivatives",
+            fsm::INPUT_DERIVATIVES,
+            &[Instantiated, InitializationMode, StepComplete],
+        ),
+        (
+            "fmi2GetRealOutputDerivatives",
+            fsm::OUTPUT_DERIVATIVES,
+            &[StepComplete, StepFailed, Terminated, Error],
+        ),
+        ("fmi2DoStep", fsm::DO_STEP, &[StepComplete]),
+        ("fmi2CancelStep", fsm::CANCEL_STEP, &[]),
+        (
+            "fmi2GetStatus",
+            fsm::GET_STATUS,
+            &[StepComplete, StepFailed, Terminated],
+        ),
+    ]
+};
+
+const STATES: [State; 7] = [
+    State::Instantiated,
+    State::InitializationMode,
+    State::StepComplete,
+    State::StepFailed,
+    State::Terminated,
+    State::Error,
+    State::Fatal,
+];
+
+#[test]
+fn every_call_is_allowed_exactly_in_the_states_of_the_fmi_table() {
+    for (function, mask, allowed) in TABLE {
+        for state in STATES {
+            assert_eq!(
+                fsm::allows(mask, state),
+                allowed.contains(&state),
+                "{function} in {state:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn types_platform_is_default_and_version_is_2_0() {
+    for (function, text, want) in [
+        (
+            "fmi2GetTypesPlatform",
+            crate::ffi::types_platform(),
+            "default",
+        ),
+        ("fmi2GetVersion", crate::ffi::version(), "2.0"),
+    ] {
+        assert!(!text.is_null(), "{function} returned NULL");
+        // SAFETY: non-null, and both point to 'static C string literals.
+        let got = unsafe { CStr::from_ptr(text) }.to_str().unwrap();
+        assert_eq!(got, want, "{function}");
+    }
+}
+
+/// y = u, with the input u bounded to [-1, 1].
+#[derive(Clone, Serialize, Deserialize)]
+struct Bounded;
+
+const U: RealRef = RealRef(0);
+const Y: RealRef = RealRef(1);
+const LIMIT: f64 = 1.0;
+
+impl Model for Bounded {
+    const MODEL_IDENTIFIER: &'static str = "Bounded";
+    type Config = ();
+
+    fn configure(_: Option<&Path>) -> Result<(), crate::ModelError> {
+        Ok(())
+    }
+
+    fn interface(_: &()) -> Interface {
+        let mut variables = Variables::new();
+        let bounds = Some((-LIMIT, LIMIT));
+        assert_eq!(
+            variables.real_bounded("u", None, Role::Input(0.0), bounds, "input"),
+            U
+        );
+        assert_eq!(variables.real("y", None, Role::Output, "y = u"), Y);
+        variables.depends_on(Y, &[U]);
+        Interface {
+            model_name: "Bounded".into(),
+            description: "test model with a bounded input".into(),
+            default_experiment: crate::DefaultExperiment {
+                start_time: 0.0,
+                stop_time: 1.0,
+                tolerance: None,
+                step_size: 0.1,
+            },
+            variables,
+        }
+    }
+
+    fn new(_: &()) -> Self {
+        Bounded
+    }
+
+    fn initialize(&mut self, values: &mut Values, _: f64) -> Result<(), crate::ModelError> {
+        self.calculate(values)
+    }
+
+    fn calculate(&mut self, values: &mut Values) -> Result<(), crate::ModelError> {
+        values.set_real(Y, values.real(U));
+        Ok(())
+    }
+
+    fn check_restored(&self, _: &(), _: &Values, _: bool) -> Result<(), crate::ModelError> {
+        Ok(())
+    }
+
+    fn do_step(&mut self, _: f64, _: f64, values: &mut Values) -> Result<(), crate::ModelError> {
+        self.calculate(values)
+    }
+}
+
+struct Quiet;
+
+impl Log for Quiet {
+    fn log(&self, _: Status, _: &str, _: &str) {}
+}
+
+fn running() -> Instance<Bounded> {
+    let guid = crate::model_description::<Bounded>(&()).guid().unwrap();
+    let mut i = Instance::instantiate(
+        "b",
+        FmuType::CoSimulation,
+        &guid,
+        None,
+        false,
+        Box::new(Quiet),
+    )
+    .unwrap_or_else(|e| panic!("instantiate failed: {e}"));
+    assert_eq!(i.setup_experiment(None, 0.0, None), Status::Ok);
+    assert_eq!(i.enter_initialization_mode(), Status::Ok);
+    assert_eq!(i.exit_initialization_mode(), Status::Ok);
+    i
+}
+
+#[test]
+fn a_value_on_its_bounds_is_accepted_and_one_beyond_refused() {
+    for value in [-LIMIT, LIMIT, 0.5] {
+        let mut i = running();
+        assert_eq!(i.set_real(&[U.0], &[value]), Status::Ok, "u = {value}");
+    }
+    for value in [-LIMIT - 1e-12, LIMIT + 1e-12, 7.0] {
+        let mut i = running();
+        assert_eq!(i.set_real(&[U.0], &[value]), Status::Error, "u = {value}");
+    }
+}
+
+#[test]
+fn a_state_holding_a_value_on_its_bound_restores_and_one_beyond_is_refused() {
+    for value in [LIMIT, -LIMIT] {
+        let mut i = running();
+        assert_eq!(i.set_real(&[U.0], &[value]), Status::Ok);
+        let mut saved = None;
+        assert_eq!(i.get_fmu_state(&mut saved), Status::Ok);
+        assert_eq!(
+            i.set_fmu_state(saved.as_ref().unwrap()),
+            Status::Ok,
+            "u = {value}"
+        );
+    }
+    for value in [LIMIT + 0.5, -LIMIT - 0.5] {
+        let mut i = running();
+        let mut saved = None;
+        assert_eq!(i.get_fmu_state(&mut saved), Status::Ok);
+        let mut crafted = saved.unwrap();
+        crafted.values.real[U.0 as usize] = value;
+        assert_eq!(i.set_fmu_state(&crafted), Status::Error, "u = {value}");
+    }
+}
+
+#[test]
+fn a_declared_vector_has_the_length_it_was_declared_with() {
+    let mut variables = Variables::new();
+    let w = variables.real_vector("w", 3, |_| None, |_| Role::Input(0.0), None, "w {i}");
+    assert_eq!(w.len(), 3);
+    assert!(!w.is_empty());
+    assert_eq!(w.refs().count(), 3);
+    assert_eq!(w.slice(1, 2).len(), 2);
+}
+
+#[test]
+fn a_serialized_state_with_bytes_after_it_is_refused_naming_how_many() {
+    let mut i = running();
+    let mut saved = None;
+    assert_eq!(i.get_fmu_state(&mut saved), Status::Ok);
+    let guid = crate::model_description::<Bounded>(&()).guid().unwrap();
+    let mut bytes = crate::snapshot::serialize(saved.as_ref().unwrap(), &guid).unwrap();
+    let shape = Bounded::interface(&()).variables.start_values();
+    assert!(crate::snapshot::deserialize::<Bounded>(&bytes, &guid, &shape).is_ok());
+    bytes.extend_from_slice(&[0, 1, 2]);
+    assert_eq!(
+        crate::snapshot::deserialize::<Bounded>(&bytes, &guid, &shape).err(),
+        Some(crate::snapshot::SnapshotError::Trailing(3))
+    );
+}
+
+#[test]
+fn vector_values_are_written_and_read_in_place() {
+    let mut variables = Variables::new();
+    let a = variables.real("a", None, Role::Input(0.0), "before");
+    let w = variables.real_vector("w", 3, |_| None, |_| Role::Input(0.0), None, "w {i}");
+    let mut values = variables.start_values();
+    values.vector_mut(w).copy_from_slice(&[1.0, 2.0, 3.0]);
+    assert_eq!(values.vector(w), &[1.0, 2.0, 3.0]);
+    values.reals_mut(w.at(1), 2)[1] = 9.0;
+    assert_eq!(values.vector(w), &[1.0, 2.0, 9.0]);
+    assert_eq!(
+        values.real(a),
+        0.0,
+        "the variable before the vector is untouched"
+    );
+}
