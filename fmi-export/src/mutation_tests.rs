@@ -172,6 +172,7 @@ struct Bounded;
 const U: RealRef = RealRef(0);
 const Y: RealRef = RealRef(1);
 const LIMIT: f64 = 1.0;
+const N: crate::model::IntegerRef = crate::model::IntegerRef(0);
 
 impl Model for Bounded {
     const MODEL_IDENTIFIER: &'static str = "Bounded";
@@ -189,6 +190,7 @@ impl Model for Bounded {
             U
         );
         assert_eq!(variables.real("y", None, Role::Output, "y = u"), Y);
+        assert_eq!(variables.integer_parameter("n", 2, (0, 5), "a count"), N);
         variables.depends_on(Y, &[U]);
         Interface {
             model_name: "Bounded".into(),
@@ -231,9 +233,9 @@ impl Log for Quiet {
     fn log(&self, _: Status, _: &str, _: &str) {}
 }
 
-fn running() -> Instance<Bounded> {
+fn instantiated() -> Instance<Bounded> {
     let guid = crate::model_description::<Bounded>(&()).guid().unwrap();
-    let mut i = Instance::instantiate(
+    Instance::instantiate(
         "b",
         FmuType::CoSimulation,
         &guid,
@@ -241,7 +243,11 @@ fn running() -> Instance<Bounded> {
         false,
         Box::new(Quiet),
     )
-    .unwrap_or_else(|e| panic!("instantiate failed: {e}"));
+    .unwrap_or_else(|e| panic!("instantiate failed: {e}"))
+}
+
+fn running() -> Instance<Bounded> {
+    let mut i = instantiated();
     assert_eq!(i.setup_experiment(None, 0.0, None), Status::Ok);
     assert_eq!(i.enter_initialization_mode(), Status::Ok);
     assert_eq!(i.exit_initialization_mode(), Status::Ok);
@@ -324,4 +330,52 @@ fn vector_values_are_written_and_read_in_place() {
         0.0,
         "the variable before the vector is untouched"
     );
+}
+
+/// A part that is saved as itself.
+struct Counter;
+
+impl crate::Rebuild for Counter {
+    type Part = Vec<u32>;
+    type Saved = Vec<u32>;
+
+    fn save(part: &Vec<u32>) -> Vec<u32> {
+        part.clone()
+    }
+
+    fn rebuild(saved: Vec<u32>) -> Result<Vec<u32>, crate::ModelError> {
+        Ok(saved)
+    }
+}
+
+/// An FMU state holds a clone of the model: a built part must be cloned with it, not reset to
+/// "not built" (which a restored state would then be refused for).
+#[test]
+fn a_cloned_built_part_is_the_same_part() {
+    let mut built = crate::Built::<Counter>::none();
+    built.set(vec![3, 1, 4]);
+    let copy = built.clone();
+    assert_eq!(copy.get().unwrap(), &vec![3, 1, 4]);
+    assert!(crate::Built::<Counter>::none().clone().as_ref().is_none());
+}
+
+#[test]
+fn an_instance_keeps_its_name() {
+    assert_eq!(running().name(), "b");
+}
+
+#[test]
+fn an_integer_on_its_bounds_is_accepted_and_one_beyond_refused() {
+    for value in [0, 5, 3] {
+        let mut i = instantiated();
+        assert_eq!(i.set_integer(&[N.0], &[value]), Status::Ok, "n = {value}");
+    }
+    for value in [-1, 6, 100] {
+        let mut i = instantiated();
+        assert_eq!(
+            i.set_integer(&[N.0], &[value]),
+            Status::Error,
+            "n = {value}"
+        );
+    }
 }
