@@ -379,3 +379,45 @@ fn an_integer_on_its_bounds_is_accepted_and_one_beyond_refused() {
         );
     }
 }
+
+/// A restored state's integers obey their bounds as the setter does: on the bound accepted,
+/// beyond refused.
+#[test]
+fn a_state_holding_an_integer_on_its_bound_restores_and_one_beyond_is_refused() {
+    for (value, want) in [
+        (0, Status::Ok),
+        (5, Status::Ok),
+        (-1, Status::Error),
+        (6, Status::Error),
+    ] {
+        let mut i = running();
+        let mut saved = None;
+        assert_eq!(i.get_fmu_state(&mut saved), Status::Ok);
+        let mut crafted = saved.unwrap();
+        crafted.values.integer[N.0 as usize] = value;
+        assert_eq!(i.set_fmu_state(&crafted), want, "n = {value}");
+    }
+}
+
+/// "Before its start time" allows the layer's relative time tolerance (1e-9 of the time, at
+/// least 1e-9 s): at a start time of 1e6 s, a state 1e-4 s before it (within 1e-3 s) is the
+/// same instant, one 1 s before it is refused.
+#[test]
+fn a_state_time_is_compared_with_its_start_time_within_a_relative_tolerance() {
+    let start = 1e6;
+    for (before, want) in [(1e-4, Status::Ok), (1.0, Status::Error)] {
+        let mut i = instantiated();
+        assert_eq!(i.setup_experiment(None, start, None), Status::Ok);
+        assert_eq!(i.enter_initialization_mode(), Status::Ok);
+        assert_eq!(i.exit_initialization_mode(), Status::Ok);
+        let mut saved = None;
+        assert_eq!(i.get_fmu_state(&mut saved), Status::Ok);
+        let mut crafted = saved.unwrap();
+        crafted.time = start - before;
+        assert_eq!(
+            i.set_fmu_state(&crafted),
+            want,
+            "{before} s before the start"
+        );
+    }
+}
