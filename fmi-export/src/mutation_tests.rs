@@ -421,3 +421,40 @@ fn a_state_time_is_compared_with_its_start_time_within_a_relative_tolerance() {
         );
     }
 }
+
+/// Element k of an initial unknown vector is computed from element k of each of its own vectors
+/// and from every shared known (the InitialUnknowns `dependencies`, as 0-based indices into the
+/// variable list).
+#[test]
+fn initial_dependencies_are_declared_element_by_element() {
+    let mut variables = Variables::new();
+    let gain = variables.real("gain", None, Role::Parameter(1.0), "shared");
+    let x = variables.real_vector("x", 2, |_| None, |_| Role::Parameter(0.0), None, "own {i}");
+    let y = variables.real_vector("y", 2, |_| None, |_| Role::Output, None, "unknown {i}");
+    variables.initial_depends_elementwise(y, &[x], &[gain.into()]);
+    let list = variables.list();
+    let index = |name: &str| list.iter().position(|v| v.name == name).unwrap();
+    for k in 1..=2 {
+        let mut want = vec![index("gain"), index(&format!("x[{k}]"))];
+        want.sort_unstable();
+        assert_eq!(
+            list[index(&format!("y[{k}]"))]
+                .initial_depends_on
+                .as_deref(),
+            Some(&want[..]),
+            "y[{k}]"
+        );
+    }
+}
+
+#[test]
+fn start_values_hold_every_type_s_start() {
+    let mut variables = Variables::new();
+    let r = variables.real("r", None, Role::Parameter(2.5), "a Real");
+    let n = variables.integer_parameter("n", 4, (0, 9), "an Integer");
+    variables.boolean_parameter("b", true, "a Boolean");
+    let values = variables.start_values();
+    assert_eq!(values.real(r), 2.5);
+    assert_eq!(values.integer(n), 4);
+    assert_eq!(values.boolean, vec![true]);
+}
