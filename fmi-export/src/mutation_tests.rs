@@ -321,6 +321,7 @@ fn vector_values_are_written_and_read_in_place() {
     let a = variables.real("a", None, Role::Input(0.0), "before");
     let w = variables.real_vector("w", 3, |_| None, |_| Role::Input(0.0), None, "w {i}");
     let mut values = variables.start_values();
+    assert_eq!(values.real_count(), 4);
     values.vector_mut(w).copy_from_slice(&[1.0, 2.0, 3.0]);
     assert_eq!(values.vector(w), &[1.0, 2.0, 3.0]);
     values.reals_mut(w.at(1), 2)[1] = 9.0;
