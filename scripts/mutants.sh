@@ -8,6 +8,9 @@
 #       the deterministic round-robin sample K of N (mutant i runs in shard i mod N). Results in
 #       target/mutants/<crate>/mutants.out/ (outcomes.json, caught.txt, missed.txt, timeout.txt,
 #       unviable.txt). The configuration and its exclusions are in .cargo/mutants.toml.
+#   scripts/mutants.sh rust CRATE --retest FILE
+#       test again exactly the mutants listed in FILE (a missed.txt of an earlier run, e.g. after
+#       adding tests for them).
 #   scripts/mutants.sh python [ARGS]
 #       scripts/mutants.py: the mutant list tests/mutation/python_mutants.toml over python/fjrobot,
 #       each applied to a temporary copy of the tree; needs the FMUs in $FJR_FMU_DIR (default
@@ -38,6 +41,17 @@ run_rust() {
     while (($#)); do
         case "$1" in
             --shard) shard=(--sharding round-robin --shard "$2"); shift 2 ;;
+            --retest)
+                # One anchored, escaped -F regex per listed mutant name.
+                mapfile -t retest < <(python3 -c '
+import sys
+meta = set("\\.+*?()|[]{}^$#&-~")
+for line in open(sys.argv[1]):
+    name = line.rstrip("\n")
+    if name:
+        print("-F"); print("^" + "".join("\\" + c if c in meta else c for c in name) + "$")
+' "$2")
+                shard=("${retest[@]}"); shift 2 ;;
             --) shift; extra=("$@"); break ;;
             -*) echo "scripts/mutants.sh rust: unknown option $1" >&2; exit 2 ;;
             *) crates+=("$1"); shift ;;
