@@ -459,3 +459,131 @@ fn start_values_hold_every_type_s_start() {
     assert_eq!(values.integer(n), 4);
     assert_eq!(values.boolean, vec![true]);
 }
+
+/// Bounded under another model identifier (the handle tag hashes the identifier).
+#[derive(Clone, Serialize, Deserialize)]
+struct Named<const K: usize>;
+
+const IDS: [&str; 8] = [
+    "Plant",
+    "Dafc",
+    "Mfpic",
+    "Trajectory",
+    "M4",
+    "M5",
+    "M6",
+    "M7",
+];
+
+impl<const K: usize> Model for Named<K> {
+    const MODEL_IDENTIFIER: &'static str = IDS[K];
+    type Config = ();
+
+    fn configure(_: Option<&Path>) -> Result<(), crate::ModelError> {
+        Ok(())
+    }
+
+    fn interface(_: &()) -> Interface {
+        Bounded::interface(&())
+    }
+
+    fn new(_: &()) -> Self {
+        Named
+    }
+
+    fn initialize(&mut self, values: &mut Values, t: f64) -> Result<(), crate::ModelError> {
+        Bounded.initialize(values, t)
+    }
+
+    fn calculate(&mut self, values: &mut Values) -> Result<(), crate::ModelError> {
+        Bounded.calculate(values)
+    }
+
+    fn check_restored(&self, _: &(), _: &Values, _: bool) -> Result<(), crate::ModelError> {
+        Ok(())
+    }
+
+    fn do_step(&mut self, t: f64, h: f64, values: &mut Values) -> Result<(), crate::ModelError> {
+        Bounded.do_step(t, h, values)
+    }
+}
+
+/// A component instantiated through the C API of model `M`, initialized.
+unsafe fn component<M: Model<Config = ()>>() -> crate::ffi::Fmi2Component {
+    use crate::ffi;
+    let guid = std::ffi::CString::new(crate::model_description::<M>(&()).guid().unwrap()).unwrap();
+    let functions = ffi::Fmi2CallbackFunctions {
+        logger: None,
+        allocate_memory: None,
+        free_memory: None,
+        step_finished: None,
+        component_environment: std::ptr::null_mut(),
+    };
+    unsafe {
+        let c = ffi::instantiate::<M>(
+            c"c".as_ptr(),
+            1,
+            guid.as_ptr(),
+            std::ptr::null(),
+            &functions,
+            0,
+            0,
+        );
+        assert!(!c.is_null());
+        assert_eq!(ffi::enter_initialization_mode::<M>(c), 0);
+        assert_eq!(ffi::exit_initialization_mode::<M>(c), 0);
+        c
+    }
+}
+
+/// Several FMUs live in one importer process: a component handed to another model's library
+/// (same layer, same variables, another model identifier) is refused, for every pair of eight
+/// identifiers — the handle tags of distinct models must all differ.
+#[test]
+fn a_component_is_refused_by_every_other_model() {
+    macro_rules! each {
+        ($f:ident) => {
+            [
+                $f::<Named<0>>,
+                $f::<Named<1>>,
+                $f::<Named<2>>,
+                $f::<Named<3>>,
+                $f::<Named<4>>,
+                $f::<Named<5>>,
+                $f::<Named<6>>,
+                $f::<Named<7>>,
+            ]
+        };
+    }
+    unsafe {
+        let components: Vec<crate::ffi::Fmi2Component> =
+            each!(component).iter().map(|make| make()).collect();
+        let readers: [unsafe fn(crate::ffi::Fmi2Component) -> crate::ffi::Fmi2Status; 8] =
+            each!(reader_of);
+        for (a, &c) in components.iter().enumerate() {
+            for (b, read) in readers.iter().enumerate() {
+                let want = if a == b { Status::Ok } else { Status::Error };
+                assert_eq!(
+                    read(c),
+                    want as crate::ffi::Fmi2Status,
+                    "component of {} read by {}",
+                    IDS[a],
+                    IDS[b]
+                );
+            }
+        }
+        let frees: [unsafe fn(crate::ffi::Fmi2Component); 8] = each!(free_of);
+        for (free, c) in frees.iter().zip(components) {
+            free(c);
+        }
+    }
+}
+
+unsafe fn reader_of<B: Model>(c: crate::ffi::Fmi2Component) -> crate::ffi::Fmi2Status {
+    let mut y = 0.0;
+    unsafe { crate::ffi::get_real::<B>(c, &Y.0, 1, &mut y) }
+}
+
+unsafe fn free_of<M: Model>(c: crate::ffi::Fmi2Component) {
+    unsafe { crate::ffi::free_instance::<M>(c) }
+}
