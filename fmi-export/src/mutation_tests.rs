@@ -436,7 +436,7 @@ fn initial_dependencies_are_declared_element_by_element() {
     let list = variables.list();
     let index = |name: &str| list.iter().position(|v| v.name == name).unwrap();
     for k in 1..=2 {
-        let mut want = vec![index("gain"), index(&format!("x[{k}]"))];
+        let mut want = [index("gain"), index(&format!("x[{k}]"))];
         want.sort_unstable();
         assert_eq!(
             list[index(&format!("y[{k}]"))]
