@@ -91,3 +91,20 @@ fn params_are_the_ones_given() {
     let c = Dafc::new(params.clone()).unwrap();
     assert_eq!(c.params(), &params);
 }
+
+/// The MFPIC's reported tracking error is e = q_ref − q (docs/MODEL.md §4), as the DAFC's.
+#[test]
+fn mfpic_reports_the_tracking_error_q_ref_minus_q() {
+    use controllers::mfpic::{Mfpic, MfpicInputs, MfpicParams};
+    let mut c = Mfpic::new(MfpicParams::default()).unwrap();
+    let inputs = MfpicInputs {
+        q_ref: 0.25,
+        dq_ref: 0.0,
+        q: 1.0,
+        dq: 0.0,
+        tau_s: 0.0,
+        dtheta_m: 0.0,
+    };
+    c.set_inputs(1, inputs).unwrap();
+    assert_eq!(c.output(1).unwrap().e, -0.75);
+}
