@@ -587,3 +587,34 @@ unsafe fn reader_of<B: Model>(c: crate::ffi::Fmi2Component) -> crate::ffi::Fmi2S
 unsafe fn free_of<M: Model>(c: crate::ffi::Fmi2Component) {
     unsafe { crate::ffi::free_instance::<M>(c) }
 }
+
+/// Fatal is final (FMI 2.0.4 §2.1.3): a later refused call logs an error but does not move a
+/// fatal instance back to Error, from which fmi2Reset would be allowed.
+#[test]
+fn a_fatal_instance_stays_fatal_after_a_refused_call() {
+    let mut i = running();
+    i.panicked("fmi2DoStep", "a panic in the model");
+    assert_eq!(i.state(), State::Fatal);
+    assert_ne!(i.do_step(0.0, 0.1), Status::Ok);
+    assert_eq!(i.state(), State::Fatal);
+    assert_ne!(i.reset(), Status::Ok, "no reset after Fatal");
+    assert_eq!(i.state(), State::Fatal);
+}
+
+/// The communication point must match the FMU's time to 1e-9 relative (at least 1e-9 s): at
+/// t = 1e6 s, 1e-4 s of rounding is the same instant; 1 s is another.
+#[test]
+fn the_communication_point_is_compared_with_a_relative_tolerance() {
+    let start = 1e6;
+    for (offset, want) in [
+        (1e-4, Status::Ok),
+        (-1e-4, Status::Ok),
+        (1.0, Status::Error),
+    ] {
+        let mut i = instantiated();
+        assert_eq!(i.setup_experiment(None, start, None), Status::Ok);
+        assert_eq!(i.enter_initialization_mode(), Status::Ok);
+        assert_eq!(i.exit_initialization_mode(), Status::Ok);
+        assert_eq!(i.do_step(start + offset, 0.1), want, "offset {offset}");
+    }
+}
