@@ -297,6 +297,17 @@ fn a_declared_vector_has_the_length_it_was_declared_with() {
     assert!(!w.is_empty());
     assert_eq!(w.refs().count(), 3);
     assert_eq!(w.slice(1, 2).len(), 2);
+    // The FMI 3.0 array declaration of the same vector: one dimension of 3, from its first element.
+    let arrays = variables.arrays();
+    assert_eq!(arrays.len(), 1);
+    assert_eq!(
+        (
+            arrays[0].name.as_str(),
+            arrays[0].first,
+            &arrays[0].dimensions[..]
+        ),
+        ("w", 0, &[3][..])
+    );
 }
 
 #[test]
@@ -357,6 +368,7 @@ fn a_cloned_built_part_is_the_same_part() {
     built.set(vec![3, 1, 4]);
     let copy = built.clone();
     assert_eq!(copy.get().unwrap(), &vec![3, 1, 4]);
+    assert_eq!(copy.as_ref(), Some(&vec![3, 1, 4]));
     assert!(crate::Built::<Counter>::none().clone().as_ref().is_none());
 }
 
