@@ -466,10 +466,12 @@ fn start_values_hold_every_type_s_start() {
     let r = variables.real("r", None, Role::Parameter(2.5), "a Real");
     let n = variables.integer_parameter("n", 4, (0, 9), "an Integer");
     variables.boolean_parameter("b", true, "a Boolean");
+    let off = variables.boolean_parameter("off", false, "another Boolean");
     let values = variables.start_values();
     assert_eq!(values.real(r), 2.5);
     assert_eq!(values.integer(n), 4);
-    assert_eq!(values.boolean, vec![true]);
+    assert_eq!(values.boolean, vec![true, false]);
+    assert!(!values.boolean(off));
 }
 
 /// Bounded under another model identifier (the handle tag hashes the identifier).
