@@ -632,3 +632,45 @@ fn the_communication_point_is_compared_with_a_relative_tolerance() {
         assert_eq!(i.do_step(start + offset, 0.1), want, "offset {offset}");
     }
 }
+
+/// fmi3FreeInstance frees the FMU states the importer still holds with the instance (FMI 3.0
+/// §2.2.11), as fmi2FreeInstance does: after three states and a free, no byte is left.
+#[test]
+fn fmi3_free_instance_frees_the_states_left() {
+    use crate::fmi3::ffi;
+    let token =
+        std::ffi::CString::new(crate::fmi3::layout_and_token::<Bounded>(&()).unwrap().1).unwrap();
+    unsafe {
+        let before = crate::testing::live_bytes();
+        let c = ffi::instantiate::<Bounded>(
+            c"x".as_ptr(),
+            token.as_ptr(),
+            std::ptr::null(),
+            false,
+            false,
+            false,
+            false,
+            std::ptr::null(),
+            0,
+            std::ptr::null_mut(),
+            None,
+        );
+        assert!(!c.is_null());
+        assert_eq!(
+            ffi::enter_initialization_mode::<Bounded>(c, false, 0.0, 0.0, false, 0.0),
+            0
+        );
+        assert_eq!(ffi::exit_initialization_mode::<Bounded>(c), 0);
+        for _ in 0..3 {
+            let mut state = std::ptr::null_mut();
+            assert_eq!(ffi::get_fmu_state::<Bounded>(c, &mut state), 0);
+            assert!(!state.is_null());
+        }
+        ffi::free_instance::<Bounded>(c);
+        assert_eq!(
+            crate::testing::live_bytes(),
+            before,
+            "bytes left after fmi3FreeInstance"
+        );
+    }
+}
