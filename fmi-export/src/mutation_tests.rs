@@ -674,3 +674,105 @@ fn fmi3_free_instance_frees_the_states_left() {
         );
     }
 }
+
+/// The FMI 3.0 co-simulation table (FMI 3.0 §4.2, without event mode, clocks or configuration
+/// mode), transcribed by state name for the states this layer reaches; Step Mode is the core's
+/// `StepComplete`. The same extensions as for FMI 2.0: fmi3Terminate also from Error, values and
+/// derivatives readable after an error for diagnosis, fmi3FreeInstance also after Fatal.
+const TABLE3: [(&str, Mask, &[State]); 20] = {
+    use State::*;
+    const ALIVE: &[State] = &[
+        Instantiated,
+        InitializationMode,
+        StepComplete,
+        StepFailed,
+        Terminated,
+        Error,
+    ];
+    use crate::fmi3::fsm as f;
+    [
+        ("fmi3SetDebugLogging", f::SET_DEBUG_LOGGING, ALIVE),
+        (
+            "fmi3FreeInstance",
+            f::FREE_INSTANCE,
+            &[
+                Instantiated,
+                InitializationMode,
+                StepComplete,
+                StepFailed,
+                Terminated,
+                Error,
+                Fatal,
+            ],
+        ),
+        (
+            "fmi3EnterInitializationMode",
+            f::ENTER_INITIALIZATION_MODE,
+            &[Instantiated],
+        ),
+        (
+            "fmi3ExitInitializationMode",
+            f::EXIT_INITIALIZATION_MODE,
+            &[InitializationMode],
+        ),
+        ("fmi3EnterEventMode", f::ENTER_EVENT_MODE, &[]),
+        ("fmi3EnterStepMode", f::ENTER_STEP_MODE, &[]),
+        (
+            "fmi3Terminate",
+            f::TERMINATE,
+            &[StepComplete, StepFailed, Error],
+        ),
+        ("fmi3Reset", f::RESET, ALIVE),
+        (
+            "fmi3GetFloat64",
+            f::GET,
+            &[
+                InitializationMode,
+                StepComplete,
+                StepFailed,
+                Terminated,
+                Error,
+            ],
+        ),
+        (
+            "fmi3SetFloat64",
+            f::SET,
+            &[Instantiated, InitializationMode, StepComplete],
+        ),
+        ("fmi3GetFMUState", f::FMU_STATE, ALIVE),
+        ("fmi3DoStep", f::DO_STEP, &[StepComplete]),
+        (
+            "fmi3GetDirectionalDerivative",
+            f::DERIVATIVES,
+            &[InitializationMode, StepComplete, Terminated, Error],
+        ),
+        (
+            "fmi3GetOutputDerivatives",
+            f::OUTPUT_DERIVATIVES,
+            &[StepComplete, Terminated, Error],
+        ),
+        ("fmi3EnterConfigurationMode", f::CONFIGURATION_MODE, &[]),
+        ("fmi3GetIntervalDecimal", f::CLOCKS, &[]),
+        ("fmi3UpdateDiscreteStates", f::DISCRETE_STATES, &[]),
+        ("fmi3GetContinuousStates", f::MODEL_EXCHANGE, &[]),
+        (
+            "fmi3GetVariableDependencies",
+            f::DEPENDENCIES,
+            &[InitializationMode, StepComplete, Terminated, Error],
+        ),
+        ("(every state but Fatal)", f::ALIVE, ALIVE),
+    ]
+};
+
+#[test]
+fn every_fmi3_call_is_allowed_exactly_in_the_states_of_the_fmi3_table() {
+    for (function, mask, allowed) in TABLE3 {
+        for state in STATES {
+            assert_eq!(
+                crate::fmi3::fsm::allows(mask, state),
+                allowed.contains(&state),
+                "{function} in {state:?}"
+            );
+        }
+    }
+}
