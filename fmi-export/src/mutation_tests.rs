@@ -316,12 +316,16 @@ fn a_serialized_state_with_bytes_after_it_is_refused_naming_how_many() {
     let mut saved = None;
     assert_eq!(i.get_fmu_state(&mut saved), Status::Ok);
     let guid = crate::model_description::<Bounded>(&()).guid().unwrap();
-    let mut bytes = crate::snapshot::serialize(saved.as_ref().unwrap(), &guid).unwrap();
+    let mut bytes =
+        crate::snapshot::serialize(saved.as_ref().unwrap(), i.model_identifier(), &guid).unwrap();
     let shape = Bounded::interface(&()).variables.start_values();
-    assert!(crate::snapshot::deserialize::<Bounded>(&bytes, &guid, &shape).is_ok());
+    assert!(
+        crate::snapshot::deserialize::<Bounded>(&bytes, i.model_identifier(), &guid, &shape)
+            .is_ok()
+    );
     bytes.extend_from_slice(&[0, 1, 2]);
     assert_eq!(
-        crate::snapshot::deserialize::<Bounded>(&bytes, &guid, &shape).err(),
+        crate::snapshot::deserialize::<Bounded>(&bytes, i.model_identifier(), &guid, &shape).err(),
         Some(crate::snapshot::SnapshotError::Trailing(3))
     );
 }
