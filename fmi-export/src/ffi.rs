@@ -132,17 +132,23 @@ impl<M: Model> Handle<M> {
 /// Upper half of every tag: "FJR2".
 const FAMILY: u64 = 0x464a_5232 << 32;
 
-/// The handle tag of model `M`: [`FAMILY`] and a hash of its identifier and of this layer's
-/// version (so that libraries built from another version of the layer do not take each other's
-/// handles either).
+/// The handle tag of model `M`: [`FAMILY`] and [`model_tag`] of its identifier.
 fn tag<M: Model>() -> u64 {
-    let hash = [M::MODEL_IDENTIFIER, "/", env!("CARGO_PKG_VERSION")]
+    FAMILY | u64::from(model_tag::<M>("/"))
+}
+
+/// The lower half of a handle tag, shared by the FMI 2.0 and 3.0 handles: an FNV-1a hash of the
+/// model's identifier, a separator naming the standard and this layer's version (so that
+/// libraries built from another version of the layer do not take each other's handles either);
+/// never 0, which marks a freed handle.
+pub(crate) fn model_tag<M: Model>(separator: &str) -> u32 {
+    let hash = [M::MODEL_IDENTIFIER, separator, env!("CARGO_PKG_VERSION")]
         .iter()
         .flat_map(|s| s.bytes())
         .fold(0x811c_9dc5_u32, |h, b| {
             (h ^ u32::from(b)).wrapping_mul(0x0100_0193)
         });
-    FAMILY | u64::from(hash.max(1))
+    hash.max(1)
 }
 
 fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {

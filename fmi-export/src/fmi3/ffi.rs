@@ -68,14 +68,10 @@ impl Log for Logger {
 /// Upper half of every FMI 3.0 handle tag: "FJR3" (FMI 2.0 handles are "FJR2").
 const FAMILY: u64 = 0x464a_5233 << 32;
 
+/// The handle tag of model `M` (the lower half is the one the FMI 2.0 handles use, over another
+/// separator, so an FMI 2.0 handle is never taken for an FMI 3.0 one of the same model).
 fn tag<M: Model>() -> u64 {
-    let hash = [M::MODEL_IDENTIFIER, "/fmi3/", env!("CARGO_PKG_VERSION")]
-        .iter()
-        .flat_map(|s| s.bytes())
-        .fold(0x811c_9dc5_u32, |h, b| {
-            (h ^ u32::from(b)).wrapping_mul(0x0100_0193)
-        });
-    FAMILY | u64::from(hash.max(1))
+    FAMILY | u64::from(crate::ffi::model_tag::<M>("/fmi3/"))
 }
 
 /// One FMI 3.0 variable at run time: its type and the core's value references of its elements.
