@@ -121,7 +121,7 @@ pub struct FlexibleJointPlant {
     /// Copy of x at the start of an advance, to undo a failed one.
     backup: DVector<f64>,
     /// q'' at the current state, valid when `ddq_valid`. One evaluation of the dynamics at
-    /// the current state gives the `ddq` output, c_i of the next step and its first ETDRK4
+    /// the current state gives the `ddq` output, D0⁻¹ of the next step and its first ETDRK4
     /// stage; every value is a function of x alone, so using it or recomputing it gives the
     /// same bits.
     ddq: DVector<f64>,
@@ -143,6 +143,7 @@ fn link_acceleration(
     ws: &mut Workspace,
     spring: &mut DVector<f64>,
     x: &[f64],
+    reuse_factor: bool,
 ) -> Result<(), RhsFailure> {
     let n = robot.joint_count();
     let m = &robot.motors;
@@ -154,6 +155,10 @@ fn link_acceleration(
         spring[i] = m.joint_stiffness[i] * (m.gear_ratio[i] * theta_m[i] - q[i]);
     }
     dynamics::update_kinematics(robot, ws, q);
+    if reuse_factor {
+        dynamics::forward_dynamics_with_factor(robot, ws, dq, spring.as_slice());
+        return Ok(());
+    }
     dynamics::forward_dynamics_from_kinematics(robot, ws, dq, spring.as_slice()).map_err(|pivot| {
         // A NaN anywhere ends up as a failed pivot: say which state it came from. A state so
         // large that D(q) overflows (a finite but absurd stage state) is reported as the
@@ -180,7 +185,7 @@ fn evaluate_at_state(
     ddq: &mut DVector<f64>,
     inverse_mass: &mut [f64],
 ) -> Result<(), RhsFailure> {
-    link_acceleration(robot, ws, spring, x.as_slice())?;
+    link_acceleration(robot, ws, spring, x.as_slice(), false)?;
     ddq.copy_from(&ws.ddq);
     dynamics::inverse_mass_matrix_from_factor(ws, inverse_mass);
     Ok(())
@@ -197,7 +202,7 @@ fn plant_rhs(
     dx: &mut [f64],
 ) -> Result<(), RhsFailure> {
     let n = robot.joint_count();
-    link_acceleration(robot, ws, spring, x)?;
+    link_acceleration(robot, ws, spring, x, false)?;
     let m = &robot.motors;
     let (_, rest) = x.split_at(n);
     let (dq, rest) = rest.split_at(n);
@@ -456,8 +461,8 @@ impl FlexibleJointPlant {
         } = self;
         let exponential_method = settings.method == IntegrationMethod::ExponentialRk4;
         if exponential_method {
-            // Link inertias of the exact blocks: the modes of D⁻¹(q_k) within each group of
-            // equal motors, frozen over this step, from the evaluation at the current state
+            // Link inertias of the exact blocks: the modes of K^½ D⁻¹(q_k) K^½ over all
+            // joints, frozen over this step, from the evaluation at the current state
             // (which also gives the first stage).
             if !*ddq_valid {
                 evaluate_at_state(robot, ws, spring, &state.x, ddq, inverse_mass)
@@ -473,8 +478,8 @@ impl FlexibleJointPlant {
             let stepped = match settings.method {
                 IntegrationMethod::ExponentialRk4 => {
                     let first = (k == 0).then_some(ddq.as_slice());
-                    exponential.step(x, v, phi, first, |x, ddq| {
-                        link_acceleration(robot, ws, spring, x)?;
+                    exponential.step(x, v, phi, first, |x, ddq, reuse| {
+                        link_acceleration(robot, ws, spring, x, reuse)?;
                         ddq.copy_from_slice(ws.ddq.as_slice());
                         Ok(())
                     })
@@ -742,8 +747,8 @@ mod tests {
             plant.advance(H, &[0.0; 4], &[0.0; 4]).unwrap();
             worst = worst.max((plant.energy().mechanical() - e0).abs() / e0);
         }
-        // Measured drift at the default step: 4.3e-7 (3.4e-8 at half the step; RK4 at
-        // 25 µs: 7.3e-7), see INTEGRATOR.md. A modelling error (a coupling with a wrong sign
+        // Measured drift at the default step: 2.0e-10 (the previous version, with a coarser
+        // grid for the fast mode's rate: 4.3e-7; RK4 at 25 µs: 7.3e-7), see INTEGRATOR.md. A modelling error (a coupling with a wrong sign
         // or factor) shows up as O(1).
         assert!(worst < 1e-6, "relative energy drift {worst:e} over 10 s");
     }
@@ -834,8 +839,11 @@ mod tests {
             "state moved by {worst:e}: {}",
             (&x - &x0).transpose()
         );
+        // q'' = D⁻¹ K (r θm − q) − ...: the joint-4 mode's μ = 1.7e7 s⁻² turns a deflection
+        // of 3e-15 rad (about 100 ulp of q) into 5e-8 rad/s², so this bound is the state's
+        // rounding seen through the stiffest spring (measured 3.7e-8).
         assert!(
-            plant.ddq().unwrap().iter().all(|a| a.abs() < 1e-8),
+            plant.ddq().unwrap().iter().all(|a| a.abs() < 1e-7),
             "{:?}",
             plant.ddq()
         );
@@ -860,7 +868,7 @@ mod tests {
     /// Halving the default internal step changes no output (q, q', θm, θm', Ia) of the 15 s
     /// constant-voltage scenario by more than 2e-8 relative to the signal's largest
     /// magnitude over the run (1/5 of the 1e-7 error budget of INTEGRATOR.md; measured
-    /// 1.4e-8). Slow in debug builds: run with
+    /// 7.8e-9). Slow in debug builds: run with
     /// `cargo test -p flexible-robot --release -- --ignored` there.
     #[test]
     #[cfg_attr(

@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import difflib
 import itertools
-import shutil
 import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,13 +48,12 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from .fmi3io import Float64IO
-from .paths import default_fmu_dir
+from .paths import default_fmu_dir, fmu_file, fmu_paths
 from .wiring import (
     INDEX_RE,
     ROLES,
     CosimError,
     ModelDesc,
-    check_fmi_version,
     expand_params,
     indexed_names,
     phi_function,
@@ -64,11 +62,13 @@ from .wiring import (
     whole_steps,
 
 )
-from . import presets
+from . import direct, presets
 from .ssp import loop_connections, loop_ssp
+from .unpack import release, shared_unpacking, unpack
 
 __all__ = [
     "ORDERS",
+    "ENGINES",
     "ROLES",
     "CosimError",
     "CosimResult",
@@ -77,27 +77,11 @@ __all__ = [
     "default_fmu_dir",
     "fmu_paths",
     "expand_params",
+    "shared_unpacking",
 ]
 
 ORDERS = ("sample-hold", "delayed")
-FMU_NAMES = {"trajectory": "Trajectory", "plant": "Plant", "dafc": "Dafc", "mfpic": "Mfpic"}
-FMU_FILES = {k: f"{v}.fmu" for k, v in FMU_NAMES.items()}
-
-
-def fmu_file(name: str, fmi_version: int = 2) -> str:
-    """The file build-fmu writes for model `name` ("Plant"): Plant.fmu (FMI 2.0), Plant-fmi3.fmu (3.0)."""
-    check_fmi_version(fmi_version)
-    return f"{name}.fmu" if fmi_version == 2 else f"{name}-fmi3.fmu"
-
-
-def fmu_paths(fmu_dir: str | Path | None = None, fmi_version: int = 2, *, plant: str = "Plant") -> dict[str, Path]:
-    """{"trajectory", "plant", "dafc", "mfpic"} -> path in fmu_dir of the FMI 2.0 or 3.0 FMU
-    (existence not checked). plant: the plant FMU's name (model identifier), `Plant` for the
-    paper's SCARA; a plant built with `build-fmu --robot FILE` is named after its robot (`UR5.fmu`,
-    `UR5-fmi3.fmu`, docs/MODEL.md §7.1)."""
-    d = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir()
-    names = {**FMU_NAMES, "plant": plant}
-    return {k: d / fmu_file(v, fmi_version) for k, v in names.items()}
+ENGINES = ("direct", "reference")  # how the loop steps (direct.py); the same FMI calls, the same bits
 
 
 def scenario_fmus(controller: str, fmu_dir: str | Path | None = None, fmi_version: int = 2, *,
@@ -216,15 +200,13 @@ class _RealIO:
 
 class _Fmu(ModelDesc):
     def __init__(self, path: str | Path, role: str, instance_name: str, fmi_version: int | None = 2) -> None:
-        from fmpy import extract
-
         super().__init__(path, role, fmi_version)
         self.instance_name = instance_name
         self.unzipdir: str | None = None
         self.slave: Any = None
         self.instantiated = False
         self.initialized = False
-        self.unzipdir = str(extract(str(self.path)))
+        self.unzipdir, self.own_unzipdir = unpack(self.path)  # shared inside unpack.shared_unpacking()
 
     def instantiate(self, logging_on: bool) -> None:
         from fmpy.fmi2 import FMU2Slave
@@ -319,9 +301,8 @@ class _Fmu(ModelDesc):
                 pass
             self.instantiated = False
         self.slave = None
-        if self.unzipdir is not None:
-            shutil.rmtree(self.unzipdir, ignore_errors=True)
-            self.unzipdir = None
+        release(self.unzipdir, getattr(self, "own_unzipdir", True))
+        self.unzipdir = None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -351,6 +332,7 @@ def simulate_loop(
     ssp: str | Path | None = None,
     preset: str | None = None,
     fmi_version: int | None = None,
+    engine: str = "direct",
 ) -> CosimResult:
     """Run the closed loop from start_time to stop_time with communication step `step`.
 
@@ -370,7 +352,9 @@ def simulate_loop(
     connections wire the loop (default: ssp.loop_ssp(controller_fmu), the ClosedLoop-*.ssp that
     build-fmu writes beside the FMUs; the FMI 3.0 loop is wired from the same SSP, by element
     names). fmi_version: 2 or 3, the version the three FMUs must be, or None (default) for the
-    version they are (all three the same). Returns a CosimResult (info["fmi_version"]).
+    version they are (all three the same). engine: "direct" (default, direct.py; FMI 2.0) or
+    "reference" (see _Loop.run; the same FMI calls and bits; the FMI 3.0 loop always). Returns a
+    CosimResult (info["fmi_version"], info["engine"]).
     """
     if order not in ORDERS:
         raise CosimError(f"order must be one of {ORDERS}, got {order!r}")
@@ -388,7 +372,7 @@ def simulate_loop(
     unknown_roles = set(record) - set(ROLES)
     if unknown_roles:
         raise CosimError(f"record: unknown roles {sorted(unknown_roles)}; roles are {ROLES}")
-    loop = _Loop(order, t0, h, n_steps, time_grid)
+    loop = _Loop(order, t0, h, n_steps, time_grid, engine)
     try:
         loop.load({"trajectory": trajectory_fmu, "controller": controller_fmu, "plant": plant_fmu}, fmi_version)
         loop.wire(ssp, phi, record)
@@ -407,8 +391,11 @@ class _Loop:
     """The state of one simulate_loop call: the three FMUs, the wiring as index arrays, the
     value buffers and the recording arrays."""
 
-    def __init__(self, order: str, t0: float, h: float, n_steps: int, time_grid: str) -> None:
+    def __init__(self, order: str, t0: float, h: float, n_steps: int, time_grid: str, engine: str = "direct") -> None:
         self.order, self.t0, self.h, self.n_steps, self.time_grid = order, t0, h, n_steps, time_grid
+        if engine not in ENGINES:
+            raise CosimError(f"engine must be one of {ENGINES}, got {engine!r}")
+        self.engine = engine
         self.t_stop = t0 + n_steps * h
         self.fmus: dict[str, _Fmu] = {}
         self.wall0 = _time.perf_counter()
@@ -519,6 +506,20 @@ class _Loop:
         return exchange_in_dependency_order, exchange_jacobi
 
     def run(self, progress: Callable[[float, float], None] | None, progress_every: int) -> None:
+        """Step the loop: engine "direct" (direct.py: the raw FMI 2.0 functions, every value read
+        and written in place in one preallocated row per communication point), or "reference"
+        (per-FMU buffers through fmpy's wrappers; also the FMUs direct.supports() refuses). Both
+        make the same FMI calls in the same order. self.stepping: (wall s, CPU s) of this."""
+        t0, c0 = _time.perf_counter(), _time.process_time()
+        if self.engine == "direct" and direct.supports(self):
+            self.engine_used = "direct"
+            direct.run(self, progress, progress_every)
+        else:
+            self.engine_used = "reference"
+            self._run_reference(progress, progress_every)
+        self.stepping = (_time.perf_counter() - t0, _time.process_time() - c0)
+
+    def _run_reference(self, progress: Callable[[float, float], None] | None, progress_every: int) -> None:
         first, jacobi = self._exchanges()
         exchange = first if self.order == "sample-hold" else jacobi
         times, steps, n_steps, t_stop = self.times, self.steps, self.n_steps, self.t_stop
@@ -555,6 +556,10 @@ class _Loop:
             info={
                 "time_grid": self.time_grid,
                 "fmi_version": fmus["plant"].fmi_version,
+                "engine": getattr(self, "engine_used", self.engine),
+                # the stepping alone (t_0's exchange and the N steps): wall and process CPU time, s
+                "stepping_wall_time": getattr(self, "stepping", (None, None))[0],
+                "stepping_cpu_time": getattr(self, "stepping", (None, None))[1],
                 "fmus": {role: str(f.path) for role, f in fmus.items()},
                 "model_names": {role: f.md.modelName for role, f in fmus.items()},
                 "controller_inputs_from_trajectory": [self.ctrl_in[p] for p, _ in self.from_traj],

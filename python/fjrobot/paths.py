@@ -1,5 +1,5 @@
 """Where the project's files are: the Cargo workspace (for `cargo run -p stability` and
-`cargo run -p build-fmu`) and the FMU folder."""
+`cargo run -p build-fmu`), the FMU folder and the FMU files in it."""
 
 from __future__ import annotations
 
@@ -40,3 +40,25 @@ def default_fmu_dir() -> Path:
         return repo_root() / "target" / "fmu"
     except NoWorkspaceError:
         return Path("target") / "fmu"
+
+
+FMU_NAMES = {"trajectory": "Trajectory", "plant": "Plant", "dafc": "Dafc", "mfpic": "Mfpic"}
+FMU_FILES = {k: f"{v}.fmu" for k, v in FMU_NAMES.items()}
+
+
+def fmu_file(name: str, fmi_version: int = 2) -> str:
+    """The file build-fmu writes for model `name` ("Plant"): Plant.fmu (FMI 2.0), Plant-fmi3.fmu (3.0)."""
+    from .wiring import check_fmi_version
+
+    check_fmi_version(fmi_version)
+    return f"{name}.fmu" if fmi_version == 2 else f"{name}-fmi3.fmu"
+
+
+def fmu_paths(fmu_dir: str | Path | None = None, fmi_version: int = 2, *, plant: str = "Plant") -> dict[str, Path]:
+    """{"trajectory", "plant", "dafc", "mfpic"} -> path in fmu_dir of the FMI 2.0 or 3.0 FMU
+    (existence not checked). plant: the plant FMU's name (model identifier), `Plant` for the
+    paper's SCARA; a plant built with `build-fmu --robot FILE` is named after its robot (`UR5.fmu`,
+    `UR5-fmi3.fmu`, docs/MODEL.md §7.1)."""
+    d = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir()
+    names = {**FMU_NAMES, "plant": plant}
+    return {k: d / fmu_file(v, fmi_version) for k, v in names.items()}
