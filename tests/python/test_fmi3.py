@@ -171,7 +171,8 @@ def test_vectors_are_arrays_where_their_elements_agree():
 def test_fjrobot_simulate_fmi3_equals_fmi2_bit_for_bit(controller, tmp_path, capsys):
     """`fjrobot simulate --fmi 3` (fmpy's FMU3Slave, arrays read and written whole) against
     `--fmi 2` over 15 s: the CSVs (every recorded variable, 17 significant digits, so every bit)
-    and the printed maxima are the same."""
+    and the printed maxima are the same (FMI 3.0 steps on the reference engine, FMI 2.0 on the
+    direct one)."""
     from fjrobot.cli import main
 
     paths2, paths3 = fmu_paths(), fmu_paths(fmi_version=3)
@@ -188,6 +189,11 @@ def test_fjrobot_simulate_fmi3_equals_fmi2_bit_for_bit(controller, tmp_path, cap
     assert printed[3] == printed[2] and "joint 4" in printed[3]
     res = simulate_loop(*[paths3[k] for k in ("trajectory", controller, "plant")], stop_time=0.1)
     assert res.info["fmi_version"] == 3 and np.abs(res["plant.q[1]"]).max() > 0, "the version is the FMUs'"
+    # The FMI 2.0 loop steps on the direct engine (raw fmi2* calls), the FMI 3.0 one on the
+    # reference engine: the equal CSVs above compare the two engines too.
+    assert res.info["engine"] == "reference"
+    res2 = simulate_loop(*[paths2[k] for k in ("trajectory", controller, "plant")], stop_time=0.1)
+    assert res2.info["engine"] == "direct"
 
 
 def test_a_master_that_runs_fmi2_only_refuses_fmi3_fmus_by_name():

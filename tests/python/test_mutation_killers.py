@@ -61,10 +61,10 @@ def var(start):
 
 def test_voltage_limit_precedence_parameter_then_controller_then_plant_then_42():
     """Kills voltage-limit-parameter-ignored: the limit a run's saturation is counted against is
-    the v_max set for that run, else the controller's start value, else the plant's u_max[i],
+    the v_max set for that run, else the controller's start value, else the plant's v_max[i],
     else 42 V (Table 3)."""
     cvars = {"v_max": var("42")}
-    pvars = {"u_max[1]": var("30"), "u_max[2]": var("31")}
+    pvars = {"v_max[1]": var("30"), "v_max[2]": var("31")}
     assert voltage_limits(cvars, pvars, 2, {"v_max": 12.0}) == [12.0, 12.0]
     assert voltage_limits(cvars, pvars, 2, None) == [42.0, 42.0]
     assert voltage_limits({}, pvars, 2, None) == [30.0, 31.0]
