@@ -1,4 +1,13 @@
-"""The report's PNG figures, like the paper's Figs. 3-8 (DAFC) and 10-11 (MFPIC)."""
+"""The report's PNG figures, like the paper's Figs. 3-8 (DAFC) and 10-11 (MFPIC).
+
+Each figure is a grid of per-joint panels (two columns) laid out with fixed margins (`_LAYOUT`,
+in inches, the room constrained layout gives these panels' titles, labels and tick labels) and
+drawn once. After that one draw `layout_problems` checks that every panel's text (title, axis
+labels, tick labels, legend) lies inside the figure and clear of the other panels and of the
+suptitle; if not (e.g. unusually wide tick labels), the figure is laid out again by matplotlib's
+constrained layout and drawn again. Constrained layout plus savefig's tight bounding box cost three
+passes over every tick and text, about 0.6 s a figure; the fixed layout needs one.
+"""
 
 from __future__ import annotations
 
@@ -19,9 +28,105 @@ def pyplot():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    plt.rcParams.update({"font.size": 10, "axes.grid": True, "grid.alpha": 0.3, "figure.dpi": 110,
-                         "savefig.bbox": "tight"})
+    plt.rcParams.update({"font.size": 10, "axes.grid": True, "grid.alpha": 0.3, "figure.dpi": 110})
     return plt
+
+
+# Margins of the panel grid, inches: left of the first column and between the columns (y tick
+# labels and y label), right (the last x tick label's overhang), top (suptitle and the first
+# row's titles), bottom (x tick labels and x label), between rows (the next row's titles).
+_LAYOUT = {"left": 0.80, "wgap": 0.80, "right": 0.12, "top": 0.56, "bottom": 0.50, "hgap": 0.42}
+
+
+def _subplots(plt, rows: int, cols: int, height: float):
+    """The figure of a rows x cols panel grid, 11 in wide, with the fixed margins of `_LAYOUT`
+    (`_fit_columns` widens them to the y tick labels before the figure is drawn)."""
+    fig, axes = plt.subplots(rows, cols, figsize=(11, height), squeeze=False, sharex=True)
+    _place(fig, rows, cols, _LAYOUT)
+    return fig, axes
+
+
+def _place(fig, rows: int, cols: int, L: dict) -> None:
+    w, h = fig.get_size_inches()
+    pw = (w - L["left"] - L["right"] - (cols - 1) * L["wgap"]) / cols
+    ph = (h - L["top"] - L["bottom"] - (rows - 1) * L["hgap"]) / rows
+    fig.subplots_adjust(left=L["left"] / w, right=1 - L["right"] / w, bottom=L["bottom"] / h, top=1 - L["top"] / h,
+                        wspace=L["wgap"] / pw, hspace=L["hgap"] / ph)
+
+
+def _fit_columns(fig) -> None:
+    """Widen the room left of each column to its widest y tick labels and y label (measured
+    without drawing: the ticks of the autoscaled axes and their text extents)."""
+    axes = [a for a in fig.axes if a.get_visible()]
+    if not axes:
+        return
+    renderer = fig.canvas.get_renderer()
+    rows, cols = axes[0].get_subplotspec().get_gridspec().get_geometry()
+    need = [0.0] * cols
+    for ax in axes:
+        c = ax.get_subplotspec().colspan.start
+        width = 0.0
+        for tick in ax.yaxis._update_ticks():
+            if tick.label1.get_visible() and tick.label1.get_text():
+                width = max(width, tick.label1.get_window_extent(renderer).width)
+        tick_room = (ax.yaxis.get_tick_padding() + ax.yaxis.majorTicks[0].get_pad()) * fig.dpi / 72
+        label = ax.yaxis.label.get_window_extent(renderer).width if ax.yaxis.label.get_text() else 0.0
+        need[c] = max(need[c], (width + tick_room + label + 4.0 * fig.dpi / 72) / fig.dpi + 0.06)
+    L = dict(_LAYOUT)
+    L["left"] = max(L["left"], need[0])
+    if cols > 1:
+        L["wgap"] = max(L["wgap"], max(need[1:]))
+    _place(fig, rows, cols, L)
+
+
+def _texts(ax, renderer) -> list:
+    """Window extents of what ax shows outside its plotting area or inside it as text: title,
+    axis labels, tick labels, offset texts, legend."""
+    boxes = []
+    for axis in (ax.xaxis, ax.yaxis):
+        for tick in axis._update_ticks():  # the ticks this draw shows
+            for label in (tick.label1, tick.label2):
+                if label.get_visible() and label.get_text():
+                    boxes.append(label.get_window_extent(renderer))
+        for t in (axis.label, axis.offsetText):
+            if t.get_visible() and t.get_text():
+                boxes.append(t.get_window_extent(renderer))
+    for t in (ax.title, ax._left_title, ax._right_title):
+        if t.get_visible() and t.get_text():
+            boxes.append(t.get_window_extent(renderer))
+    leg = ax.get_legend()
+    if leg is not None:
+        boxes.append(leg.get_window_extent(renderer))
+    return boxes
+
+
+def layout_problems(fig) -> list[str]:
+    """After a draw: what lies outside the figure or overlaps (each panel's texts and area vs the
+    other panels' and the suptitle). Empty when the layout shows everything."""
+    from matplotlib.transforms import Bbox
+
+    renderer = fig.canvas.get_renderer()
+    page = fig.bbox
+    problems: list[str] = []
+    panels = []
+    for i, ax in enumerate(a for a in fig.axes if a.get_visible()):
+        area = ax.get_window_extent(renderer)
+        boxes = _texts(ax, renderer)
+        for b in boxes:
+            if b.x0 < page.x0 - 0.5 or b.y0 < page.y0 - 0.5 or b.x1 > page.x1 + 0.5 or b.y1 > page.y1 + 0.5:
+                problems.append(f"panel {i + 1}: a text outside the figure ({b.bounds})")
+        panels.append(Bbox.union([area] + boxes))
+    sup = fig._suptitle
+    if sup is not None and sup.get_text():
+        sb = sup.get_window_extent(renderer)
+        if sb.x0 < page.x0 or sb.x1 > page.x1 or sb.y1 > page.y1 + 0.5:
+            problems.append("the suptitle is outside the figure")
+        panels.append(sb)
+    for i in range(len(panels)):
+        for j in range(i + 1, len(panels)):
+            if panels[i].overlaps(panels[j]):
+                problems.append(f"panels {i + 1} and {j + 1} overlap")
+    return problems
 
 
 def _grid(n: int) -> tuple[int, int]:
@@ -29,15 +134,31 @@ def _grid(n: int) -> tuple[int, int]:
 
 
 def _save(fig, path: Path, files: list[str]) -> None:
-    fig.savefig(path)
+    """Draw once with the fixed layout; if something does not fit, with constrained layout again;
+    write the drawn pixels as PNG (what savefig writes, without drawing again)."""
+    import matplotlib as mpl
+
+    if fig._suptitle is not None:  # a fixed distance from the top edge, not 2 % of the height
+        fig._suptitle.set_y(1 - 0.09 / fig.get_size_inches()[1])
+    _fit_columns(fig)
+    fig.canvas.draw()
+    if layout_problems(fig):
+        fig.set_layout_engine("constrained")
+        fig.canvas.draw()
+    mpl.image.imsave(path, fig.canvas.buffer_rgba(), format="png", origin="upper", dpi=fig.dpi,
+                     metadata={"Software": f"Matplotlib version{mpl.__version__}, https://matplotlib.org/"},
+                     pil_kwargs={"compress_level": _PNG_LEVEL})
     files.append(path.name)
+
+
+_PNG_LEVEL = 6  # zlib level of the PNGs (PIL's default)
 
 
 def _per_joint_figure(plt, t, series: Sequence[tuple[np.ndarray, str, dict]], title: str, ylabels: Sequence[str],
                       path: Path, files: list[str], hlines: Sequence[float] | None = None) -> None:
     n = series[0][0].shape[1]
     rows, cols = _grid(n)
-    fig, axes = plt.subplots(rows, cols, figsize=(11, 3.0 * rows + 0.6), squeeze=False, sharex=True, layout="constrained")
+    fig, axes = _subplots(plt, rows, cols, 3.0 * rows + 0.6)
     for j in range(n):
         ax = axes[j // cols][j % cols]
         for arr, label, style in series:
@@ -96,7 +217,7 @@ def figures_for(run: Run, out: Path, units: Sequence[str]) -> None:
             Y = None
         if Y is not None:
             rows, cols = _grid(n)
-            fig, axes = plt.subplots(rows, cols, figsize=(11, 3.2 * rows + 0.8), squeeze=False, sharex=True, layout="constrained")
+            fig, axes = _subplots(plt, rows, cols, 3.2 * rows + 0.8)
             m = Y.shape[2]
             for j in range(n):
                 ax = axes[j // cols][j % cols]
@@ -133,7 +254,7 @@ def comparison_figure(runs: Sequence[Run], out: Path, units: Sequence[str], file
     plt = pyplot()
     n = len(units)
     rows, cols = _grid(n)
-    fig, axes = plt.subplots(rows, cols, figsize=(11, 3.0 * rows + 0.6), squeeze=False, sharex=True, layout="constrained")
+    fig, axes = _subplots(plt, rows, cols, 3.0 * rows + 0.6)
     for j in range(n):
         ax = axes[j // cols][j % cols]
         for r in ok:
