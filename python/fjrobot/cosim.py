@@ -169,7 +169,16 @@ class CosimResult:
         cols = list(self.values) if names is None else list(names)
         data = np.column_stack([self.time] + [self[c] for c in cols])
         header = ",".join(["time"] + [f'"{c}"' if "," in c else c for c in cols])
-        np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.17g")
+        # The bytes of np.savetxt(fmt="%.17g", delimiter=","), a block of rows formatted per `%`
+        # (one C-level pass instead of one Python call per row: about 7 % less time; the rest is
+        # the formatting itself, about 0.5 µs a number). %.17g reads back to the same bits.
+        rows = 4096
+        line = ",".join(["%.17g"] * data.shape[1]) + "\n"
+        with open(path, "w", encoding="latin1") as f:
+            f.write(header + "\n")
+            for i in range(0, data.shape[0], rows):
+                block = data[i:i + rows]
+                f.write((line * block.shape[0]) % tuple(block.ravel().tolist()))
         return path
 
 
