@@ -151,7 +151,7 @@ def _save(fig, path: Path, files: list[str]) -> None:
     files.append(path.name)
 
 
-_PNG_LEVEL = 6  # zlib level of the PNGs (PIL's default)
+_PNG_LEVEL = 1  # zlib level of the PNGs: 1 (fastest) takes half the time of PIL's default 6, files about 10 % larger
 
 
 def _per_joint_figure(plt, t, series: Sequence[tuple[np.ndarray, str, dict]], title: str, ylabels: Sequence[str],
