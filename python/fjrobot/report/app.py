@@ -251,7 +251,10 @@ def _run_all(job: Job, requested: list[str]) -> None:
     t0 = _time.perf_counter()
     _start_stability(job, requested)
     with shared_unpacking():
-        for name in requested:
+        for name in requested:  # the report's order of the runs
+            job.runs[name] = Run(SCENARIOS[name])
+        # S1-stable waits for the stability analysis (its design alpha): the others simulate first
+        for name in sorted(requested, key=lambda nm: nm == "S1-stable"):
             _scenario(job, name)
         ok = [slim(r, lambda k: k.startswith(("trajectory.q_ref[", "plant.q["))) for r in job.runs.values() if r.status == "ok"]
         comparison = job.renderer.submit(render_comparison, ok, job.out, job.units) if len(ok) >= 2 else None
