@@ -64,3 +64,13 @@ def test_overlapping_rows_are_found():
     fig.canvas.draw()
     assert any("overlap" in p for p in figures.layout_problems(fig))
     plt.close(fig)
+
+
+@pytest.mark.filterwarnings("ignore:constrained_layout not applied")  # matplotlib's, for labels this wide
+def test_labels_wider_than_the_figure_allows_go_to_constrained_layout(tmp_path):
+    plt, fig = draw_grid(2, 1.0)
+    fig.axes[1].tick_params(axis="y", labelsize=400)  # y tick labels wider than a column can give
+    assert figures._fit_columns(fig) is False
+    figures._save(fig, tmp_path / "f.png", [])  # no error: laid out by constrained layout instead
+    assert fig.get_layout_engine() is not None and (tmp_path / "f.png").is_file()
+    plt.close(fig)

@@ -54,12 +54,13 @@ def _place(fig, rows: int, cols: int, L: dict) -> None:
                         wspace=L["wgap"] / pw, hspace=L["hgap"] / ph)
 
 
-def _fit_columns(fig) -> None:
+def _fit_columns(fig) -> bool:
     """Widen the room left of each column to its widest y tick labels and y label (measured
-    without drawing: the ticks of the autoscaled axes and their text extents)."""
+    without drawing: the ticks of the autoscaled axes and their text extents). False (and the
+    figure left as it was) when that room would leave a panel narrower than an inch."""
     axes = [a for a in fig.axes if a.get_visible()]
     if not axes:
-        return
+        return True
     renderer = fig.canvas.get_renderer()
     rows, cols = axes[0].get_subplotspec().get_gridspec().get_geometry()
     need = [0.0] * cols
@@ -76,7 +77,10 @@ def _fit_columns(fig) -> None:
     L["left"] = max(L["left"], need[0])
     if cols > 1:
         L["wgap"] = max(L["wgap"], max(need[1:]))
+    if fig.get_size_inches()[0] - L["left"] - L["right"] - (cols - 1) * L["wgap"] < cols * 1.0:
+        return False
     _place(fig, rows, cols, L)
+    return True
 
 
 def _texts(ax, renderer) -> list:
@@ -140,9 +144,9 @@ def _save(fig, path: Path, files: list[str]) -> None:
 
     if fig._suptitle is not None:  # a fixed distance from the top edge, not 2 % of the height
         fig._suptitle.set_y(1 - 0.09 / fig.get_size_inches()[1])
-    _fit_columns(fig)
+    fits = _fit_columns(fig)
     fig.canvas.draw()
-    if layout_problems(fig):
+    if not fits or layout_problems(fig):
         fig.set_layout_engine("constrained")
         fig.canvas.draw()
     mpl.image.imsave(path, fig.canvas.buffer_rgba(), format="png", origin="upper", dpi=fig.dpi,
