@@ -407,7 +407,7 @@ fn package(
     for &platform in platforms {
         add_file(
             &mut zip,
-            &built_library(target, platform, fmu.crate_name),
+            &built_library(target, platform, fmu),
             &format!(
                 "binaries/{}/{}",
                 version.binaries_folder(platform),
@@ -440,9 +440,11 @@ fn package(
     })
 }
 
-/// Where the build of `platform` leaves the shared library of `crate_name`.
-fn built_library(target: &Path, platform: Platform, crate_name: &str) -> PathBuf {
-    let stem = crate_name.replace('-', "_");
+/// Where the build of `platform` leaves the shared library of `fmu`. The macOS libraries carry
+/// their model identifier (install name `@rpath/<modelIdentifier>.dylib`), so they are kept per
+/// identifier: building another plant name must not overwrite what a `Plant.fmu` was packaged from.
+fn built_library(target: &Path, platform: Platform, fmu: &Fmu) -> PathBuf {
+    let stem = fmu.crate_name.replace('-', "_");
     match platform {
         Platform::Native => target.join("release").join(format!(
             "{}{stem}{}",
@@ -457,13 +459,20 @@ fn built_library(target: &Path, platform: Platform, crate_name: &str) -> PathBuf
             .join(platform::WINDOWS_TARGET)
             .join("release")
             .join(format!("{stem}.dll")),
-        Platform::Darwin64 => target
-            .join("darwin-universal")
+        Platform::Darwin64 | Platform::Aarch64Darwin => target
+            .join(darwin_folder(platform))
+            .join(&fmu.model_identifier)
             .join(format!("lib{stem}.dylib")),
-        Platform::Aarch64Darwin => target
-            .join(platform::DARWIN_ARM64_TARGET)
-            .join("release")
-            .join(format!("lib{stem}.dylib")),
+    }
+}
+
+/// The folder of the target dir where the macOS libraries of `platform` are kept per model
+/// identifier (the universal x86_64 + arm64 dylib, or the arm64 one).
+fn darwin_folder(platform: Platform) -> &'static str {
+    if platform == Platform::Darwin64 {
+        "darwin-universal"
+    } else {
+        "darwin-arm64"
     }
 }
 
@@ -667,6 +676,18 @@ fn cross_build(
             }
             if platform == Platform::Darwin64 {
                 lipo(tools, fmus, target_dir)?;
+            } else {
+                for fmu in fmus {
+                    let file = format!("lib{}.dylib", fmu.crate_name.replace('-', "_"));
+                    let slice = target_dir
+                        .join(platform::DARWIN_ARM64_TARGET)
+                        .join("release")
+                        .join(&file);
+                    let kept = built_library(target_dir, platform, fmu);
+                    let folder = kept.parent().expect("a file in a folder");
+                    fs::create_dir_all(folder).map_err(io(folder))?;
+                    fs::copy(&slice, &kept).map_err(io(&kept))?;
+                }
             }
             Ok(())
         }
@@ -676,10 +697,11 @@ fn cross_build(
 /// The universal (x86_64 + arm64) dylibs of `darwin64`.
 fn lipo(tools: &Tools, fmus: &[&Fmu], target_dir: &Path) -> Result<(), Failure> {
     let lipo = tools.find("llvm-lipo").expect("checked by missing()");
-    let universal = target_dir.join("darwin-universal");
-    fs::create_dir_all(&universal).map_err(io(&universal))?;
     for fmu in fmus {
         let file = format!("lib{}.dylib", fmu.crate_name.replace('-', "_"));
+        let universal = built_library(target_dir, Platform::Darwin64, fmu);
+        let folder = universal.parent().expect("a file in a folder");
+        fs::create_dir_all(folder).map_err(io(folder))?;
         let slices = [
             platform::DARWIN_X86_64_TARGET,
             platform::DARWIN_ARM64_TARGET,
@@ -689,7 +711,7 @@ fn lipo(tools: &Tools, fmus: &[&Fmu], target_dir: &Path) -> Result<(), Failure> 
             .arg("-create")
             .args(&slices)
             .arg("-output")
-            .arg(universal.join(&file))
+            .arg(&universal)
             .output()
             .map_err(|source| Failure::Spawn {
                 program: lipo.display().to_string(),

@@ -101,14 +101,15 @@ def need(*names: str) -> str:
     return found
 
 
-def built(crate: str, platform: str) -> list[Path]:
-    """Where a build of this checkout leaves the library packaged under `platform`."""
+def built(crate: str, platform: str, model: str) -> list[Path]:
+    """Where a build of this checkout leaves the library packaged under `platform` (the macOS
+    ones per model identifier: their install name carries it)."""
     stem = crate.replace("-", "_")
     return {
         "linux64": [TARGET / "release" / f"lib{stem}.so", TARGET / "x86_64-unknown-linux-gnu/release" / f"lib{stem}.so"],
         "win64": [TARGET / "x86_64-pc-windows-gnu/release" / f"{stem}.dll"],
-        "darwin64": [TARGET / "darwin-universal" / f"lib{stem}.dylib"],
-        "aarch64-darwin": [TARGET / "aarch64-apple-darwin/release" / f"lib{stem}.dylib"],
+        "darwin64": [TARGET / "darwin-universal" / model / f"lib{stem}.dylib"],
+        "aarch64-darwin": [TARGET / "darwin-arm64" / model / f"lib{stem}.dylib"],
     }[platform]  # fmt: skip
 
 
@@ -128,7 +129,7 @@ def test_the_expected_platforms_are_packaged(model):
 @pytest.mark.parametrize("model", FMUS)
 def test_each_packaged_library_is_the_one_just_built(model):
     for platform, data in platforms_in(fmu_path(model)).items():
-        candidates = [p for p in built(FMUS[model], platform) if p.is_file()]
+        candidates = [p for p in built(FMUS[model], platform, model) if p.is_file()]
         assert candidates, f"{model}: no build output for {platform} in {TARGET}"
         assert any(p.read_bytes() == data for p in candidates), (
             f"{model}.fmu binaries/{platform} is none of {[str(p) for p in candidates]}: "
