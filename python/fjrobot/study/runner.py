@@ -20,6 +20,7 @@ from typing import Any, Callable, Mapping
 
 import pyarrow as pa
 
+from ..paths import FMU_FILES
 from ..ssp import loop_ssp
 from .adapter import fmu_digest
 from .linear import default_stability_binary, design_alpha
@@ -32,7 +33,6 @@ from .task import RunnerState, StudyPlugin, execute, execute_local, plugin_name
 
 __all__ = ["Prepared", "prepare", "run_study"]
 
-FMU_FILES = {"trajectory": "Trajectory.fmu", "plant": "Plant.fmu", "dafc": "Dafc.fmu", "mfpic": "Mfpic.fmu"}
 OnRow = Callable[[int, Any], None]  # (rows stored in this session, dask Client or None)
 
 
