@@ -111,10 +111,11 @@ impl<M: Model> Instance<M> {
             return Err("the instance name is empty".into());
         }
         if fmu_type != FmuType::CoSimulation {
-            return Err(format!(
-                "{} supports co-simulation only; model exchange was requested",
-                M::MODEL_IDENTIFIER
-            ));
+            // Checked before the resources are read, so the FMU is not named here: a renamed plant
+            // (`resources/model_identifier.txt`) would be named after its compiled identifier.
+            return Err(
+                "this FMU supports co-simulation only; model exchange was requested".into(),
+            );
         }
         let config = M::configure(resources)
             .map_err(|message| format!("configuration from the resources failed: {message}"))?;
