@@ -27,6 +27,9 @@ struct Frame {
     st: f64,
     ca: f64,
     sa: f64,
+    /// α_i = 0 exactly (`Link::plain`): R_i = Rz(θ_i), the Rx(α) halves are skipped.
+    plain: bool,
+    revolute: bool,
     /// p*_i: O_{i−1} → O_i, in frame i.
     pstar: Vector3<f64>,
     /// O_{i−1} → O_i in frame i−1: R_i p*_i = (a cos θ, a sin θ, d).
@@ -53,7 +56,11 @@ impl Frame {
     /// R_i v: a vector of frame i in frame i−1 (Rx(α), then Rz(θ)).
     #[inline(always)]
     fn in_parent(&self, v: &Vector3<f64>) -> Vector3<f64> {
-        let (y, z) = (self.ca * v.y - self.sa * v.z, self.sa * v.y + self.ca * v.z);
+        let (y, z) = if self.plain {
+            (v.y, v.z)
+        } else {
+            (self.ca * v.y - self.sa * v.z, self.sa * v.y + self.ca * v.z)
+        };
         Vector3::new(self.ct * v.x - self.st * y, self.st * v.x + self.ct * y, z)
     }
 
@@ -61,7 +68,34 @@ impl Frame {
     #[inline(always)]
     fn in_child(&self, v: &Vector3<f64>) -> Vector3<f64> {
         let (x, y) = (self.ct * v.x + self.st * v.y, self.ct * v.y - self.st * v.x);
+        if self.plain {
+            return Vector3::new(x, y, v.z);
+        }
         Vector3::new(x, self.ca * y + self.sa * v.z, self.ca * v.z - self.sa * y)
+    }
+
+    /// zᵀ v with z = (0, sin α_i, cos α_i) the joint axis in frame i (e_z for α_i = 0).
+    #[inline(always)]
+    fn along_axis(&self, v: &Vector3<f64>) -> f64 {
+        if self.plain {
+            v.z
+        } else {
+            v.y * self.sa + v.z * self.ca
+        }
+    }
+
+    /// v × z with z the joint axis (as in [`along_axis`](Self::along_axis)).
+    #[inline(always)]
+    fn cross_axis(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        if self.plain {
+            Vector3::new(v.y, -v.x, 0.0)
+        } else {
+            Vector3::new(
+                v.y * self.ca - v.z * self.sa,
+                -(v.x * self.ca),
+                v.x * self.sa,
+            )
+        }
     }
 
     /// R_i S R_iᵀ of a symmetric S: two plane rotations of its six entries.
@@ -75,15 +109,20 @@ impl Frame {
             xz,
             yz,
         } = *s;
-        // Rx(α) S Rx(α)ᵀ.
-        let (c, sn) = (self.ca, self.sa);
-        let (cc, ss, cs) = (c * c, sn * sn, c * sn);
-        let (xy, xz) = (c * xy - sn * xz, sn * xy + c * xz);
-        let (yy, zz, yz) = (
-            cc * yy - 2.0 * cs * yz + ss * zz,
-            ss * yy + 2.0 * cs * yz + cc * zz,
-            cs * (yy - zz) + (cc - ss) * yz,
-        );
+        // Rx(α) S Rx(α)ᵀ (nothing to do for α = 0).
+        let (xy, xz, yy, zz, yz) = if self.plain {
+            (xy, xz, yy, zz, yz)
+        } else {
+            let (c, sn) = (self.ca, self.sa);
+            let (cc, ss, cs) = (c * c, sn * sn, c * sn);
+            let (xy, xz) = (c * xy - sn * xz, sn * xy + c * xz);
+            let (yy, zz, yz) = (
+                cc * yy - 2.0 * cs * yz + ss * zz,
+                ss * yy + 2.0 * cs * yz + cc * zz,
+                cs * (yy - zz) + (cc - ss) * yz,
+            );
+            (xy, xz, yy, zz, yz)
+        };
         // Rz(θ) (·) Rz(θ)ᵀ.
         let (c, sn) = (self.ct, self.st);
         let (cc, ss, cs) = (c * c, sn * sn, c * sn);
@@ -189,6 +228,8 @@ impl Workspace {
             st: 0.0,
             ca: 1.0,
             sa: 0.0,
+            plain: true,
+            revolute: true,
             pstar: Vector3::zeros(),
             offset: Vector3::zeros(),
             s_w: Vector3::zeros(),
@@ -227,27 +268,27 @@ impl Workspace {
 pub(crate) fn update_kinematics(robot: &Robot, ws: &mut Workspace, q: &[f64]) {
     debug_assert_eq!(q.len(), ws.n);
     for ((link, frame), &qi) in robot.links.iter().zip(ws.frames.iter_mut()).zip(q) {
-        let (st, ct, d) = match link.kind {
+        (frame.ca, frame.sa, frame.plain) = (link.cos_alpha, link.sin_alpha, link.plain);
+        frame.revolute = link.kind == JointKind::Revolute;
+        match link.kind {
+            // Rotation about the axis through O_{i−1}: the velocity of O_i is z × p*_i
+            // (p*_i and z × p*_i are constants of the link).
             JointKind::Revolute => {
                 let (st, ct) = libm::sincos(qi + link.theta);
-                (st, ct, link.d)
-            }
-            JointKind::Prismatic => (link.sin_theta, link.cos_theta, qi + link.d),
-        };
-        let (sa, ca) = (link.sin_alpha, link.cos_alpha);
-        (frame.ct, frame.st, frame.ca, frame.sa) = (ct, st, ca, sa);
-        frame.pstar = Vector3::new(link.a, d * sa, d * ca);
-        frame.offset = Vector3::new(link.a * ct, link.a * st, d);
-        let z = link.axis;
-        match link.kind {
-            // Rotation about the axis through O_{i−1}: the velocity of O_i is z × p*_i.
-            JointKind::Revolute => {
-                frame.s_w = z;
-                frame.s_v = z.cross(&frame.pstar);
+                (frame.ct, frame.st) = (ct, st);
+                frame.pstar = link.pstar;
+                frame.offset = Vector3::new(link.a * ct, link.a * st, link.d);
+                frame.s_w = link.axis;
+                frame.s_v = link.s_v;
             }
             JointKind::Prismatic => {
+                let (st, ct, d) = (link.sin_theta, link.cos_theta, qi + link.d);
+                let (sa, ca) = (link.sin_alpha, link.cos_alpha);
+                (frame.ct, frame.st) = (ct, st);
+                frame.pstar = Vector3::new(link.a, d * sa, d * ca);
+                frame.offset = Vector3::new(link.a * ct, link.a * st, d);
                 frame.s_w = Vector3::zeros();
-                frame.s_v = z;
+                frame.s_v = link.axis;
             }
         }
     }
@@ -279,6 +320,13 @@ fn rnea_sized(
     with_gravity: bool,
     n: usize,
 ) {
+    // Slices of the length n (a constant for the shipped sizes): no bounds checks below.
+    let links = &robot.links[..n];
+    let frames = &ws.frames[..n];
+    let link_wrench = &mut ws.link_wrench[..n];
+    let tau = &mut ws.tau.as_mut_slice()[..n];
+    let dq = dq.map(|v| &v[..n]);
+    let ddq = ddq.map(|v| &v[..n]);
     let mut w = Vector3::zeros();
     let mut dw = Vector3::zeros();
     // Gravity enters as an upward acceleration of the base (Luh–Walker–Paul).
@@ -290,32 +338,44 @@ fn rnea_sized(
     // Forward recursion: velocities and accelerations of each link (frame i, O_i), and the
     // link's net force m a_c and net moment about O_i:
     // f = m a + dω × h + ω × (ω × h), n = I_O dω + ω × (I_O ω) + h × a (h = m r_c).
-    for (i, ((link, frame), wrench)) in robot
-        .links
-        .iter()
-        .zip(&ws.frames)
-        .zip(ws.link_wrench.iter_mut())
-        .enumerate()
-    {
-        let z = link.axis;
+    // The joint axis z = (0, sin α, cos α) has no x component, and for α = 0 it is e_z: the
+    // products by its 0 and 1 entries are left out (the same numbers).
+    for i in 0..n {
+        let (link, frame) = (&links[i], &frames[i]);
+        let (za, zb) = (link.axis.y, link.axis.z);
         let ps = frame.pstar;
         let qd = dq.map_or(0.0, |v| v[i]);
-        let qdd = ddq.map_or(0.0, |a| a[i]);
         let w_par = frame.in_child(&w);
-        let dw_par = frame.in_child(&dw);
-        let a_par = frame.in_child(&acc);
+        let mut dw_par = frame.in_child(&dw);
+        let mut a_par = frame.in_child(&acc);
         match link.kind {
             JointKind::Revolute => {
-                w = w_par + z * qd;
-                dw = dw_par + z * qdd + w_par.cross(&z) * qd;
+                // ω = ω_par + z q', dω = dω_par + z q'' + (ω_par × z) q'.
+                if let Some(ddq) = ddq {
+                    dw_par += link.axis * ddq[i];
+                }
+                if frame.plain {
+                    w = Vector3::new(w_par.x, w_par.y, w_par.z + qd);
+                    dw = Vector3::new(dw_par.x + w_par.y * qd, dw_par.y + -w_par.x * qd, dw_par.z);
+                } else {
+                    w = Vector3::new(w_par.x, w_par.y + za * qd, w_par.z + zb * qd);
+                    dw = Vector3::new(
+                        dw_par.x + (w_par.y * zb - w_par.z * za) * qd,
+                        dw_par.y + -(w_par.x * zb) * qd,
+                        dw_par.z + (w_par.x * za) * qd,
+                    );
+                }
                 acc = a_par + dw.cross(&ps) + w.cross(&w.cross(&ps));
             }
             JointKind::Prismatic => {
                 w = w_par;
                 dw = dw_par;
+                if let Some(ddq) = ddq {
+                    a_par += link.axis * ddq[i];
+                }
+                // a = a_par + z q'' + 2 (ω × z) q' + dω × p* + ω × (ω × p*).
                 acc = a_par
-                    + z * qdd
-                    + w.cross(&z) * (2.0 * qd)
+                    + frame.cross_axis(&w) * (2.0 * qd)
                     + dw.cross(&ps)
                     + w.cross(&w.cross(&ps));
             }
@@ -324,27 +384,28 @@ fn rnea_sized(
         let force = acc * link.mass + dw.cross(&h) + w.cross(&w.cross(&h));
         let inertia = &link.inertia_origin;
         let moment = inertia.mul(&dw) + w.cross(&inertia.mul(&w)) + h.cross(&acc);
-        *wrench = (force, moment);
+        link_wrench[i] = (force, moment);
     }
     // Backward recursion: force f_i and moment n_i (about O_{i−1}) that link i−1 exerts on
     // link i, frame i; the joint force is their component along the joint axis.
     let mut f = Vector3::zeros();
     let mut m = Vector3::zeros();
     for i in (0..n).rev() {
-        let link = &robot.links[i];
-        let frame = &ws.frames[i];
-        let (force, moment) = ws.link_wrench[i];
+        let link = &links[i];
+        let frame = &frames[i];
+        let (force, moment) = link_wrench[i];
         if i + 1 < n {
-            let child = &ws.frames[i + 1];
+            let child = &frames[i + 1];
             f = child.in_parent(&f);
             m = child.in_parent(&m);
         }
         f += force;
         m += frame.pstar.cross(&f) + moment;
-        ws.tau[i] = match link.kind {
-            JointKind::Revolute => m.dot(&link.axis),
-            JointKind::Prismatic => f.dot(&link.axis),
+        let along = match link.kind {
+            JointKind::Revolute => m,
+            JointKind::Prismatic => f,
         };
+        tau[i] = frame.along_axis(&along);
     }
 }
 
@@ -361,16 +422,17 @@ fn crba_from_kinematics(robot: &Robot, ws: &mut Workspace) {
 #[inline(always)]
 fn crba_sized(robot: &Robot, ws: &mut Workspace, n: usize) {
     // Composite inertia of links i..n about O_i in frame i, tip to base.
+    let links = &robot.links[..n];
     for i in (0..n).rev() {
-        let link = &robot.links[i];
+        let link = &links[i];
         let mut c = Composite {
             mass: link.mass,
             first_moment: link.first_moment,
             inertia: link.inertia_origin,
         };
         if i + 1 < n {
-            let frame = &ws.frames[i + 1];
-            let child = &ws.composite[i + 1];
+            let frame = &ws.frames[..n][i + 1];
+            let child = &ws.composite[..n][i + 1];
             let (p, mc) = (frame.offset, child.mass);
             let rh = frame.in_parent(&child.first_moment);
             c.mass += mc;
@@ -392,23 +454,41 @@ fn crba_sized(robot: &Robot, ws: &mut Workspace, n: usize) {
             ci.xz += r.xz + off(0, 2);
             ci.yz += r.yz + off(1, 2);
         }
-        ws.composite[i] = c;
+        ws.composite[..n][i] = c;
     }
-    // Column i: spatial force F = I_c S_i carried to each ancestor j, D_ji = S_jᵀ F.
-    let d = ws.mass_matrix.as_mut_slice();
+    // Column i: spatial force F = I_c S_i carried to each ancestor j, D_ji = S_jᵀ F. S_i is
+    // (z, z × p*_i) for a revolute joint, (0, z) for a prismatic one: the products by the
+    // zero angular part and by the 0 and 1 entries of z are left out (the same numbers).
+    let (frames, composite) = (&ws.frames[..n], &ws.composite[..n]);
+    let d = &mut ws.mass_matrix.as_mut_slice()[..n * n];
+    let subspace_dot = |frame: &Frame, torque: &Vector3<f64>, force: &Vector3<f64>| {
+        if frame.revolute {
+            frame.along_axis(torque) + frame.s_v.dot(force)
+        } else {
+            frame.along_axis(force)
+        }
+    };
     for i in 0..n {
-        let Frame { s_w, s_v, .. } = ws.frames[i];
-        let c = &ws.composite[i];
+        let frame = &frames[i];
+        let c = &composite[i];
         let h = c.first_moment;
-        let mut torque = c.inertia.mul(&s_w) + h.cross(&s_v);
-        let mut force = s_v * c.mass - h.cross(&s_w);
-        d[i * n + i] = s_w.dot(&torque) + s_v.dot(&force);
+        let s_v = frame.s_v;
+        let (mut torque, mut force) = if frame.revolute {
+            let i_z = if frame.plain {
+                Vector3::new(c.inertia.xz, c.inertia.yz, c.inertia.zz)
+            } else {
+                c.inertia.mul(&frame.s_w)
+            };
+            (i_z + h.cross(&s_v), s_v * c.mass - frame.cross_axis(&h))
+        } else {
+            (h.cross(&s_v), s_v * c.mass)
+        };
+        d[i * n + i] = subspace_dot(frame, &torque, &force);
         for j in (0..i).rev() {
-            let child = &ws.frames[j + 1];
+            let child = &frames[j + 1];
             force = child.in_parent(&force);
             torque = child.in_parent(&torque) + child.offset.cross(&force);
-            let frame = &ws.frames[j];
-            let dji = frame.s_w.dot(&torque) + frame.s_v.dot(&force);
+            let dji = subspace_dot(&frames[j], &torque, &force);
             d[i * n + j] = dji;
             d[j * n + i] = dji;
         }

@@ -23,6 +23,13 @@ pub(crate) struct Link {
     pub(crate) cos_theta: f64,
     /// Joint axis z_{i−1} in frame i: Rx(−α) e_z = (0, sin α, cos α).
     pub(crate) axis: Vector3<f64>,
+    /// α_i = 0 exactly (sin α = 0, cos α = 1): R_i = Rz(θ_i), so the Rx(α) half of every
+    /// rotation by R_i, which would multiply by 1 and 0, is skipped (the same numbers).
+    pub(crate) plain: bool,
+    /// For a revolute joint, the constants p*_i = (a_i, d_i sin α_i, d_i cos α_i) (O_{i−1} →
+    /// O_i in frame i) and z × p*_i (the linear part of its motion subspace).
+    pub(crate) pstar: Vector3<f64>,
+    pub(crate) s_v: Vector3<f64>,
     /// m_i, kg.
     pub(crate) mass: f64,
     /// r_ci, centre of mass in frame i.
@@ -77,16 +84,22 @@ impl Robot {
                 let com = Vector3::from(j.link.com);
                 let inertia_com = j.link.inertia.matrix();
                 let skew = com.cross_matrix();
+                let (sin_alpha, cos_alpha) = (libm::sin(j.alpha), libm::cos(j.alpha));
+                let axis = Vector3::new(0.0, sin_alpha, cos_alpha);
+                let pstar = Vector3::new(j.a, j.d * sin_alpha, j.d * cos_alpha);
                 Link {
                     kind: j.kind,
                     theta: j.theta,
                     d: j.d,
                     a: j.a,
-                    sin_alpha: libm::sin(j.alpha),
-                    cos_alpha: libm::cos(j.alpha),
+                    sin_alpha,
+                    cos_alpha,
                     sin_theta: libm::sin(j.theta),
                     cos_theta: libm::cos(j.theta),
-                    axis: Vector3::new(0.0, libm::sin(j.alpha), libm::cos(j.alpha)),
+                    axis,
+                    plain: sin_alpha == 0.0 && cos_alpha == 1.0,
+                    pstar,
+                    s_v: axis.cross(&pstar),
                     mass: j.link.mass,
                     com,
                     first_moment: com * j.link.mass,
