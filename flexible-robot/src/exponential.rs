@@ -502,8 +502,27 @@ impl ExponentialRk4 {
     /// N_t given by its y'', z'' and e' rows (3n; the other rows are zero): one pass over the
     /// modes.
     fn combine(&self, base: usize, y: &[f64], terms: &[(usize, &[f64])], out: &mut [f64]) {
-        let n = self.n;
-        for (k, coefficients) in self.coefficients.iter().enumerate() {
+        // The shipped robots' sizes get a copy with the size known to the compiler (the
+        // same loops: the same bits).
+        match self.n {
+            4 => self.combine_sized(base, y, terms, out, 4),
+            6 => self.combine_sized(base, y, terms, out, 6),
+            12 => self.combine_sized(base, y, terms, out, 12),
+            n => self.combine_sized(base, y, terms, out, n),
+        }
+    }
+
+    #[inline(always)]
+    fn combine_sized(
+        &self,
+        base: usize,
+        y: &[f64],
+        terms: &[(usize, &[f64])],
+        out: &mut [f64],
+        n: usize,
+    ) {
+        let (y, out) = (&y[..5 * n], &mut out[..5 * n]);
+        for (k, coefficients) in self.coefficients[..n].iter().enumerate() {
             let functions = &coefficients.functions;
             let state = [y[k], y[n + k], y[2 * n + k], y[3 * n + k], y[4 * n + k]];
             // Column-major 5 × 5: entry (row, column) at column * 5 + row.
@@ -515,6 +534,7 @@ impl ExponentialRk4 {
                 }
             }
             for &(which, nonlinear) in terms {
+                let nonlinear = &nonlinear[..3 * n];
                 let f = functions[which].as_slice();
                 let (n1, n3, n4) = (nonlinear[k], nonlinear[n + k], nonlinear[2 * n + k]);
                 for row in 0..5 {
@@ -778,6 +798,17 @@ fn transform_blocks_any(link: &[f64], motor: &[f64], input: &[f64], out: &mut [f
 /// out = T x for the row-major n × n T.
 #[inline]
 fn mat_vec(t: &[f64], x: &[f64], out: &mut [f64], n: usize) {
+    // The shipped robots' sizes get a copy with the size known to the compiler.
+    match n {
+        4 => mat_vec_sized(t, x, out, 4),
+        6 => mat_vec_sized(t, x, out, 6),
+        12 => mat_vec_sized(t, x, out, 12),
+        n => mat_vec_sized(t, x, out, n),
+    }
+}
+
+#[inline(always)]
+fn mat_vec_sized(t: &[f64], x: &[f64], out: &mut [f64], n: usize) {
     let (t, x, out) = (&t[..n * n], &x[..n], &mut out[..n]);
     for (row, o) in t.chunks_exact(n).zip(out.iter_mut()) {
         let mut sum = 0.0;
