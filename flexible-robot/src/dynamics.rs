@@ -17,6 +17,7 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 use crate::Robot;
 use crate::description::JointKind;
+use crate::robot::Link;
 
 /// Link-frame kinematics of joint/link i at the current q (written by [`update_kinematics`]).
 #[derive(Debug, Clone, Copy)]
@@ -34,10 +35,6 @@ struct Frame {
     pstar: Vector3<f64>,
     /// O_{i−1} → O_i in frame i−1: R_i p*_i = (a cos θ, a sin θ, d).
     offset: Vector3<f64>,
-    /// Motion subspace S_i of joint i at O_i, frame i: angular part (z or 0) ...
-    s_w: Vector3<f64>,
-    /// ... and linear part (z × p*_i for a revolute joint, z for a prismatic one).
-    s_v: Vector3<f64>,
 }
 
 impl Frame {
@@ -232,8 +229,6 @@ impl Workspace {
             revolute: true,
             pstar: Vector3::zeros(),
             offset: Vector3::zeros(),
-            s_w: Vector3::zeros(),
-            s_v: Vector3::zeros(),
         };
         let composite = Composite {
             mass: 0.0,
@@ -278,8 +273,6 @@ pub(crate) fn update_kinematics(robot: &Robot, ws: &mut Workspace, q: &[f64]) {
                 (frame.ct, frame.st) = (ct, st);
                 frame.pstar = link.pstar;
                 frame.offset = Vector3::new(link.a * ct, link.a * st, link.d);
-                frame.s_w = link.axis;
-                frame.s_v = link.s_v;
             }
             JointKind::Prismatic => {
                 let (st, ct, d) = (link.sin_theta, link.cos_theta, qi + link.d);
@@ -287,8 +280,6 @@ pub(crate) fn update_kinematics(robot: &Robot, ws: &mut Workspace, q: &[f64]) {
                 (frame.ct, frame.st) = (ct, st);
                 frame.pstar = Vector3::new(link.a, d * sa, d * ca);
                 frame.offset = Vector3::new(link.a * ct, link.a * st, d);
-                frame.s_w = Vector3::zeros();
-                frame.s_v = link.axis;
             }
         }
     }
@@ -461,34 +452,35 @@ fn crba_sized(robot: &Robot, ws: &mut Workspace, n: usize) {
     // zero angular part and by the 0 and 1 entries of z are left out (the same numbers).
     let (frames, composite) = (&ws.frames[..n], &ws.composite[..n]);
     let d = &mut ws.mass_matrix.as_mut_slice()[..n * n];
-    let subspace_dot = |frame: &Frame, torque: &Vector3<f64>, force: &Vector3<f64>| {
-        if frame.revolute {
-            frame.along_axis(torque) + frame.s_v.dot(force)
-        } else {
-            frame.along_axis(force)
-        }
-    };
+    let subspace_dot =
+        |link: &Link, frame: &Frame, torque: &Vector3<f64>, force: &Vector3<f64>| {
+            if frame.revolute {
+                frame.along_axis(torque) + link.s_v.dot(force)
+            } else {
+                frame.along_axis(force)
+            }
+        };
     for i in 0..n {
-        let frame = &frames[i];
+        let (link, frame) = (&links[i], &frames[i]);
         let c = &composite[i];
         let h = c.first_moment;
-        let s_v = frame.s_v;
         let (mut torque, mut force) = if frame.revolute {
+            let s_v = link.s_v;
             let i_z = if frame.plain {
                 Vector3::new(c.inertia.xz, c.inertia.yz, c.inertia.zz)
             } else {
-                c.inertia.mul(&frame.s_w)
+                c.inertia.mul(&link.axis)
             };
             (i_z + h.cross(&s_v), s_v * c.mass - frame.cross_axis(&h))
         } else {
-            (h.cross(&s_v), s_v * c.mass)
+            (h.cross(&link.axis), link.axis * c.mass)
         };
-        d[i * n + i] = subspace_dot(frame, &torque, &force);
+        d[i * n + i] = subspace_dot(link, frame, &torque, &force);
         for j in (0..i).rev() {
             let child = &frames[j + 1];
             force = child.in_parent(&force);
             torque = child.in_parent(&torque) + child.offset.cross(&force);
-            let dji = subspace_dot(&frames[j], &torque, &force);
+            let dji = subspace_dot(&links[j], &frames[j], &torque, &force);
             d[i * n + j] = dji;
             d[j * n + i] = dji;
         }
