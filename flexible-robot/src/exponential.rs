@@ -582,12 +582,37 @@ impl ExponentialRk4 {
         motor_rhs: &mut [f64],
         out: &mut [f64],
     ) {
-        let n = self.n;
+        // The shipped robots' sizes get a copy with the size known to the compiler (the
+        // same loops: the same bits).
+        match self.n {
+            4 => self.nonlinear_sized(x, y, ddq, v, phi, input, motor_rhs, out, 4),
+            6 => self.nonlinear_sized(x, y, ddq, v, phi, input, motor_rhs, out, 6),
+            12 => self.nonlinear_sized(x, y, ddq, v, phi, input, motor_rhs, out, 12),
+            n => self.nonlinear_sized(x, y, ddq, v, phi, input, motor_rhs, out, n),
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn nonlinear_sized(
+        &self,
+        x: &[f64],
+        y: &[f64],
+        ddq: &[f64],
+        v: &[f64],
+        phi: &[f64],
+        input: &[f64],
+        motor_rhs: &mut [f64],
+        out: &mut [f64],
+        n: usize,
+    ) {
         let p = &self.ratios;
-        let (n_link, rest) = out.split_at_mut(n);
+        let (x, y, v, phi) = (&x[..5 * n], &y[..5 * n], &v[..n], &phi[..n]);
+        let coefficients = &self.coefficients[..n];
+        let (n_link, rest) = out[..3 * n].split_at_mut(n);
         let (n_motor, n_current) = rest.split_at_mut(n);
-        mat_vec(&self.to_link, ddq, n_link, n);
-        for (k, coefficients) in self.coefficients.iter().enumerate() {
+        mat_vec_sized(&self.to_link, ddq, n_link, n);
+        for (k, coefficients) in coefficients.iter().enumerate() {
             n_link[k] -= coefficients.rates.mu * (y[2 * n + k] - y[k]);
         }
         if p.equal_motors {
@@ -597,16 +622,18 @@ impl ExponentialRk4 {
             return;
         }
         // θm'' and Ia' of eqs. (2)–(4) in joint coordinates.
-        let (theta_dd, current_d) = motor_rhs.split_at_mut(n);
+        let (theta_dd, current_d) = motor_rhs[..2 * n].split_at_mut(n);
+        let (k, r, j, km, b) = (&p.k[..n], &p.r[..n], &p.j[..n], &p.km[..n], &p.b[..n]);
+        let (inv_l, rho, kb) = (&p.inv_l[..n], &p.rho[..n], &p.kb[..n]);
         for i in 0..n {
             let (q, theta, dtheta, ia) = (x[i], x[2 * n + i], x[3 * n + i], x[4 * n + i]);
-            let spring = p.k[i] * (p.r[i] * theta - q);
-            theta_dd[i] = p.km[i] * ia - p.b[i] * dtheta - p.r[i] * spring / p.j[i];
-            current_d[i] = p.inv_l[i] * (v[i] - phi[i]) - p.rho[i] * ia - p.kb[i] * dtheta;
+            let spring = k[i] * (r[i] * theta - q);
+            theta_dd[i] = km[i] * ia - b[i] * dtheta - r[i] * spring / j[i];
+            current_d[i] = inv_l[i] * (v[i] - phi[i]) - rho[i] * ia - kb[i] * dtheta;
         }
-        mat_vec(&self.to_motor, theta_dd, n_motor, n);
-        mat_vec(&self.to_motor, current_d, n_current, n);
-        for (k, coefficients) in self.coefficients.iter().enumerate() {
+        mat_vec_sized(&self.to_motor, theta_dd, n_motor, n);
+        mat_vec_sized(&self.to_motor, current_d, n_current, n);
+        for (k, coefficients) in coefficients.iter().enumerate() {
             let r = &coefficients.rates;
             let (yk, zk, dzk, ek) = (y[k], y[2 * n + k], y[3 * n + k], y[4 * n + k]);
             n_motor[k] -= r.a * (yk - zk) - r.b * dzk + r.km * ek;
