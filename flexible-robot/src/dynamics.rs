@@ -452,14 +452,13 @@ fn crba_sized(robot: &Robot, ws: &mut Workspace, n: usize) {
     // zero angular part and by the 0 and 1 entries of z are left out (the same numbers).
     let (frames, composite) = (&ws.frames[..n], &ws.composite[..n]);
     let d = &mut ws.mass_matrix.as_mut_slice()[..n * n];
-    let subspace_dot =
-        |link: &Link, frame: &Frame, torque: &Vector3<f64>, force: &Vector3<f64>| {
-            if frame.revolute {
-                frame.along_axis(torque) + link.s_v.dot(force)
-            } else {
-                frame.along_axis(force)
-            }
-        };
+    let subspace_dot = |link: &Link, frame: &Frame, torque: &Vector3<f64>, force: &Vector3<f64>| {
+        if frame.revolute {
+            frame.along_axis(torque) + link.s_v.dot(force)
+        } else {
+            frame.along_axis(force)
+        }
+    };
     for i in 0..n {
         let (link, frame) = (&links[i], &frames[i]);
         let c = &composite[i];
@@ -635,12 +634,18 @@ pub(crate) fn forward_dynamics_from_kinematics(
 ) -> Result<(), usize> {
     rnea_from_kinematics(robot, ws, Some(dq), None, true);
     crba_from_kinematics(robot, ws);
-    for i in 0..ws.n {
-        ws.ddq[i] = tau[i] - ws.tau[i];
-    }
+    subtract_bias(ws, tau);
     cholesky_factor(ws)?;
     cholesky_solve(&ws.chol, ws.ddq.as_mut_slice());
     Ok(())
+}
+
+/// ws.ddq = τ − ws.tau (the right-hand side D q'' = τ − C q' − g of eq. (1)).
+fn subtract_bias(ws: &mut Workspace, tau: &[f64]) {
+    let bias = ws.tau.as_slice();
+    for ((d, &t), &b) in ws.ddq.as_mut_slice().iter_mut().zip(tau).zip(bias) {
+        *d = t - b;
+    }
 }
 
 /// As [`forward_dynamics_from_kinematics`], but with the Cholesky factor of D already in
@@ -652,9 +657,7 @@ pub(crate) fn forward_dynamics_with_factor(
     tau: &[f64],
 ) {
     rnea_from_kinematics(robot, ws, Some(dq), None, true);
-    for i in 0..ws.n {
-        ws.ddq[i] = tau[i] - ws.tau[i];
-    }
+    subtract_bias(ws, tau);
     cholesky_solve(&ws.chol, ws.ddq.as_mut_slice());
 }
 
@@ -690,11 +693,38 @@ pub fn potential_energy(robot: &Robot, ws: &mut Workspace, q: &[f64]) -> f64 {
 /// D⁻¹ into `out` (n × n, symmetric) from the Cholesky factor of the last
 /// [`forward_dynamics_from_kinematics`]: column j solves L Lᵀ x = e_j.
 pub(crate) fn inverse_mass_matrix_from_factor(ws: &Workspace, out: &mut [f64]) {
-    let n = ws.n;
-    for (j, column) in out.chunks_exact_mut(n).enumerate() {
-        column.fill(0.0);
-        column[j] = 1.0;
-        cholesky_solve(&ws.chol, column);
+    match ws.n {
+        4 => inverse_from_factor_sized(&ws.chol, out, 4),
+        6 => inverse_from_factor_sized(&ws.chol, out, 6),
+        12 => inverse_from_factor_sized(&ws.chol, out, 12),
+        n => inverse_from_factor_sized(&ws.chol, out, n),
+    }
+}
+
+#[inline(always)]
+fn inverse_from_factor_sized(chol: &[f64], out: &mut [f64], n: usize) {
+    let chol = &chol[..n * n];
+    for (j, x) in out[..n * n].chunks_exact_mut(n).enumerate() {
+        // L y = e_j: y_i = 0 for i < j (exactly what the full substitution gives: +0),
+        // so the sums start at k = j.
+        x.fill(0.0);
+        x[j] = 1.0;
+        for i in j..n {
+            let row = &chol[i * n..i * n + i + 1];
+            let mut s = x[i];
+            for k in j..i {
+                s -= row[k] * x[k];
+            }
+            x[i] = s / row[i];
+        }
+        // Lᵀ x = y, as in `cholesky_solve_sized`.
+        for i in (0..n).rev() {
+            let mut s = x[i];
+            for k in i + 1..n {
+                s -= chol[k * n + i] * x[k];
+            }
+            x[i] = s / chol[i * n + i];
+        }
     }
 }
 
