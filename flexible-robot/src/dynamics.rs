@@ -541,16 +541,10 @@ fn cholesky_factor_sized(a: &[f64], l: &mut [f64], n: usize) -> Result<(), usize
         // Row j of L: L_jk = (D_jk − Σ_{m<k} L_jm L_km) / L_kk for k < j, then the pivot.
         for k in 0..j {
             let row_k = &done[k * n..k * n + k + 1];
-            let mut s = a[j * n + k];
-            for m in 0..k {
-                s -= row_j[m] * row_k[m];
-            }
+            let s = subtract_products(a[j * n + k], &row_j[..k], &row_k[..k]);
             row_j[k] = s / row_k[k];
         }
-        let mut s = a[j * n + j];
-        for &v in &row_j[..j] {
-            s -= v * v;
-        }
+        let s = subtract_products(a[j * n + j], &row_j[..j], &row_j[..j]);
         if s.is_nan() || s <= 0.0 {
             return Err(j);
         }
@@ -570,17 +564,42 @@ fn cholesky_solve(chol: &[f64], x: &mut [f64]) {
     }
 }
 
+/// s − Σ_m a_m b_m, in the order m = 0, 1, … (iterators: no bounds checks in the loop).
+#[inline(always)]
+fn subtract_products(s: f64, a: &[f64], b: &[f64]) -> f64 {
+    let mut s = s;
+    for (x, y) in a.iter().zip(b) {
+        s -= x * y;
+    }
+    s
+}
+
 #[inline(always)]
 fn cholesky_solve_sized(chol: &[f64], x: &mut [f64], n: usize) {
     let (chol, x) = (&chol[..n * n], &mut x[..n]);
-    for i in 0..n {
+    forward_substitution(chol, x, 0, n);
+    back_substitution(chol, x, n);
+}
+
+/// L y = b in place for L row-major n × n, when b_i = 0 for i < `first` (then y_i = 0 there,
+/// exactly what the full substitution gives, +0, so the rows and sums start at `first`).
+#[inline(always)]
+fn forward_substitution(chol: &[f64], x: &mut [f64], first: usize, n: usize) {
+    let (chol, x) = (&chol[..n * n], &mut x[..n]);
+    for i in first..n {
         let row = &chol[i * n..i * n + i + 1];
         let mut s = x[i];
-        for k in 0..i {
+        for k in first..i {
             s -= row[k] * x[k];
         }
         x[i] = s / row[i];
     }
+}
+
+/// Lᵀ x = y in place (L row-major n × n: column i of L is row i of Lᵀ).
+#[inline(always)]
+fn back_substitution(chol: &[f64], x: &mut [f64], n: usize) {
+    let (chol, x) = (&chol[..n * n], &mut x[..n]);
     for i in (0..n).rev() {
         let mut s = x[i];
         for k in i + 1..n {
@@ -739,26 +758,11 @@ pub(crate) fn inverse_mass_matrix_from_factor(ws: &Workspace, out: &mut [f64]) {
 fn inverse_from_factor_sized(chol: &[f64], out: &mut [f64], n: usize) {
     let chol = &chol[..n * n];
     for (j, x) in out[..n * n].chunks_exact_mut(n).enumerate() {
-        // L y = e_j: y_i = 0 for i < j (exactly what the full substitution gives: +0),
-        // so the sums start at k = j.
+        // L Lᵀ x = e_j: the forward substitution starts at row j.
         x.fill(0.0);
         x[j] = 1.0;
-        for i in j..n {
-            let row = &chol[i * n..i * n + i + 1];
-            let mut s = x[i];
-            for k in j..i {
-                s -= row[k] * x[k];
-            }
-            x[i] = s / row[i];
-        }
-        // Lᵀ x = y, as in `cholesky_solve_sized`.
-        for i in (0..n).rev() {
-            let mut s = x[i];
-            for k in i + 1..n {
-                s -= chol[k * n + i] * x[k];
-            }
-            x[i] = s / chol[i * n + i];
-        }
+        forward_substitution(chol, x, j, n);
+        back_substitution(chol, x, n);
     }
 }
 
