@@ -30,6 +30,7 @@ struct Frame {
     sa: f64,
     /// α_i = 0 exactly (`Link::plain`): R_i = Rz(θ_i), the Rx(α) halves are skipped.
     plain: bool,
+    /// Joint i is revolute (else prismatic).
     revolute: bool,
     /// p*_i: O_{i−1} → O_i, in frame i.
     pstar: Vector3<f64>,
