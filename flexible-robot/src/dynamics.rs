@@ -141,39 +141,6 @@ impl Frame {
     }
 }
 
-/// Ω = [dω]× + [ω]×², the operator p ↦ dω × p + ω × (ω × p) of a link's velocity ω and
-/// angular acceleration dω (the tangential and centripetal accelerations of a point p of the
-/// link relative to its origin), as a 3 × 3 matrix: 15 flops to build, 15 to apply, against
-/// 30 per point for the cross products.
-struct VelocityProduct {
-    m: [[f64; 3]; 3],
-}
-
-impl VelocityProduct {
-    #[inline(always)]
-    fn new(w: &Vector3<f64>, dw: &Vector3<f64>) -> Self {
-        let (xx, yy, zz) = (w.x * w.x, w.y * w.y, w.z * w.z);
-        let (xy, xz, yz) = (w.x * w.y, w.x * w.z, w.y * w.z);
-        Self {
-            m: [
-                [-(yy + zz), xy - dw.z, xz + dw.y],
-                [xy + dw.z, -(xx + zz), yz - dw.x],
-                [xz - dw.y, yz + dw.x, -(xx + yy)],
-            ],
-        }
-    }
-
-    #[inline(always)]
-    fn apply(&self, p: &Vector3<f64>) -> Vector3<f64> {
-        let m = &self.m;
-        Vector3::new(
-            m[0][0] * p.x + m[0][1] * p.y + m[0][2] * p.z,
-            m[1][0] * p.x + m[1][1] * p.y + m[1][2] * p.z,
-            m[2][0] * p.x + m[2][1] * p.y + m[2][2] * p.z,
-        )
-    }
-}
-
 /// A symmetric 3 × 3 matrix (an inertia tensor) by its six entries.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Symmetric3 {
@@ -390,7 +357,7 @@ fn rnea_sized(
                         dw_par.z + (w_par.x * za) * qd,
                     );
                 }
-                acc = a_par;
+                acc = a_par + dw.cross(&ps) + w.cross(&w.cross(&ps));
             }
             JointKind::Prismatic => {
                 w = w_par;
@@ -399,15 +366,14 @@ fn rnea_sized(
                     a_par += link.axis * ddq[i];
                 }
                 // a = a_par + z q'' + 2 (ω × z) q' + dω × p* + ω × (ω × p*).
-                acc = a_par + frame.cross_axis(&w) * (2.0 * qd);
+                acc = a_par
+                    + frame.cross_axis(&w) * (2.0 * qd)
+                    + dw.cross(&ps)
+                    + w.cross(&w.cross(&ps));
             }
         }
-        // dω × p + ω × (ω × p) = Ω p with Ω = [dω]× + [ω]×² = [dω]× + ω ωᵀ − |ω|² I, for
-        // p = p* (the acceleration of O_i) and p = h (the force).
-        let omega = VelocityProduct::new(&w, &dw);
-        acc += omega.apply(&ps);
         let h = link.first_moment;
-        let force = acc * link.mass + omega.apply(&h);
+        let force = acc * link.mass + dw.cross(&h) + w.cross(&w.cross(&h));
         let inertia = &link.inertia_origin;
         let moment = inertia.mul(&dw) + w.cross(&inertia.mul(&w)) + h.cross(&acc);
         link_wrench[i] = (force, moment);
