@@ -11,9 +11,9 @@
 //!
 //! `cargo bench -p fmi-host --bench closed_loop` prints, per run, the whole call (unpack, load,
 //! instantiate, initialise, 15 000 steps, free), the stepping alone and the whole call's CPU
-//! time, and their medians. The
-//! FMUs come from `$FJR_FMU_DIR`, else `target/fmu` of the workspace; missing, the bench says
-//! which command builds them and exits non-zero. Environment: `FJR_BENCH_REPEAT` (runs, default
+//! time, and their medians. The FMUs come from `$FJR_FMU_DIR` (a relative path is taken from the
+//! workspace root), else `target/fmu` of the workspace; missing, the bench says which command
+//! builds them and exits non-zero. Environment: `FJR_BENCH_REPEAT` (runs, default
 //! 5), `FJR_BENCH_TRACE=FILE` (also write q, dq, v at every t_k of the last run as little-endian
 //! f64, 12 per row).
 use std::io::Read;
@@ -203,9 +203,12 @@ fn bench() -> Result<(), Error> {
     };
     let repeat = if check_only { 1 } else { repeat.max(1) };
     let trace = std::env::var_os("FJR_BENCH_TRACE");
+    // cargo runs a bench in its package's folder, not where `cargo bench` was typed: a relative
+    // FJR_FMU_DIR is taken from the workspace root, as the default is.
+    let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let dir = std::env::var_os("FJR_FMU_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/fmu"));
+        .map(|d| workspace.join(d))
+        .unwrap_or_else(|| workspace.join("target/fmu"));
     let ssp = dir.join("ClosedLoop-Dafc.ssp");
     let (preset, step) = read_preset(&ssp, PRESET)?;
     if step != H {

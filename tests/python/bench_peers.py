@@ -259,7 +259,7 @@ def reference(fmu_dir: str, path: Path) -> np.ndarray:
 
 def rust_row(repeat: int, fmu_dir: str, out: Path) -> dict[str, Any]:
     """Row (a): the Rust bench on the same FMU files (it builds itself; the FMUs must exist)."""
-    env = dict(os.environ, FJR_BENCH_REPEAT=str(repeat), FJR_BENCH_TRACE=str(out), FJR_FMU_DIR=fmu_dir)
+    env = dict(os.environ, FJR_BENCH_REPEAT=str(repeat), FJR_BENCH_TRACE=str(out), FJR_FMU_DIR=str(Path(fmu_dir).resolve()))
     proc = subprocess.run(["cargo", "bench", "-q", "-p", "fmi-host", "--bench", "closed_loop"], cwd=ROOT,
                           capture_output=True, text=True, env=env)
     if proc.returncode != 0:
