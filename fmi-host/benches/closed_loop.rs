@@ -17,7 +17,7 @@
 //! 5), `FJR_BENCH_TRACE=FILE` (also write q, dq, v at every t_k of the last run as little-endian
 //! f64, 12 per row).
 use std::io::Read;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use fmi_host::{Fmu, HostError, Instance};
