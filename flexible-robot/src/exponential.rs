@@ -83,6 +83,21 @@ fn phi_functions(z: &Matrix5) -> [Matrix5; 4] {
 }
 
 fn phi_functions_balanced(z: &Matrix5) -> [Matrix5; 4] {
+    // Z has the generator's zeros (the only matrix this is called with): its products skip
+    // them. That changes at most the sign of exact zeros, which `combine` (the only user of
+    // the functions, whose sums start at +0) cannot see; on a non-finite result the full
+    // products are redone, so the NaN or infinity is the one they give.
+    if GENERATOR_ZEROS.iter().all(|&(i, k)| z[(i, k)] == 0.0) {
+        let phi = phi_functions_taylor(z, mul_generator);
+        if phi.iter().all(|m| m.iter().all(|x| x.is_finite())) {
+            return phi;
+        }
+    }
+    phi_functions_taylor(z, |z, p| z * p)
+}
+
+#[inline(always)]
+fn phi_functions_taylor(z: &Matrix5, mul: impl Fn(&Matrix5, &Matrix5) -> Matrix5) -> [Matrix5; 4] {
     let norm = z.abs().row_sum().max();
     let squarings = if norm > 0.5 {
         libm::ceil(libm::log2(norm / 0.5)) as i32
@@ -91,15 +106,30 @@ fn phi_functions_balanced(z: &Matrix5) -> [Matrix5; 4] {
     };
     let scaled = z / 2f64.powi(squarings);
     // φ3 = Σ_{j=0}^{16} Z^j/(j+3)! by Horner, then φ_k = I/k! + Z φ_{k+1} down to φ0 = e^Z.
+    // The first Horner step multiplies the zero matrix: entry (i, j) is Σ_k Z_ik · 0 in the
+    // order of `mul`, the same for every column j, so each row's sum is formed once (the same
+    // operations, so the same bits, signed zeros and NaN included).
     let mut phi3 = Matrix5::zeros();
-    for j in (0..=16).rev() {
-        phi3 = scaled * phi3;
+    for i in 0..5 {
+        let mut zero = scaled[(i, 0)] * 0.0;
+        for k in 1..5 {
+            zero = scaled[(i, k)] * 0.0 + zero;
+        }
+        for j in 0..5 {
+            phi3[(i, j)] = zero;
+        }
+    }
+    for d in 0..5 {
+        phi3[(d, d)] += INVERSE_FACTORIAL[16 + 3];
+    }
+    for j in (0..16).rev() {
+        phi3 = mul(&scaled, &phi3);
         for d in 0..5 {
             phi3[(d, d)] += INVERSE_FACTORIAL[j + 3];
         }
     }
     let lower = |next: &Matrix5, k: usize| {
-        let mut phi = scaled * next;
+        let mut phi = mul(&scaled, next);
         for d in 0..5 {
             phi[(d, d)] += INVERSE_FACTORIAL[k];
         }
@@ -124,6 +154,48 @@ fn double(phi: &[Matrix5; 4]) -> [Matrix5; 4] {
         (p1 * p1 + p2 * 2.0) * 0.25,
         (p1 * p2 + p2 + p3 * 2.0) * 0.125,
     ]
+}
+
+/// The entries (row, column) of a mode's generator (`ModeRates::generator`) that are zero
+/// whatever the rates: 15 of the 25, and they stay zero under balancing and scaling.
+const GENERATOR_ZEROS: [(usize, usize); 15] = [
+    (0, 0),
+    (0, 2),
+    (0, 3),
+    (0, 4),
+    (1, 1),
+    (1, 3),
+    (1, 4),
+    (2, 0),
+    (2, 1),
+    (2, 2),
+    (2, 4),
+    (3, 1),
+    (4, 0),
+    (4, 1),
+    (4, 2),
+];
+
+/// z p for z with the generator's zeros (`GENERATOR_ZEROS`): the products by those zeros are
+/// left out of nalgebra's sums Σ_k z_ik p_kj (k in increasing order, the same operands in the
+/// same order otherwise). Adding a product z_ik p_kj = ±0 (p finite) to a partial sum leaves a
+/// non-zero sum unchanged and a zero one zero, so every entry has the bits of the full product
+/// except possibly the sign of an exact zero (and finite entries stay finite: a non-finite p
+/// is caught by the caller). 10 products per column instead of 25.
+#[inline(always)]
+fn mul_generator(z: &Matrix5, p: &Matrix5) -> Matrix5 {
+    let z = |i: usize, k: usize| z[(i, k)];
+    let mut c = [[0.0; 5]; 5];
+    for (c, p) in c.iter_mut().zip(&p.data.0) {
+        c[0] = z(0, 1) * p[1];
+        c[1] = z(1, 2) * p[2] + z(1, 0) * p[0];
+        c[2] = z(2, 3) * p[3];
+        let c3 = z(3, 2) * p[2] + z(3, 0) * p[0];
+        let c3 = z(3, 3) * p[3] + c3;
+        c[3] = z(3, 4) * p[4] + c3;
+        c[4] = z(4, 4) * p[4] + z(4, 3) * p[3];
+    }
+    Matrix5::from_data(nalgebra::ArrayStorage(c))
 }
 
 /// 1/k! for k = 0..23.
