@@ -922,6 +922,51 @@ fn mat_vec_sized(t: &[f64], x: &[f64], out: &mut [f64], n: usize) {
 mod tests {
     use super::*;
 
+    /// The φ-functions with the generator's zeros skipped are those of the full products bit
+    /// for bit, but for the sign of exact zeros: over the shipped robots' kinds of rates
+    /// (μ from 1 to 1e8, a motor ratio of 0 in turn) and internal steps of 0.1 ms to 10 ms.
+    #[test]
+    fn skipping_the_generator_zeros_keeps_the_bits() {
+        let base = ModeRates {
+            mu: 1.7e7,
+            a: 280.0,
+            b: 3.1,
+            km: 95.0,
+            rho: 1200.0,
+            kb: 48.0,
+        };
+        let mut cases = 0;
+        for mu in [1.0, 3.3e2, 4.1e4, 1.7e7, 1e8] {
+            for zeroed in 0..6 {
+                for dt in [1e-4, 5e-4, 1e-3, 1e-2] {
+                    let mut rates = ModeRates { mu, ..base };
+                    match zeroed {
+                        1 => rates.a = 0.0,
+                        2 => rates.b = 0.0,
+                        3 => rates.km = 0.0,
+                        4 => rates.rho = 0.0,
+                        5 => rates.kb = 0.0,
+                        _ => {}
+                    }
+                    let mut z = rates.generator() * (0.5 * dt);
+                    let scaling = balance_parlett_reinsch(&mut z);
+                    assert!(scaling.iter().all(|f| *f > 0.0));
+                    let fast = phi_functions_balanced(&z);
+                    let full = phi_functions_taylor(&z, |z, p| z * p);
+                    for (f, g) in fast.iter().zip(&full) {
+                        for (x, y) in f.iter().zip(g.iter()) {
+                            assert!(x.is_finite());
+                            let same = x.to_bits() == y.to_bits() || (*x == 0.0 && *y == 0.0);
+                            assert!(same, "mu {mu}, rate {zeroed} zero, dt {dt}: {x:e} vs {y:e}");
+                        }
+                    }
+                    cases += 1;
+                }
+            }
+        }
+        assert_eq!(cases, 120);
+    }
+
     /// The Jacobi decomposition of a symmetric matrix with eigenvalues spread over 1e5 (as
     /// D⁻¹ of the SCARA): V diag Vᵀ reproduces it, V is orthogonal, eigenvalues ascend.
     #[test]
