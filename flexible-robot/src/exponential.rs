@@ -278,10 +278,11 @@ fn symmetric_eigen_impl(a: &mut [f64], v: &mut [f64], m: usize) {
                     a[p * m + k] = c * apk - s * aqk;
                     a[q * m + k] = s * apk + c * aqk;
                 }
+                // v holds Vᵀ until the end (rows p, q: contiguous, as for a's rows).
                 for k in 0..m {
-                    let (vkp, vkq) = (v[k * m + p], v[k * m + q]);
-                    v[k * m + p] = c * vkp - s * vkq;
-                    v[k * m + q] = s * vkp + c * vkq;
+                    let (vkp, vkq) = (v[p * m + k], v[q * m + k]);
+                    v[p * m + k] = c * vkp - s * vkq;
+                    v[q * m + k] = s * vkp + c * vkq;
                 }
             }
         }
@@ -299,8 +300,14 @@ fn symmetric_eigen_impl(a: &mut [f64], v: &mut [f64], m: usize) {
             a[k * m + k] = ab;
             a[best * m + best] = ak;
             for r in 0..m {
-                v.swap(r * m + k, r * m + best);
+                v.swap(k * m + r, best * m + r);
             }
+        }
+    }
+    // Vᵀ → V.
+    for r in 0..m {
+        for k in r + 1..m {
+            v.swap(r * m + k, k * m + r);
         }
     }
 }
