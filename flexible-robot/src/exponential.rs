@@ -234,6 +234,36 @@ fn symmetric_eigen(a: &mut [f64], v: &mut [f64], m: usize) {
     }
 }
 
+/// a ← Jᵀ a J and Vᵀ ← Jᵀ Vᵀ for the rotation J of (p, q) with cosine c (`times_c` multiplies
+/// by it) and sine s.
+#[inline(always)]
+fn rotate(
+    a: &mut [f64],
+    v: &mut [f64],
+    m: usize,
+    p: usize,
+    q: usize,
+    times_c: impl Fn(f64) -> f64,
+    s: f64,
+) {
+    for k in 0..m {
+        let (akp, akq) = (a[k * m + p], a[k * m + q]);
+        a[k * m + p] = times_c(akp) - s * akq;
+        a[k * m + q] = s * akp + times_c(akq);
+    }
+    for k in 0..m {
+        let (apk, aqk) = (a[p * m + k], a[q * m + k]);
+        a[p * m + k] = times_c(apk) - s * aqk;
+        a[q * m + k] = s * apk + times_c(aqk);
+    }
+    // v holds Vᵀ until the end (rows p, q: contiguous, as for a's rows).
+    for k in 0..m {
+        let (vkp, vkq) = (v[p * m + k], v[q * m + k]);
+        v[p * m + k] = times_c(vkp) - s * vkq;
+        v[q * m + k] = s * vkp + times_c(vkq);
+    }
+}
+
 #[inline(always)]
 fn symmetric_eigen_impl(a: &mut [f64], v: &mut [f64], m: usize) {
     let (a, v) = (&mut a[..m * m], &mut v[..m * m]);
@@ -268,21 +298,12 @@ fn symmetric_eigen_impl(a: &mut [f64], v: &mut [f64], m: usize) {
                 let t = if theta == 0.0 { 1.0 } else { t };
                 let c = 1.0 / libm::sqrt(1.0 + t * t);
                 let s = t * c;
-                for k in 0..m {
-                    let (akp, akq) = (a[k * m + p], a[k * m + q]);
-                    a[k * m + p] = c * akp - s * akq;
-                    a[k * m + q] = s * akp + c * akq;
-                }
-                for k in 0..m {
-                    let (apk, aqk) = (a[p * m + k], a[q * m + k]);
-                    a[p * m + k] = c * apk - s * aqk;
-                    a[q * m + k] = s * apk + c * aqk;
-                }
-                // v holds Vᵀ until the end (rows p, q: contiguous, as for a's rows).
-                for k in 0..m {
-                    let (vkp, vkq) = (v[p * m + k], v[q * m + k]);
-                    v[p * m + k] = c * vkp - s * vkq;
-                    v[q * m + k] = s * vkp + c * vkq;
+                // Near convergence t² is below rounding and c is exactly 1: 1 · x = x, so
+                // the products by c are left out (the same bits).
+                if c == 1.0 {
+                    rotate(a, v, m, p, q, |x| x, s);
+                } else {
+                    rotate(a, v, m, p, q, |x| c * x, s);
                 }
             }
         }
