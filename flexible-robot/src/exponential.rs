@@ -113,7 +113,11 @@ fn phi_functions_taylor(z: &Matrix5, mul: impl Fn(&Matrix5, &Matrix5) -> Matrix5
     for i in 0..5 {
         let mut zero = scaled[(i, 0)] * 0.0;
         for k in 1..5 {
-            zero = scaled[(i, k)] * 0.0 + zero;
+            // Product first, as nalgebra adds (the operand order picks a NaN's payload).
+            #[allow(clippy::assign_op_pattern)]
+            {
+                zero = scaled[(i, k)] * 0.0 + zero;
+            }
         }
         for j in 0..5 {
             phi3[(i, j)] = zero;
