@@ -83,6 +83,21 @@ fn phi_functions(z: &Matrix5) -> [Matrix5; 4] {
 }
 
 fn phi_functions_balanced(z: &Matrix5) -> [Matrix5; 4] {
+    // Z has the generator's zeros (the only matrix this is called with): its products skip
+    // them. That changes at most the sign of exact zeros, which `combine` (the only user of
+    // the functions, whose sums start at +0) cannot see; on a non-finite result the full
+    // products are redone, so the NaN or infinity is the one they give.
+    if GENERATOR_ZEROS.iter().all(|&(i, k)| z[(i, k)] == 0.0) {
+        let phi = phi_functions_taylor(z, mul_generator);
+        if phi.iter().all(|m| m.iter().all(|x| x.is_finite())) {
+            return phi;
+        }
+    }
+    phi_functions_taylor(z, |z, p| z * p)
+}
+
+#[inline(always)]
+fn phi_functions_taylor(z: &Matrix5, mul: impl Fn(&Matrix5, &Matrix5) -> Matrix5) -> [Matrix5; 4] {
     let norm = z.abs().row_sum().max();
     let squarings = if norm > 0.5 {
         libm::ceil(libm::log2(norm / 0.5)) as i32
@@ -91,15 +106,34 @@ fn phi_functions_balanced(z: &Matrix5) -> [Matrix5; 4] {
     };
     let scaled = z / 2f64.powi(squarings);
     // φ3 = Σ_{j=0}^{16} Z^j/(j+3)! by Horner, then φ_k = I/k! + Z φ_{k+1} down to φ0 = e^Z.
+    // The first Horner step multiplies the zero matrix: entry (i, j) is Σ_k Z_ik · 0 in the
+    // order of `mul`, the same for every column j, so each row's sum is formed once (the same
+    // operations, so the same bits, signed zeros and NaN included).
     let mut phi3 = Matrix5::zeros();
-    for j in (0..=16).rev() {
-        phi3 = scaled * phi3;
+    for i in 0..5 {
+        let mut zero = scaled[(i, 0)] * 0.0;
+        for k in 1..5 {
+            // Product first, as nalgebra adds (the operand order picks a NaN's payload).
+            #[allow(clippy::assign_op_pattern)]
+            {
+                zero = scaled[(i, k)] * 0.0 + zero;
+            }
+        }
+        for j in 0..5 {
+            phi3[(i, j)] = zero;
+        }
+    }
+    for d in 0..5 {
+        phi3[(d, d)] += INVERSE_FACTORIAL[16 + 3];
+    }
+    for j in (0..16).rev() {
+        phi3 = mul(&scaled, &phi3);
         for d in 0..5 {
             phi3[(d, d)] += INVERSE_FACTORIAL[j + 3];
         }
     }
     let lower = |next: &Matrix5, k: usize| {
-        let mut phi = scaled * next;
+        let mut phi = mul(&scaled, next);
         for d in 0..5 {
             phi[(d, d)] += INVERSE_FACTORIAL[k];
         }
@@ -124,6 +158,48 @@ fn double(phi: &[Matrix5; 4]) -> [Matrix5; 4] {
         (p1 * p1 + p2 * 2.0) * 0.25,
         (p1 * p2 + p2 + p3 * 2.0) * 0.125,
     ]
+}
+
+/// The entries (row, column) of a mode's generator (`ModeRates::generator`) that are zero
+/// whatever the rates: 15 of the 25, and they stay zero under balancing and scaling.
+const GENERATOR_ZEROS: [(usize, usize); 15] = [
+    (0, 0),
+    (0, 2),
+    (0, 3),
+    (0, 4),
+    (1, 1),
+    (1, 3),
+    (1, 4),
+    (2, 0),
+    (2, 1),
+    (2, 2),
+    (2, 4),
+    (3, 1),
+    (4, 0),
+    (4, 1),
+    (4, 2),
+];
+
+/// z p for z with the generator's zeros (`GENERATOR_ZEROS`): the products by those zeros are
+/// left out of nalgebra's sums Σ_k z_ik p_kj (k in increasing order, the same operands in the
+/// same order otherwise). Adding a product z_ik p_kj = ±0 (p finite) to a partial sum leaves a
+/// non-zero sum unchanged and a zero one zero, so every entry has the bits of the full product
+/// except possibly the sign of an exact zero (and finite entries stay finite: a non-finite p
+/// is caught by the caller). 10 products per column instead of 25.
+#[inline(always)]
+fn mul_generator(z: &Matrix5, p: &Matrix5) -> Matrix5 {
+    let z = |i: usize, k: usize| z[(i, k)];
+    let mut c = [[0.0; 5]; 5];
+    for (c, p) in c.iter_mut().zip(&p.data.0) {
+        c[0] = z(0, 1) * p[1];
+        c[1] = z(1, 2) * p[2] + z(1, 0) * p[0];
+        c[2] = z(2, 3) * p[3];
+        let c3 = z(3, 2) * p[2] + z(3, 0) * p[0];
+        let c3 = z(3, 3) * p[3] + c3;
+        c[3] = z(3, 4) * p[4] + c3;
+        c[4] = z(4, 4) * p[4] + z(4, 3) * p[3];
+    }
+    Matrix5::from_data(nalgebra::ArrayStorage(c))
 }
 
 /// 1/k! for k = 0..23.
@@ -162,6 +238,36 @@ fn symmetric_eigen(a: &mut [f64], v: &mut [f64], m: usize) {
     }
 }
 
+/// a ← Jᵀ a J and Vᵀ ← Jᵀ Vᵀ for the rotation J of (p, q) with cosine c (`times_c` multiplies
+/// by it) and sine s.
+#[inline(always)]
+fn rotate(
+    a: &mut [f64],
+    v: &mut [f64],
+    m: usize,
+    p: usize,
+    q: usize,
+    times_c: impl Fn(f64) -> f64,
+    s: f64,
+) {
+    for k in 0..m {
+        let (akp, akq) = (a[k * m + p], a[k * m + q]);
+        a[k * m + p] = times_c(akp) - s * akq;
+        a[k * m + q] = s * akp + times_c(akq);
+    }
+    for k in 0..m {
+        let (apk, aqk) = (a[p * m + k], a[q * m + k]);
+        a[p * m + k] = times_c(apk) - s * aqk;
+        a[q * m + k] = s * apk + times_c(aqk);
+    }
+    // v holds Vᵀ until the end (rows p, q: contiguous, as for a's rows).
+    for k in 0..m {
+        let (vkp, vkq) = (v[p * m + k], v[q * m + k]);
+        v[p * m + k] = times_c(vkp) - s * vkq;
+        v[q * m + k] = s * vkp + times_c(vkq);
+    }
+}
+
 #[inline(always)]
 fn symmetric_eigen_impl(a: &mut [f64], v: &mut [f64], m: usize) {
     let (a, v) = (&mut a[..m * m], &mut v[..m * m]);
@@ -196,20 +302,12 @@ fn symmetric_eigen_impl(a: &mut [f64], v: &mut [f64], m: usize) {
                 let t = if theta == 0.0 { 1.0 } else { t };
                 let c = 1.0 / libm::sqrt(1.0 + t * t);
                 let s = t * c;
-                for k in 0..m {
-                    let (akp, akq) = (a[k * m + p], a[k * m + q]);
-                    a[k * m + p] = c * akp - s * akq;
-                    a[k * m + q] = s * akp + c * akq;
-                }
-                for k in 0..m {
-                    let (apk, aqk) = (a[p * m + k], a[q * m + k]);
-                    a[p * m + k] = c * apk - s * aqk;
-                    a[q * m + k] = s * apk + c * aqk;
-                }
-                for k in 0..m {
-                    let (vkp, vkq) = (v[k * m + p], v[k * m + q]);
-                    v[k * m + p] = c * vkp - s * vkq;
-                    v[k * m + q] = s * vkp + c * vkq;
+                // Near convergence t² is below rounding and c is exactly 1: 1 · x = x, so
+                // the products by c are left out (the same bits).
+                if c == 1.0 {
+                    rotate(a, v, m, p, q, |x| x, s);
+                } else {
+                    rotate(a, v, m, p, q, |x| c * x, s);
                 }
             }
         }
@@ -227,8 +325,14 @@ fn symmetric_eigen_impl(a: &mut [f64], v: &mut [f64], m: usize) {
             a[k * m + k] = ab;
             a[best * m + best] = ak;
             for r in 0..m {
-                v.swap(r * m + k, r * m + best);
+                v.swap(k * m + r, best * m + r);
             }
+        }
+    }
+    // Vᵀ → V.
+    for r in 0..m {
+        for k in r + 1..m {
+            v.swap(r * m + k, k * m + r);
         }
     }
 }
@@ -849,6 +953,51 @@ fn mat_vec_sized(t: &[f64], x: &[f64], out: &mut [f64], n: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The φ-functions with the generator's zeros skipped are those of the full products bit
+    /// for bit, but for the sign of exact zeros: over the shipped robots' kinds of rates
+    /// (μ from 1 to 1e8, a motor ratio of 0 in turn) and internal steps of 0.1 ms to 10 ms.
+    #[test]
+    fn skipping_the_generator_zeros_keeps_the_bits() {
+        let base = ModeRates {
+            mu: 1.7e7,
+            a: 280.0,
+            b: 3.1,
+            km: 95.0,
+            rho: 1200.0,
+            kb: 48.0,
+        };
+        let mut cases = 0;
+        for mu in [1.0, 3.3e2, 4.1e4, 1.7e7, 1e8] {
+            for zeroed in 0..6 {
+                for dt in [1e-4, 5e-4, 1e-3, 1e-2] {
+                    let mut rates = ModeRates { mu, ..base };
+                    match zeroed {
+                        1 => rates.a = 0.0,
+                        2 => rates.b = 0.0,
+                        3 => rates.km = 0.0,
+                        4 => rates.rho = 0.0,
+                        5 => rates.kb = 0.0,
+                        _ => {}
+                    }
+                    let mut z = rates.generator() * (0.5 * dt);
+                    let scaling = balance_parlett_reinsch(&mut z);
+                    assert!(scaling.iter().all(|f| *f > 0.0));
+                    let fast = phi_functions_balanced(&z);
+                    let full = phi_functions_taylor(&z, |z, p| z * p);
+                    for (f, g) in fast.iter().zip(&full) {
+                        for (x, y) in f.iter().zip(g.iter()) {
+                            assert!(x.is_finite());
+                            let same = x.to_bits() == y.to_bits() || (*x == 0.0 && *y == 0.0);
+                            assert!(same, "mu {mu}, rate {zeroed} zero, dt {dt}: {x:e} vs {y:e}");
+                        }
+                    }
+                    cases += 1;
+                }
+            }
+        }
+        assert_eq!(cases, 120);
+    }
 
     /// The Jacobi decomposition of a symmetric matrix with eigenvalues spread over 1e5 (as
     /// D⁻¹ of the SCARA): V diag Vᵀ reproduces it, V is orthogonal, eigenvalues ascend.
