@@ -106,26 +106,10 @@ fn phi_functions_taylor(z: &Matrix5, mul: impl Fn(&Matrix5, &Matrix5) -> Matrix5
     };
     let scaled = z / 2f64.powi(squarings);
     // φ3 = Σ_{j=0}^{16} Z^j/(j+3)! by Horner, then φ_k = I/k! + Z φ_{k+1} down to φ0 = e^Z.
-    // The first Horner step multiplies the zero matrix: entry (i, j) is Σ_k Z_ik · 0 in the
-    // order of `mul`, the same for every column j, so each row's sum is formed once (the same
-    // operations, so the same bits, signed zeros and NaN included).
-    let mut phi3 = Matrix5::zeros();
-    for i in 0..5 {
-        let mut zero = scaled[(i, 0)] * 0.0;
-        for k in 1..5 {
-            // Product first, as nalgebra adds (the operand order picks a NaN's payload).
-            #[allow(clippy::assign_op_pattern)]
-            {
-                zero = scaled[(i, k)] * 0.0 + zero;
-            }
-        }
-        for j in 0..5 {
-            phi3[(i, j)] = zero;
-        }
-    }
-    for d in 0..5 {
-        phi3[(d, d)] += INVERSE_FACTORIAL[16 + 3];
-    }
+    // The first Horner step, Z · 0 + I/19!, is written as I/19!: a product by the zero matrix
+    // changes at most the sign of zeros (which `combine` cannot see) or, for a non-finite Z,
+    // gives the NaN the next products give anyway.
+    let mut phi3 = Matrix5::identity() * INVERSE_FACTORIAL[16 + 3];
     for j in (0..16).rev() {
         phi3 = mul(&scaled, &phi3);
         for d in 0..5 {
