@@ -831,14 +831,14 @@ mod tests {
         }
     }
 
-    /// A SCARA plant instance, with `setup` applied before initialization.
-    fn plant(setup: impl FnOnce(&mut Instance<Plant>, &Layout)) -> (Instance<Plant>, Messages) {
+    /// A SCARA plant instance, instantiated (not initialized), and its log.
+    fn instantiated() -> (Instance<Plant>, Messages) {
         let robot = RobotDescription::scara();
-        let guid = fmi_export::model_description::<Plant>(&PlantConfig::new(robot.clone()))
+        let guid = fmi_export::model_description::<Plant>(&PlantConfig::new(robot))
             .guid()
             .unwrap();
         let log = Messages::default();
-        let mut i = Instance::<Plant>::instantiate(
+        let i = Instance::<Plant>::instantiate(
             "p",
             FmuType::CoSimulation,
             &guid,
@@ -847,7 +847,13 @@ mod tests {
             Box::new(log.clone()),
         )
         .unwrap();
-        let layout = declare(&robot).0;
+        (i, log)
+    }
+
+    /// A SCARA plant instance, with `setup` applied before initialization.
+    fn plant(setup: impl FnOnce(&mut Instance<Plant>, &Layout)) -> (Instance<Plant>, Messages) {
+        let (mut i, log) = instantiated();
+        let layout = declare(&RobotDescription::scara()).0;
         setup(&mut i, &layout);
         assert_eq!(i.enter_initialization_mode(), Status::Ok);
         assert_eq!(i.exit_initialization_mode(), Status::Ok, "{}", log.last());
@@ -917,20 +923,7 @@ mod tests {
             .find(|p| p.symbol == "Kb")
             .and_then(|p| p.max)
             .unwrap();
-        let robot = RobotDescription::scara();
-        let guid = fmi_export::model_description::<Plant>(&PlantConfig::new(robot))
-            .guid()
-            .unwrap();
-        let refused = Messages::default();
-        let mut i = Instance::<Plant>::instantiate(
-            "p",
-            FmuType::CoSimulation,
-            &guid,
-            None,
-            false,
-            Box::new(refused.clone()),
-        )
-        .unwrap();
+        let (mut i, refused) = instantiated();
         assert_eq!(i.set_real(&[kb], &[f64::MAX]), Status::Error);
         assert!(refused.last().contains("Kb[4]"), "{}", refused.last());
         let (mut i, log) = plant(|i, _| {
