@@ -7,7 +7,9 @@
 //! * [`rnea`]: inverse dynamics τ = D q'' + C q' + g (recursive Newton–Euler);
 //! * [`crba`]: D(q) (composite rigid-body algorithm); rotor inertia is NOT in D (docs/MODEL.md §1);
 //! * [`nonlinear_effects`] = C q' + g, [`coriolis_vector`] = C q', [`gravity_vector`] = g;
-//! * [`forward_dynamics`]: q'' = D⁻¹(τ − C q' − g) by Cholesky in the workspace.
+//! * [`forward_dynamics`]: q'' = D⁻¹(τ − C q' − g) by Cholesky in the workspace;
+//! * [`rnea_tangent`], [`rnea_derivatives`], [`RneaDerivatives`]: ∂τ/∂q and ∂τ/∂q' of the RNEA,
+//!   analytically (forward-mode differentiation of its recursion, `dynamics/derivatives.rs`).
 //!
 //! Conventions (docs/MODEL.md §1): standard DH `A_i = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i)`; joint i moves
 //! link i about/along z_{i−1}; link i's centre of mass and inertia (about the centre of mass)
@@ -18,6 +20,9 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use crate::Robot;
 use crate::description::JointKind;
 use crate::robot::Link;
+
+mod derivatives;
+pub use derivatives::{RneaDerivatives, rnea_derivatives, rnea_tangent};
 
 /// Link-frame kinematics of joint/link i at the current q (written by [`update_kinematics`]).
 #[derive(Debug, Clone, Copy)]

@@ -34,8 +34,8 @@ pub use description::{
     LinkDescription, MotorDescription, Problem, RobotDescription, Rule,
 };
 pub use dynamics::{
-    Workspace, coriolis_vector, crba, forward_dynamics, gravity_vector, kinetic_energy,
-    nonlinear_effects, potential_energy, rnea,
+    RneaDerivatives, Workspace, coriolis_vector, crba, forward_dynamics, gravity_vector,
+    kinetic_energy, nonlinear_effects, potential_energy, rnea, rnea_derivatives, rnea_tangent,
 };
 pub use error::Error;
 pub use integrator::{IntegrationMethod, IntegratorSettings};
