@@ -3,7 +3,7 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use crate::dynamics::{self, Workspace};
+use crate::dynamics::{self, RneaDerivatives, Workspace};
 use crate::exponential::ExponentialRk4;
 use crate::integrator::{self, IntegrationMethod, IntegratorBuffers, IntegratorSettings};
 use crate::{Error, Robot};
@@ -92,7 +92,8 @@ impl EnergyBreakdown {
     }
 }
 
-/// The linearisation ẋ ≈ A (x − x0) + B (v − v0) + f(x0, v0) (central differences).
+/// The linearisation ẋ ≈ A (x − x0) + B (v − v0) + f(x0, v0) (analytic, see
+/// [`FlexibleJointPlant::linearize`]).
 #[derive(Debug, Clone)]
 pub struct Linearization {
     /// A = ∂f/∂x (5n × 5n).
@@ -593,9 +594,20 @@ impl FlexibleJointPlant {
         self.energy().total()
     }
 
-    /// Numerical linearisation of eq. (5) at (x0, v0, φ0) by central differences:
-    /// A = ∂f/∂x, B = ∂f/∂v. The step for x_j is 6e-6 · max(1, |x0_j|) (≈ ε^(1/3) scaled),
-    /// for v_j 6e-6 · max(1, |v0_j|). Allocates (not for the hot path).
+    /// Linearisation of eq. (5) at (x0, v0, φ0): A = ∂f/∂x, B = ∂f/∂v, analytically.
+    ///
+    /// The link rows come from q'' = D⁻¹ (τs − C q' − g), i.e. RNEA(q, q', q'') = τs with
+    /// τs = K (r θm − q): differentiating at the actual q'' (q'' held, D ∂q'' its change),
+    /// * ∂q''/∂q = D⁻¹ (∂τs/∂q − ∂RNEA/∂q) = −D⁻¹ (K + ∂RNEA/∂q),
+    /// * ∂q''/∂q' = −D⁻¹ ∂RNEA/∂q', ∂q''/∂θm = D⁻¹ K r,
+    ///
+    /// with ∂RNEA/∂q, ∂RNEA/∂q' from [`RneaDerivatives`](crate::RneaDerivatives) (analytic) and
+    /// D⁻¹ from the Cholesky factor of D(q0). The rows of q, θm (identities), of θm'' (eqs. (2)+(4):
+    /// J θm'' = Km Ia − B θm' − r K (r θm − q)) and of Ia' (eq. (3): L Ia' = v − φ − R Ia − Kb θm')
+    /// are linear, their entries exact; B is L⁻¹ in the Ia rows. φ0 enters f only additively
+    /// (∂f/∂φ = −B), so A does not depend on it. Allocates (not for the hot path).
+    ///
+    /// Errors as [`derivatives`](Self::derivatives) where it would (non-finite x0, D(q0) singular).
     pub fn linearize(
         &mut self,
         x0: &[f64],
@@ -606,34 +618,44 @@ impl FlexibleJointPlant {
         check_len("x", 5 * n, x0.len())?;
         check_len("v", n, v0.len())?;
         check_len("phi", n, phi0.len())?;
-        const REL_STEP: f64 = 6e-6;
+        let time = self.state.time;
+        // q'' at x0 and the Cholesky factor of D(q0).
+        link_acceleration(&self.robot, &mut self.ws, &mut self.spring, x0, false)
+            .map_err(|failure| rhs_error(failure, time, n))?;
+        let ddq = self.ws.ddq.clone();
+        let mut inverse_mass = vec![0.0; n * n];
+        dynamics::inverse_mass_matrix_from_factor(&self.ws, &mut inverse_mass);
+        let d_inv = DMatrix::from_column_slice(n, n, &inverse_mass);
+        let (q, dq) = (&x0[..n], &x0[n..2 * n]);
+        let mut derivatives = RneaDerivatives::new(&self.robot);
+        derivatives.set_point(&self.robot, q, dq, Some(ddq.as_slice()), true);
+        let (dtau_dq, dtau_dv) = derivatives.jacobians(&self.robot);
+        let m = &self.robot.motors;
+        let k = DMatrix::from_diagonal(&m.joint_stiffness);
+        let kr = DMatrix::from_diagonal(&m.joint_stiffness.component_mul(&m.gear_ratio));
         let mut a = DMatrix::zeros(5 * n, 5 * n);
+        let (q_, dq_, th, dth, ia) = (0, n, 2 * n, 3 * n, 4 * n);
+        let identity = DMatrix::<f64>::identity(n, n);
+        a.view_mut((q_, dq_), (n, n)).copy_from(&identity);
+        a.view_mut((th, dth), (n, n)).copy_from(&identity);
+        a.view_mut((dq_, q_), (n, n))
+            .copy_from(&(-(&d_inv * (k + dtau_dq))));
+        a.view_mut((dq_, dq_), (n, n))
+            .copy_from(&(-(&d_inv * dtau_dv)));
+        a.view_mut((dq_, th), (n, n)).copy_from(&(&d_inv * kr));
         let mut b = DMatrix::zeros(5 * n, n);
-        let mut x = x0.to_vec();
-        let mut v = v0.to_vec();
-        let mut plus = vec![0.0; 5 * n];
-        let mut minus = vec![0.0; 5 * n];
-        for j in 0..5 * n {
-            let delta = REL_STEP * x0[j].abs().max(1.0);
-            x[j] = x0[j] + delta;
-            self.derivatives(&x, v0, phi0, &mut plus)?;
-            x[j] = x0[j] - delta;
-            self.derivatives(&x, v0, phi0, &mut minus)?;
-            x[j] = x0[j];
-            for i in 0..5 * n {
-                a[(i, j)] = (plus[i] - minus[i]) / (2.0 * delta);
-            }
-        }
-        for j in 0..n {
-            let delta = REL_STEP * v0[j].abs().max(1.0);
-            v[j] = v0[j] + delta;
-            self.derivatives(x0, &v, phi0, &mut plus)?;
-            v[j] = v0[j] - delta;
-            self.derivatives(x0, &v, phi0, &mut minus)?;
-            v[j] = v0[j];
-            for i in 0..5 * n {
-                b[(i, j)] = (plus[i] - minus[i]) / (2.0 * delta);
-            }
+        for i in 0..n {
+            let (j, l) = (m.rotor_inertia[i], m.armature_inductance[i]);
+            let (r, k) = (m.gear_ratio[i], m.joint_stiffness[i]);
+            // J θm'' = Km Ia − B θm' − r K (r θm − q).
+            a[(dth + i, q_ + i)] = r * k / j;
+            a[(dth + i, th + i)] = -(r * r * k) / j;
+            a[(dth + i, dth + i)] = -m.rotor_damping[i] / j;
+            a[(dth + i, ia + i)] = m.torque_constant[i] / j;
+            // L Ia' = v − φ − R Ia − Kb θm'.
+            a[(ia + i, dth + i)] = -m.back_emf_constant[i] / l;
+            a[(ia + i, ia + i)] = -m.armature_resistance[i] / l;
+            b[(ia + i, i)] = 1.0 / l;
         }
         Ok(Linearization { a, b })
     }
@@ -816,6 +838,108 @@ mod tests {
             assert!((lin.b[(16 + i, i)] - 1000.0).abs() < 1e-6);
         }
         assert!((lin.b.abs().sum() - 4000.0).abs() < 1e-6);
+    }
+
+    /// The former `linearize`: central differences of `derivatives`, step 6e-6 · max(1, |·|).
+    fn linearize_by_central_differences(
+        plant: &mut FlexibleJointPlant,
+        x0: &[f64],
+        v0: &[f64],
+        phi0: &[f64],
+    ) -> Linearization {
+        let n = plant.joint_count();
+        const REL_STEP: f64 = 6e-6;
+        let mut a = DMatrix::zeros(5 * n, 5 * n);
+        let mut b = DMatrix::zeros(5 * n, n);
+        let (mut x, mut v) = (x0.to_vec(), v0.to_vec());
+        let (mut plus, mut minus) = (vec![0.0; 5 * n], vec![0.0; 5 * n]);
+        for j in 0..5 * n {
+            let delta = REL_STEP * x0[j].abs().max(1.0);
+            x[j] = x0[j] + delta;
+            plant.derivatives(&x, v0, phi0, &mut plus).unwrap();
+            x[j] = x0[j] - delta;
+            plant.derivatives(&x, v0, phi0, &mut minus).unwrap();
+            x[j] = x0[j];
+            for i in 0..5 * n {
+                a[(i, j)] = (plus[i] - minus[i]) / (2.0 * delta);
+            }
+        }
+        for j in 0..n {
+            let delta = REL_STEP * v0[j].abs().max(1.0);
+            v[j] = v0[j] + delta;
+            plant.derivatives(x0, &v, phi0, &mut plus).unwrap();
+            v[j] = v0[j] - delta;
+            plant.derivatives(x0, &v, phi0, &mut minus).unwrap();
+            v[j] = v0[j];
+            for i in 0..5 * n {
+                b[(i, j)] = (plus[i] - minus[i]) / (2.0 * delta);
+            }
+        }
+        Linearization { a, b }
+    }
+
+    /// The analytic A and B against the former central-difference ones on the shipped robots,
+    /// at the equilibrium at q0 (what the stability analysis linearises) and at a moving state
+    /// (q' ≠ 0, springs deflected, currents flowing). Measures: max |ΔA| / max |A| over all of A,
+    /// and over the link rows (q'') alone relative to their own largest entry.
+    #[test]
+    fn analytic_linearisation_matches_central_differences() {
+        let ur5 = RobotDescription::from_toml_str(include_str!("../robots/ur5.toml")).unwrap();
+        for d in [
+            RobotDescription::scara(),
+            RobotDescription::puma560(),
+            RobotDescription::chain12(),
+            ur5,
+        ] {
+            let n = d.joint_count();
+            let name = d.name.clone();
+            let mut plant =
+                FlexibleJointPlant::new(Robot::new(d).unwrap(), IntegratorSettings::default())
+                    .unwrap();
+            let q0: Vec<f64> = (0..n).map(|i| 0.3 - 0.1 * i as f64).collect();
+            plant.set_initial_state_at_equilibrium(&q0).unwrap();
+            let v0 = plant.holding_voltage(&q0).unwrap().as_slice().to_vec();
+            let equilibrium = plant.state().x.as_slice().to_vec();
+            let mut moving = equilibrium.clone();
+            for i in 0..n {
+                moving[n + i] = 0.5 - 0.15 * i as f64; // q'
+                moving[2 * n + i] *= 1.0 + 1e-3; // θm: springs deflected
+                moving[3 * n + i] = 20.0 * (1.0 - 0.3 * i as f64); // θm'
+                moving[4 * n + i] += 0.2; // Ia
+            }
+            let phi = vec![0.0; n];
+            for (what, x0) in [("equilibrium", &equilibrium), ("moving", &moving)] {
+                let exact = plant.linearize(x0, &v0, &phi).unwrap();
+                let numeric = linearize_by_central_differences(&mut plant, x0, &v0, &phi);
+                let whole = (&exact.a - &numeric.a).amax() / exact.a.amax();
+                // The link rows' blocks ∂q''/∂q, ∂q''/∂q', ∂q''/∂θm, each against its own
+                // largest entry (∂q''/∂q' is 0 at rest: its absolute difference instead).
+                let block =
+                    |m: &DMatrix<f64>, col: usize| m.view((n, col * n), (n, n)).into_owned();
+                let diff = |col: usize| (block(&exact.a, col) - block(&numeric.a, col)).amax();
+                let scale = |col: usize| block(&exact.a, col).amax();
+                let (dq_rel, dv, th_rel) = (diff(0) / scale(0), diff(1), diff(2) / scale(2));
+                let dv_rel = if scale(1) > 0.0 {
+                    dv / scale(1)
+                } else {
+                    f64::NAN
+                };
+                let b = (&exact.b - &numeric.b).amax() / exact.b.amax();
+                eprintln!(
+                    "{name} ({what}): max|ΔA|/max|A| = {whole:.2e}; link rows: ∂q''/∂q {dq_rel:.2e}, \
+                     ∂q''/∂q' {dv_rel:.2e} (|Δ| = {dv:.2e}, max {:.2e}), ∂q''/∂θm {th_rel:.2e}; \
+                     max|ΔB|/max|B| = {b:.2e}",
+                    scale(1)
+                );
+                let link_rows = dq_rel
+                    .max(th_rel)
+                    .max(if dv_rel.is_nan() { dv } else { dv_rel });
+                assert!(
+                    whole < 1e-7 && link_rows < 1e-6 && b < 1e-9,
+                    "{name} {what}"
+                );
+            }
+        }
     }
 
     #[test]

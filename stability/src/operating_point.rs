@@ -9,7 +9,7 @@ use crate::Error;
 /// its linearisation there: δx' = A δx + B δv.
 ///
 /// Linearised from the Rust plant model ([`flexible_robot::FlexibleJointPlant`], the same code
-/// the Plant FMU runs) by its central-difference [`FlexibleJointPlant::linearize`].
+/// the Plant FMU runs) by its analytic [`FlexibleJointPlant::linearize`] (RNEA derivatives).
 #[derive(Debug, Clone)]
 pub struct OperatingPoint {
     /// Joint positions q0 of the equilibrium (the trajectory's start, docs/MODEL.md §3: q_start = 0).
