@@ -8,7 +8,7 @@
 //!   allocation-free on the hot path (Pinocchio's model/data split).
 //! * [`FlexibleJointPlant`]: the 5n-state plant x = (q, q', θm, θm', Ia) of eq. (6) with
 //!   voltage inputs held over a communication step, its integrator (see `INTEGRATOR.md`),
-//!   serialisable [`PlantState`] for save/restore, energy and numerical linearisation.
+//!   serialisable [`PlantState`] for save/restore, energy and analytic linearisation.
 //!
 //! No FMI code lives here; the plant FMU wraps [`FlexibleJointPlant`].
 #![forbid(unsafe_code)]
