@@ -5,12 +5,15 @@
 //! every test green. This chain has full inertia tensors, twists that are not multiples of π/2,
 //! offsets in d, a and θ, and a prismatic joint (docs/MODEL.md §1 conventions).
 //!
+//! The RNEA derivatives (`dynamics/derivatives.rs`) are checked on it too: their rotation and
+//! prismatic-offset rules meet every entry of a full inertia and a general twist here.
+//!
 //! References: the CRBA's D(q) against the columns of inverse dynamics (RNEA, which never rotates
 //! an inertia tensor): D e_j = rnea(q, 0, e_j) − rnea(q, 0, 0); and the kinetic energy
 //! ½ q̇ᵀ D q̇ against ½ Σ (m |v_c|² + ωᵀ R I Rᵀ ω) from link velocities obtained by central
 //! differences of the DH forward kinematics, written here from scratch.
 
-use flexible_robot::{Robot, RobotDescription, Workspace, crba, rnea};
+use flexible_robot::{Robot, RobotDescription, Workspace, crba, rnea, rnea_derivatives};
 use nalgebra::{Matrix3, Matrix4, Vector3};
 
 const MOTOR: &str = "[joints.motor]\nJ = 0.0002\nB = 0.001\nr = 0.01\nK = 750.0\nR = 1.6\nL = 0.001\nKb = 0.26\nKm = 0.26\nu_max = 42.0\n";
@@ -168,5 +171,40 @@ fn kinetic_energy_of_the_mass_matrix_equals_the_link_velocities() {
             (t - reference).abs() < 1e-8 * reference.max(1.0),
             "q = {q:?}: ½ q̇ᵀ D q̇ = {t}, from the link velocities {reference}"
         );
+    }
+}
+
+/// ∂τ/∂q and ∂τ/∂q' against 5-point central differences of `rnea` (h = 5e-4, truncation O(h⁴)),
+/// relative to the pair's largest entry, at moving states of the general chain.
+#[test]
+fn rnea_derivatives_match_differences_of_inverse_dynamics() {
+    let robot = Robot::new(description()).unwrap();
+    let mut ws = Workspace::new(&robot);
+    let mut derivatives = flexible_robot::RneaDerivatives::new(&robot);
+    let (dq, ddq) = ([0.7, -0.4, 1.1], [-1.3, 0.8, 2.1]);
+    let h = 5e-4;
+    for q in CONFIGURATIONS {
+        let (jq, jv) = rnea_derivatives(&robot, &mut derivatives, &q, &dq, &ddq);
+        let scale = jq.amax().max(jv.amax());
+        for j in 0..3 {
+            for velocity in [false, true] {
+                let mut at = |s: f64| {
+                    let (mut qs, mut dqs) = (q, dq);
+                    if velocity {
+                        dqs[j] += s;
+                    } else {
+                        qs[j] += s;
+                    }
+                    rnea(&robot, &mut ws, &qs, &dqs, &ddq).clone()
+                };
+                let column = ((at(h) - at(-h)) * 8.0 - (at(2.0 * h) - at(-2.0 * h))) / (12.0 * h);
+                let analytic = if velocity { jv.column(j) } else { jq.column(j) };
+                let worst = (analytic - &column).amax();
+                assert!(
+                    worst < 1e-10 * scale,
+                    "q = {q:?}, column {j} (velocity: {velocity}): {analytic} vs {column}"
+                );
+            }
+        }
     }
 }

@@ -624,6 +624,53 @@ mod tests {
         }
     }
 
+    /// The integrator's use: ∂(C q' + g)/∂q along a direction (a point with q'' = 0 and
+    /// gravity), and ∂(C q')/∂q' (no gravity), against central differences of
+    /// [`nonlinear_effects`](crate::nonlinear_effects) and [`coriolis_vector`](crate::coriolis_vector)
+    /// (h = 1e-5, relative to the largest entry of the result).
+    #[test]
+    fn tangents_of_nonlinear_effects_and_coriolis_vector() {
+        use crate::dynamics::{coriolis_vector, nonlinear_effects};
+        let mut seed = 15;
+        let h = 1e-5;
+        for robot in robots() {
+            let n = robot.joint_count();
+            let mut ws = robot.workspace();
+            let mut d = RneaDerivatives::new(&robot);
+            let zero = vec![0.0; n];
+            for _ in 0..10 {
+                let q = sample(&mut seed, n, 2.0);
+                let dq = sample(&mut seed, n, 1.5);
+                let dir = sample(&mut seed, n, 1.0);
+                let shifted = |x: &[f64], s: f64| -> Vec<f64> {
+                    x.iter().zip(&dir).map(|(x, d)| x + s * d).collect()
+                };
+                d.set_point(&robot, &q, &dq, None, true);
+                let got = d.tangent(&robot, &dir, &zero, None).clone();
+                let plus = nonlinear_effects(&robot, &mut ws, &shifted(&q, h), &dq).clone();
+                let minus = nonlinear_effects(&robot, &mut ws, &shifted(&q, -h), &dq).clone();
+                let expected = (plus - minus) / (2.0 * h);
+                assert_close(
+                    got.as_slice(),
+                    expected.as_slice(),
+                    1e-7 * expected.amax(),
+                    0.0,
+                );
+                d.set_point(&robot, &q, &dq, None, false);
+                let got = d.tangent(&robot, &zero, &dir, None).clone();
+                let plus = coriolis_vector(&robot, &mut ws, &q, &shifted(&dq, h)).clone();
+                let minus = coriolis_vector(&robot, &mut ws, &q, &shifted(&dq, -h)).clone();
+                let expected = (plus - minus) / (2.0 * h);
+                assert_close(
+                    got.as_slice(),
+                    expected.as_slice(),
+                    1e-7 * expected.amax(),
+                    0.0,
+                );
+            }
+        }
+    }
+
     /// A prismatic joint whose position matters: a horizontal polar (R–P) arm, joint 1 about
     /// the vertical z0 (α1 = π/2), joint 2 sliding along the radial z1 with link 2's centre of
     /// mass at O_2, distance r = q2 from the axis. Lagrange: with J = I1_yy + I2_yy (z0 is y1 =
