@@ -53,21 +53,21 @@ fn main() {
     let (sq, sv) = (state(1.0, 0.7), state(1.0, 1.9));
     let mut ws = robot.workspace();
     let mut d = RneaDerivatives::new(&robot);
-    d.set_point(&robot, &q, &dq, Some(&ddq), true);
+    d.set_point(&robot, &q, &dq, Some(&ddq), true).unwrap();
     let mut checksum = 0.0;
     for _ in 0..count {
         let (q, dq, ddq) = (black_box(&q[..]), black_box(&dq[..]), black_box(&ddq[..]));
         let (sq, sv) = (black_box(&sq[..]), black_box(&sv[..]));
         checksum += match kernel.as_str() {
             "rnea" => rnea(&robot, &mut ws, q, dq, ddq)[0],
-            "point" => d.set_point(&robot, q, dq, Some(ddq), true)[0],
-            "tangent" => d.tangent(&robot, sq, sv, None)[0],
+            "point" => d.set_point(&robot, q, dq, Some(ddq), true).unwrap()[0],
+            "tangent" => d.tangent(&robot, sq, sv, None).unwrap()[0],
             "rnea_tangent" => {
-                d.set_point(&robot, q, dq, Some(ddq), true);
-                d.tangent(&robot, sq, sv, None)[0]
+                d.set_point(&robot, q, dq, Some(ddq), true).unwrap();
+                d.tangent(&robot, sq, sv, None).unwrap()[0]
             }
             "derivatives" => {
-                let (jq, jv) = rnea_derivatives(&robot, &mut d, q, dq, ddq);
+                let (jq, jv) = rnea_derivatives(&robot, &mut d, q, dq, ddq).unwrap();
                 jq[(0, 0)] + jv[(0, 0)]
             }
             _ => {

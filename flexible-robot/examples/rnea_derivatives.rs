@@ -54,7 +54,7 @@ fn main() {
         let (q, rest) = values.split_at(n);
         let (dq, ddq) = rest.split_at(n);
         let tau = rnea(&robot, &mut ws, q, dq, ddq).clone();
-        let (jq, jv) = rnea_derivatives(&robot, &mut d, q, dq, ddq);
+        let (jq, jv) = rnea_derivatives(&robot, &mut d, q, dq, ddq).expect("n-long slices");
         let mut fields: Vec<String> = tau.iter().map(|x| format!("{x:?}")).collect();
         for m in [jq, jv] {
             for i in 0..n {

@@ -628,8 +628,8 @@ impl FlexibleJointPlant {
         let d_inv = DMatrix::from_column_slice(n, n, &inverse_mass);
         let (q, dq) = (&x0[..n], &x0[n..2 * n]);
         let mut derivatives = RneaDerivatives::new(&self.robot);
-        derivatives.set_point(&self.robot, q, dq, Some(ddq.as_slice()), true);
-        let (dtau_dq, dtau_dv) = derivatives.jacobians(&self.robot);
+        derivatives.set_point(&self.robot, q, dq, Some(ddq.as_slice()), true)?;
+        let (dtau_dq, dtau_dv) = derivatives.jacobians(&self.robot)?;
         let m = &self.robot.motors;
         let k = DMatrix::from_diagonal(&m.joint_stiffness);
         let kr = DMatrix::from_diagonal(&m.joint_stiffness.component_mul(&m.gear_ratio));

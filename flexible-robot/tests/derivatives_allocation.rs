@@ -54,10 +54,13 @@ fn point_tangent_and_jacobians_do_not_allocate() {
         let before = ALLOCATIONS.load(Ordering::Relaxed);
         let mut checksum = 0.0;
         for _ in 0..100 {
-            d.set_point(&robot, &state, &direction, Some(&state), true);
-            checksum += d.tangent(&robot, &direction, &state, None)[0];
-            checksum += d.tangent(&robot, &direction, &state, Some(&direction))[0];
-            let (jq, jv) = d.jacobians(&robot);
+            d.set_point(&robot, &state, &direction, Some(&state), true)
+                .unwrap();
+            checksum += d.tangent(&robot, &direction, &state, None).unwrap()[0];
+            checksum += d
+                .tangent(&robot, &direction, &state, Some(&direction))
+                .unwrap()[0];
+            let (jq, jv) = d.jacobians(&robot).unwrap();
             checksum += jq[(0, 0)] + jv[(0, 0)];
         }
         let made = ALLOCATIONS.load(Ordering::Relaxed) - before;

@@ -184,7 +184,7 @@ fn rnea_derivatives_match_differences_of_inverse_dynamics() {
     let (dq, ddq) = ([0.7, -0.4, 1.1], [-1.3, 0.8, 2.1]);
     let h = 5e-4;
     for q in CONFIGURATIONS {
-        let (jq, jv) = rnea_derivatives(&robot, &mut derivatives, &q, &dq, &ddq);
+        let (jq, jv) = rnea_derivatives(&robot, &mut derivatives, &q, &dq, &ddq).unwrap();
         let scale = jq.amax().max(jv.amax());
         for j in 0..3 {
             for velocity in [false, true] {

@@ -17,16 +17,58 @@
 //!   δ(R_iᵀ v) = R_iᵀ δv + δq_i (R_iᵀ v) × z and δ(R_i v) = R_i (δv − δq_i v × z);
 //! * a prismatic joint moves O_i: ∂p*_i/∂q_i = z (p*_i = (a, d sin α, d cos α), d = q_i + d_i);
 //! * everything else is the product rule on the recursion of [`rnea`](super::rnea)
-//!   (Luh–Walker–Paul, link frames; the same recursion as Carpentier & Mansard, "Analytical
-//!   Derivatives of Rigid Body Dynamics Algorithms", RSS 2018, give in spatial algebra).
+//!   (Luh–Walker–Paul, link frames).
+//!
+//! Carpentier & Mansard, "Analytical Derivatives of Rigid Body Dynamics Algorithms" (RSS 2018)
+//! derive the same Jacobians in spatial algebra in one O(n²) sweep; Pinocchio's
+//! `computeRNEADerivatives` implements theirs, and tests/python/test_rnea_derivatives.py compares
+//! the two (agreement ~1e-15 of the Jacobians' scale on the shipped robots).
 //!
 //! None of this changes the arithmetic of the existing functions: it runs on its own buffers.
+//!
+//! Cost (instructions per call, callgrind, `examples/rnea_cost.rs`, difference of 10⁴ and
+//! 2·10⁴ calls; 10³ and 2·10³ for the full pair):
+//!
+//! | robot (n)    | `rnea` | `set_point` | one `tangent` | point + tangent | point + `jacobians` |
+//! |--------------|-------:|------------:|--------------:|----------------:|--------------------:|
+//! | SCARA (4)    |  1,962 |       2,199 |         2,280 |           4,427 |              14,274 |
+//! | Puma 560 (6) |  3,187 |       3,509 |         3,714 |           7,171 |              30,301 |
+//! | chain12 (12) |  6,227 |       6,855 |         7,285 |          14,088 |             104,896 |
+//!
+//! A tangent pass costs ~1.2 RNEAs; the Jacobians' 2n passes skip the forward recursion of the
+//! links before the direction's joint (their tangents are zero), hence less than 2n tangents.
 
 use nalgebra::{DMatrix, DVector, Vector3};
 
 use super::{Workspace, update_kinematics};
-use crate::Robot;
 use crate::description::JointKind;
+use crate::{Error, Robot};
+
+/// Err(Dimension) unless `robot` has n joints.
+fn check_robot(robot: &Robot, n: usize) -> Result<(), Error> {
+    if robot.joint_count() == n {
+        Ok(())
+    } else {
+        Err(Error::Dimension {
+            what: "robot joints",
+            expected: n,
+            got: robot.joint_count(),
+        })
+    }
+}
+
+/// Err(Dimension) unless `v` is n long.
+fn check(what: &'static str, v: &[f64], n: usize) -> Result<(), Error> {
+    if v.len() == n {
+        Ok(())
+    } else {
+        Err(Error::Dimension {
+            what,
+            expected: n,
+            got: v.len(),
+        })
+    }
+}
 
 /// The Newton–Euler recursion's quantities of link i at the point (frame i).
 #[derive(Debug, Clone, Copy)]
@@ -80,7 +122,7 @@ struct LinkTangent {
 ///
 /// Unlike a [`Workspace`], it does carry information between calls on purpose: the point set
 /// by `set_point`, which every `tangent` reads (so several directions at one state cost one
-/// primal pass).
+/// primal pass). A new one holds the point q = q' = q'' = 0 with gravity.
 #[derive(Debug, Clone)]
 pub struct RneaDerivatives {
     n: usize,
@@ -88,8 +130,6 @@ pub struct RneaDerivatives {
     ws: Workspace,
     point: Vec<LinkPoint>,
     tangents: Vec<LinkTangent>,
-    /// A point has been set (else `tangent` has nothing to differentiate).
-    has_point: bool,
     /// τ at the point.
     tau: DVector<f64>,
     /// The last directional derivative δτ.
@@ -107,7 +147,7 @@ impl RneaDerivatives {
     pub fn new(robot: &Robot) -> Self {
         let n = robot.joint_count();
         let zero3 = Vector3::zeros();
-        Self {
+        let mut d = Self {
             n,
             ws: Workspace::new(robot),
             point: vec![LinkPoint::ZERO; n],
@@ -118,14 +158,17 @@ impl RneaDerivatives {
                 };
                 n
             ],
-            has_point: false,
             tau: DVector::zeros(n),
             dtau: DVector::zeros(n),
             dtau_dq: DMatrix::zeros(n, n),
             dtau_dv: DMatrix::zeros(n, n),
             unit: vec![0.0; n],
             zero: vec![0.0; n],
-        }
+        };
+        let zero = vec![0.0; n];
+        d.set_point(robot, &zero, &zero, None, true)
+            .expect("n-long slices");
+        d
     }
 
     /// Number of joints these buffers are sized for.
@@ -137,7 +180,8 @@ impl RneaDerivatives {
     /// [`tangent`](Self::tangent). `ddq = None` means q'' = 0; `with_gravity` adds g(q) (so
     /// `None, true` is the point of C(q,q') q' + g(q)). Returns τ at the point.
     ///
-    /// Panics if a slice is not n long (a programming error, as for [`rnea`](super::rnea)).
+    /// `robot` must be the one the buffers were made for. Errors if a slice is not n long
+    /// (the point is then unchanged).
     pub fn set_point(
         &mut self,
         robot: &Robot,
@@ -145,9 +189,14 @@ impl RneaDerivatives {
         dq: &[f64],
         ddq: Option<&[f64]>,
         with_gravity: bool,
-    ) -> &DVector<f64> {
+    ) -> Result<&DVector<f64>, Error> {
         let n = self.n;
-        assert!(q.len() == n && dq.len() == n && ddq.is_none_or(|a| a.len() == n));
+        check_robot(robot, n)?;
+        check("q", q, n)?;
+        check("dq", dq, n)?;
+        if let Some(ddq) = ddq {
+            check("ddq", ddq, n)?;
+        }
         update_kinematics(robot, &mut self.ws, q);
         match n {
             4 => point_sized(robot, self, dq, ddq, with_gravity, 4),
@@ -155,8 +204,7 @@ impl RneaDerivatives {
             12 => point_sized(robot, self, dq, ddq, with_gravity, 12),
             n => point_sized(robot, self, dq, ddq, with_gravity, n),
         }
-        self.has_point = true;
-        &self.tau
+        Ok(&self.tau)
     }
 
     /// τ at the last point.
@@ -165,19 +213,23 @@ impl RneaDerivatives {
     }
 
     /// One tangent pass at the last [`set_point`](Self::set_point):
-    /// δτ = ∂τ/∂q δq + ∂τ/∂q' δq' (+ D(q) δq'' when `dddq` is given). No allocation.
+    /// δτ = ∂τ/∂q δq + ∂τ/∂q' δq' (+ D(q) δq'' when `dir_ddq` is given). No allocation.
     ///
-    /// Panics if no point was set or a slice is not n long.
+    /// Errors if a slice is not n long.
     pub fn tangent(
         &mut self,
         robot: &Robot,
         dir_q: &[f64],
         dir_dq: &[f64],
         dir_ddq: Option<&[f64]>,
-    ) -> &DVector<f64> {
+    ) -> Result<&DVector<f64>, Error> {
         let n = self.n;
-        assert!(self.has_point, "RneaDerivatives::tangent before set_point");
-        assert!(dir_q.len() == n && dir_dq.len() == n && dir_ddq.is_none_or(|a| a.len() == n));
+        check_robot(robot, n)?;
+        check("dir_q", dir_q, n)?;
+        check("dir_dq", dir_dq, n)?;
+        if let Some(dir_ddq) = dir_ddq {
+            check("dir_ddq", dir_ddq, n)?;
+        }
         // Links before the first non-zero direction entry have a zero tangent: start there.
         let first = (0..n)
             .find(|&i| dir_q[i] != 0.0 || dir_dq[i] != 0.0 || dir_ddq.is_some_and(|a| a[i] != 0.0))
@@ -197,15 +249,15 @@ impl RneaDerivatives {
             12 => tangent_sized(args, dir_q, dir_dq, dir_ddq, first, 12),
             n => tangent_sized(args, dir_q, dir_dq, dir_ddq, first, n),
         }
-        &self.dtau
+        Ok(&self.dtau)
     }
 
     /// ∂τ/∂q and ∂τ/∂q' at the last [`set_point`](Self::set_point), from 2n tangent passes
-    /// along the unit vectors (column j of each: the pass along e_j). No allocation.
-    ///
-    /// Panics if no point was set.
-    pub fn jacobians(&mut self, robot: &Robot) -> (&DMatrix<f64>, &DMatrix<f64>) {
+    /// along the unit vectors (column j of each: the pass along e_j). No allocation. Errors if
+    /// `robot` does not have the buffers' n joints.
+    pub fn jacobians(&mut self, robot: &Robot) -> Result<(&DMatrix<f64>, &DMatrix<f64>), Error> {
         let n = self.n;
+        check_robot(robot, n)?;
         // Moved out and back (no allocation) so that `tangent` can borrow `self`.
         let (mut unit, zero) = (
             std::mem::take(&mut self.unit),
@@ -213,14 +265,16 @@ impl RneaDerivatives {
         );
         for j in 0..n {
             unit[j] = 1.0;
-            self.tangent(robot, &unit, &zero, None);
+            self.tangent(robot, &unit, &zero, None)
+                .expect("n-long slices");
             self.dtau_dq.column_mut(j).copy_from(&self.dtau);
-            self.tangent(robot, &zero, &unit, None);
+            self.tangent(robot, &zero, &unit, None)
+                .expect("n-long slices");
             self.dtau_dv.column_mut(j).copy_from(&self.dtau);
             unit[j] = 0.0;
         }
         (self.unit, self.zero) = (unit, zero);
-        (&self.dtau_dq, &self.dtau_dv)
+        Ok((&self.dtau_dq, &self.dtau_dv))
     }
 
     /// ∂τ/∂q of the last [`jacobians`](Self::jacobians).
@@ -235,8 +289,8 @@ impl RneaDerivatives {
 }
 
 /// The directional derivative of inverse dynamics at (q, q', q''):
-/// δτ = ∂τ/∂q δq + ∂τ/∂q' δq' (one primal and one tangent pass; no allocation).
-#[allow(clippy::too_many_arguments)]
+/// δτ = ∂τ/∂q δq + ∂τ/∂q' δq' (one primal and one tangent pass; no allocation). Errors if a
+/// slice is not n long.
 pub fn rnea_tangent<'a>(
     robot: &Robot,
     d: &'a mut RneaDerivatives,
@@ -245,21 +299,22 @@ pub fn rnea_tangent<'a>(
     ddq: &[f64],
     dir_q: &[f64],
     dir_dq: &[f64],
-) -> &'a DVector<f64> {
-    d.set_point(robot, q, dq, Some(ddq), true);
+) -> Result<&'a DVector<f64>, Error> {
+    d.set_point(robot, q, dq, Some(ddq), true)?;
     d.tangent(robot, dir_q, dir_dq, None)
 }
 
 /// ∂τ/∂q and ∂τ/∂q' of τ = RNEA(q, q', q'') (Pinocchio's `computeRNEADerivatives`:
 /// `dtau_dq`, `dtau_dv`), analytically: one primal and 2n tangent passes. No allocation.
+/// Errors if a slice is not n long.
 pub fn rnea_derivatives<'a>(
     robot: &Robot,
     d: &'a mut RneaDerivatives,
     q: &[f64],
     dq: &[f64],
     ddq: &[f64],
-) -> (&'a DMatrix<f64>, &'a DMatrix<f64>) {
-    d.set_point(robot, q, dq, Some(ddq), true);
+) -> Result<(&'a DMatrix<f64>, &'a DMatrix<f64>), Error> {
+    d.set_point(robot, q, dq, Some(ddq), true)?;
     d.jacobians(robot)
 }
 
@@ -556,7 +611,7 @@ mod tests {
                 let q = sample(&mut seed, n, 2.0);
                 let dq = sample(&mut seed, n, 1.5);
                 let ddq = sample(&mut seed, n, 3.0);
-                let (jq, jv) = rnea_derivatives(&robot, &mut d, &q, &dq, &ddq);
+                let (jq, jv) = rnea_derivatives(&robot, &mut d, &q, &dq, &ddq).unwrap();
                 let state = (&q[..], &dq[..], &ddq[..]);
                 let (fq, fv) = central_differences(&robot, state, 1e-5, false);
                 worst3 = worst3.max(relative_difference((jq, jv), (&fq, &fv)));
@@ -593,19 +648,24 @@ mod tests {
                     sample(&mut seed, n, 1.0),
                 );
                 let tau = rnea(&robot, &mut ws, &q, &dq, &ddq).clone();
-                let point = d.set_point(&robot, &q, &dq, Some(&ddq), true).clone();
+                let point = d
+                    .set_point(&robot, &q, &dq, Some(&ddq), true)
+                    .unwrap()
+                    .clone();
                 assert_close(point.as_slice(), tau.as_slice(), 1e-12, 1e-12);
-                let (jq, jv) = d.jacobians(&robot);
+                let (jq, jv) = d.jacobians(&robot).unwrap();
                 let expected =
                     jq * DVector::from_column_slice(&sq) + jv * DVector::from_column_slice(&sv);
                 let scale = expected.amax();
-                let got = d.tangent(&robot, &sq, &sv, None).clone();
+                let got = d.tangent(&robot, &sq, &sv, None).unwrap().clone();
                 assert_close(got.as_slice(), expected.as_slice(), 1e-12 * scale, 0.0);
-                let one_call = rnea_tangent(&robot, &mut d, &q, &dq, &ddq, &sq, &sv).clone();
+                let one_call = rnea_tangent(&robot, &mut d, &q, &dq, &ddq, &sq, &sv)
+                    .unwrap()
+                    .clone();
                 assert_eq!(one_call, got);
-                d.set_point(&robot, &q, &dq, Some(&ddq), true);
+                d.set_point(&robot, &q, &dq, Some(&ddq), true).unwrap();
                 let zero = vec![0.0; n];
-                let along_ddq = d.tangent(&robot, &zero, &zero, Some(&sa)).clone();
+                let along_ddq = d.tangent(&robot, &zero, &zero, Some(&sa)).unwrap().clone();
                 let mass = crba(&robot, &mut ws, &q).clone();
                 let d_sa = &mass * DVector::from_column_slice(&sa);
                 assert_close(
@@ -618,10 +678,56 @@ mod tests {
             // At rest ∂τ/∂q' = 0 (τ is quadratic in q' with no linear part).
             let q = sample(&mut seed, n, 2.0);
             let ddq = sample(&mut seed, n, 3.0);
-            d.set_point(&robot, &q, &vec![0.0; n], Some(&ddq), true);
-            let (_, jv) = d.jacobians(&robot);
+            d.set_point(&robot, &q, &vec![0.0; n], Some(&ddq), true)
+                .unwrap();
+            let (_, jv) = d.jacobians(&robot).unwrap();
             assert_eq!(jv.amax(), 0.0, "{jv}");
         }
+    }
+
+    /// Wrong lengths and another robot's size are errors naming the argument, not panics; a
+    /// failed `set_point` leaves the point as it was.
+    #[test]
+    fn bad_arguments_are_errors() {
+        let robot = Robot::scara();
+        let puma = Robot::new(RobotDescription::puma560()).unwrap();
+        let mut d = RneaDerivatives::new(&robot);
+        let (q, short) = ([0.1, 0.2, 0.3, 0.4], [0.0; 3]);
+        let tau = d.set_point(&robot, &q, &q, Some(&q), true).unwrap().clone();
+        let what = |e: Error| match e {
+            Error::Dimension { what, .. } => what,
+            other => panic!("{other}"),
+        };
+        assert_eq!(
+            what(d.set_point(&robot, &short, &q, None, true).unwrap_err()),
+            "q"
+        );
+        assert_eq!(
+            what(d.set_point(&robot, &q, &short, None, true).unwrap_err()),
+            "dq"
+        );
+        let bad = d.set_point(&robot, &q, &q, Some(&short), true).unwrap_err();
+        assert_eq!(what(bad), "ddq");
+        assert_eq!(
+            what(d.set_point(&puma, &q, &q, None, true).unwrap_err()),
+            "robot joints"
+        );
+        assert_eq!(d.tau(), &tau);
+        assert_eq!(
+            what(d.tangent(&robot, &short, &q, None).unwrap_err()),
+            "dir_q"
+        );
+        assert_eq!(
+            what(d.tangent(&robot, &q, &short, None).unwrap_err()),
+            "dir_dq"
+        );
+        let bad = d.tangent(&robot, &q, &q, Some(&short)).unwrap_err();
+        assert_eq!(what(bad), "dir_ddq");
+        assert_eq!(what(d.jacobians(&puma).unwrap_err()), "robot joints");
+        // A new one differentiates at rest at q = 0 (with gravity): the SCARA's g is constant.
+        let mut fresh = RneaDerivatives::new(&robot);
+        let (jq, jv) = fresh.jacobians(&robot).unwrap();
+        assert_eq!((jq.amax(), jv.amax()), (0.0, 0.0));
     }
 
     /// The integrator's use: ∂(C q' + g)/∂q along a direction (a point with q'' = 0 and
@@ -645,8 +751,8 @@ mod tests {
                 let shifted = |x: &[f64], s: f64| -> Vec<f64> {
                     x.iter().zip(&dir).map(|(x, d)| x + s * d).collect()
                 };
-                d.set_point(&robot, &q, &dq, None, true);
-                let got = d.tangent(&robot, &dir, &zero, None).clone();
+                d.set_point(&robot, &q, &dq, None, true).unwrap();
+                let got = d.tangent(&robot, &dir, &zero, None).unwrap().clone();
                 let plus = nonlinear_effects(&robot, &mut ws, &shifted(&q, h), &dq).clone();
                 let minus = nonlinear_effects(&robot, &mut ws, &shifted(&q, -h), &dq).clone();
                 let expected = (plus - minus) / (2.0 * h);
@@ -656,8 +762,8 @@ mod tests {
                     1e-7 * expected.amax(),
                     0.0,
                 );
-                d.set_point(&robot, &q, &dq, None, false);
-                let got = d.tangent(&robot, &zero, &dir, None).clone();
+                d.set_point(&robot, &q, &dq, None, false).unwrap();
+                let got = d.tangent(&robot, &zero, &dir, None).unwrap().clone();
                 let plus = coriolis_vector(&robot, &mut ws, &q, &shifted(&dq, h)).clone();
                 let minus = coriolis_vector(&robot, &mut ws, &q, &shifted(&dq, -h)).clone();
                 let expected = (plus - minus) / (2.0 * h);
@@ -718,11 +824,14 @@ mod tests {
             let dq = sample(&mut seed, 2, 1.5);
             let ddq = sample(&mut seed, 2, 3.0);
             let (r, w) = (q[1], dq[0]);
-            let tau = d.set_point(&robot, &q, &dq, Some(&ddq), true).clone();
+            let tau = d
+                .set_point(&robot, &q, &dq, Some(&ddq), true)
+                .unwrap()
+                .clone();
             let tau1 = (i1 + i2 + m * r * r) * ddq[0] + 2.0 * m * r * dq[1] * w;
             let tau2 = m * (ddq[1] - r * w * w);
             assert_close(tau.as_slice(), &[tau1, tau2], 1e-12, 1e-12);
-            let (jq, jv) = d.jacobians(&robot);
+            let (jq, jv) = d.jacobians(&robot).unwrap();
             #[rustfmt::skip]
             let expected_q = [0.0, 0.0, 2.0 * m * (r * ddq[0] + dq[1] * w), -m * w * w];
             #[rustfmt::skip]
@@ -744,7 +853,7 @@ mod tests {
             let q = sample(&mut seed, 4, 2.0);
             let dq = sample(&mut seed, 4, 1.5);
             let ddq = sample(&mut seed, 4, 3.0);
-            let (jq, jv) = rnea_derivatives(&robot, &mut d, &q, &dq, &ddq);
+            let (jq, jv) = rnea_derivatives(&robot, &mut d, &q, &dq, &ddq).unwrap();
             let scale = jq.amax();
             assert!(jq.column(2).amax() <= 1e-14 * scale, "{jq}");
             let (_, fv) = central_differences(&robot, (&q, &dq, &ddq), 1e-5, false);
