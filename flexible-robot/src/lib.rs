@@ -8,7 +8,7 @@
 //!   allocation-free on the hot path (Pinocchio's model/data split).
 //! * [`FlexibleJointPlant`]: the 5n-state plant x = (q, q', θm, θm', Ia) of eq. (6) with
 //!   voltage inputs held over a communication step, its integrator (see `INTEGRATOR.md`),
-//!   serialisable [`PlantState`] for save/restore, energy and numerical linearisation.
+//!   serialisable [`PlantState`] for save/restore, energy and analytic linearisation.
 //!
 //! No FMI code lives here; the plant FMU wraps [`FlexibleJointPlant`].
 #![forbid(unsafe_code)]
@@ -34,8 +34,8 @@ pub use description::{
     LinkDescription, MotorDescription, Problem, RobotDescription, Rule,
 };
 pub use dynamics::{
-    Workspace, coriolis_vector, crba, forward_dynamics, gravity_vector, kinetic_energy,
-    nonlinear_effects, potential_energy, rnea,
+    RneaDerivatives, Workspace, coriolis_vector, crba, forward_dynamics, gravity_vector,
+    kinetic_energy, nonlinear_effects, potential_energy, rnea, rnea_derivatives, rnea_tangent,
 };
 pub use error::Error;
 pub use integrator::{IntegrationMethod, IntegratorSettings};
