@@ -64,8 +64,7 @@ impl Mode {
         let joint = argmax(&joint_participation) + 1;
         let dominant_state = names[argmax(participation)].clone();
         // |s| below 1e-9 1/s (a period of 200 years) is a numerical zero: no damping ratio.
-        let wn = s.norm();
-        let s = if wn < 1e-9 {
+        let s = if is_numerical_zero(s) {
             Complex64::new(0.0, 0.0)
         } else {
             s
@@ -86,13 +85,15 @@ impl Mode {
     }
 
     /// The modes of a discrete system (Φ with step h), sorted by |λ| descending; of each
-    /// complex-conjugate pair only the member with Im λ ≥ 0 is kept.
+    /// complex-conjugate pair only the member with Im λ ≥ 0 is kept. A numerical zero s
+    /// (λ ≈ 1) is kept whatever the sign of its rounding-level imaginary part: a multiple zero
+    /// eigenvalue may come out as a pair ±ε i, and both members are modes.
     pub fn discrete(es: &Eigensystem, h: f64, names: &[String], n: usize) -> Vec<Self> {
         let mut modes: Vec<Self> = es
             .values
             .iter()
             .zip(es.participation.iter().zip(&es.multiplicity))
-            .filter(|(l, _)| l.im >= 0.0)
+            .filter(|(l, _)| l.im >= 0.0 || is_numerical_zero(l.ln() / h))
             .map(|(&l, (p, &m))| Self::build(Some(l), l.ln() / h, p, m, names, n))
             .collect();
         modes.sort_by(|a, b| b.modulus.unwrap().total_cmp(&a.modulus.unwrap()));
@@ -100,18 +101,23 @@ impl Mode {
     }
 
     /// The modes of a continuous system, sorted by Re s descending (slowest/least stable first);
-    /// of each pair only Im s ≥ 0.
+    /// of each pair only Im s ≥ 0, and every numerical zero (as in [`discrete`](Self::discrete)).
     pub fn continuous(es: &Eigensystem, names: &[String], n: usize) -> Vec<Self> {
         let mut modes: Vec<Self> = es
             .values
             .iter()
             .zip(es.participation.iter().zip(&es.multiplicity))
-            .filter(|(l, _)| l.im >= 0.0)
+            .filter(|(l, _)| l.im >= 0.0 || is_numerical_zero(**l))
             .map(|(&s, (p, &m))| Self::build(None, s, p, m, names, n))
             .collect();
         modes.sort_by(|a, b| b.s.re.total_cmp(&a.s.re));
         modes
     }
+}
+
+/// |s| below 1e-9 1/s (a period of 200 years): a numerical zero, no damping ratio.
+fn is_numerical_zero(s: Complex64) -> bool {
+    s.norm() < 1e-9
 }
 
 fn argmax(v: &[f64]) -> usize {
