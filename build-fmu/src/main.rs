@@ -892,11 +892,9 @@ fn main() -> ExitCode {
 mod tests {
     use super::*;
 
-    const UR5_TOML: &str = include_str!("../../flexible-robot/robots/ur5.toml");
-
     #[test]
     fn the_plant_is_named_after_its_robot_and_the_scara_stays_plant() {
-        let ur5 = RobotDescription::from_toml_str(UR5_TOML).unwrap();
+        let ur5 = RobotDescription::ur5();
         assert_eq!(plant_identifier(None, &ur5).unwrap(), "UR5");
         assert_eq!(
             plant_identifier(None, &RobotDescription::scara()).unwrap(),

@@ -4,7 +4,7 @@
 //! cargo run --release -p flexible-robot --example accuracy -- ROBOT REF_FILE [METHOD:STEPS_PER_MS,...]
 //! ```
 //!
-//! ROBOT: scara | puma560 | chain12. The reference (classic RK4 at 1 µs, 15 s) is computed
+//! ROBOT: scara | puma560 | chain12 | ur5. The reference (classic RK4 at 1 µs, 15 s) is computed
 //! once and kept in REF_FILE (raw little-endian f64), then reused. Each METHOD:K (etd or rk4,
 //! K internal steps per 1 ms) is run and compared with it and with its own half step; the
 //! error is INTEGRATOR.md's: the largest over the 5n outputs of max_t |s − s_ref| / max_t |s_ref|.
@@ -12,92 +12,36 @@
 //! `DETAIL=1` also prints each output's largest magnitude in the reference and each
 //! output's error; `TRACE=1` the running largest error of the worst output at a few times
 //! (where in the run the error builds up). This one example serves every study of
-//! INTEGRATOR.md: the scenario, the reference and the error measure have this one home.
-//!
-//! Scenarios (1 ms communication steps, 15 s, outputs after every step): the SCARA's is
-//! INTEGRATOR.md's (at rest, v = 2, 2, −1, 0.1 V). The Puma 560 and the chain start in
-//! static equilibrium at q0 = 0.2 rad (or m) under their holding voltage plus ±0.5 V
-//! alternating by joint (a moderate motion about the hold, not a fall under gravity).
+//! INTEGRATOR.md; the scenarios and the error measure are `flexible_robot::accuracy`'s (the
+//! SCARA from rest under a voltage step, the other robots about a static equilibrium), which the
+//! test of every shipped robot's internal step uses too.
 use std::time::Instant;
 
+use flexible_robot::accuracy::{self, COMMUNICATION_STEP as H, STEPS};
 use flexible_robot::*;
 
-const H: f64 = 1e-3;
-const STEPS: usize = 15_000;
-
-fn plant(name: &str, settings: IntegratorSettings) -> (FlexibleJointPlant, Vec<f64>) {
-    let description = match name {
+fn robot(name: &str) -> RobotDescription {
+    match name {
         "scara" => RobotDescription::scara(),
         "puma560" => RobotDescription::puma560(),
         "chain12" => RobotDescription::chain12(),
+        "ur5" => RobotDescription::ur5(),
         other => {
-            eprintln!("unknown robot `{other}` (scara, puma560, chain12)");
+            eprintln!("unknown robot `{other}` (scara, puma560, chain12, ur5)");
             std::process::exit(2);
         }
-    };
-    let n = description.joint_count();
-    let mut plant =
-        FlexibleJointPlant::new(Robot::new(description).expect("shipped robot"), settings)
-            .expect("valid settings");
-    if name == "scara" {
-        return (plant, vec![2.0, 2.0, -1.0, 0.1]);
     }
-    let q0 = vec![0.2; n];
-    plant.set_initial_state_at_equilibrium(&q0).unwrap();
-    let hold = plant.holding_voltage(&q0).unwrap();
-    let v = (0..n)
-        .map(|i| hold[i] + if i % 2 == 0 { 0.5 } else { -0.5 })
-        .collect();
-    (plant, v)
 }
 
+/// The scenario's outputs at this method and internal step, and the time per 1 ms step (ns).
 fn run(name: &str, method: IntegrationMethod, internal_step: f64) -> (Vec<f64>, f64) {
     let settings = IntegratorSettings {
         method,
         max_internal_step: internal_step,
     };
-    let (mut plant, v) = plant(name, settings);
-    let n = plant.joint_count();
-    let phi = vec![0.0; n];
-    let mut out = Vec::with_capacity(STEPS * 5 * n);
     let start = Instant::now();
-    for _ in 0..STEPS {
-        plant.advance(H, &v, &phi).unwrap();
-        out.extend_from_slice(plant.state().x.as_slice());
-    }
+    let out = accuracy::run(robot(name), settings, STEPS).expect("the scenario runs");
     (out, start.elapsed().as_nanos() as f64 / STEPS as f64)
-}
-
-/// Per output c (of `width`): max_t |a − b| / max(max_t |b|, 1e-12).
-fn output_errors(a: &[f64], b: &[f64], width: usize) -> Vec<f64> {
-    (0..width)
-        .map(|c| {
-            let scale = b
-                .iter()
-                .skip(c)
-                .step_by(width)
-                .fold(0.0f64, |m, v| m.max(v.abs()))
-                .max(1e-12);
-            let diff = a
-                .iter()
-                .zip(b)
-                .skip(c)
-                .step_by(width)
-                .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-            diff / scale
-        })
-        .collect()
-}
-
-/// max over outputs of [`output_errors`], and the output's index.
-fn rel_err(a: &[f64], b: &[f64], width: usize) -> (f64, usize) {
-    output_errors(a, b, width)
-        .into_iter()
-        .enumerate()
-        .fold(
-            (0.0, 0),
-            |worst, (c, e)| if e > worst.0 { (e, c) } else { worst },
-        )
 }
 
 fn main() {
@@ -135,8 +79,7 @@ fn main() {
     };
     let width = reference.len() / STEPS;
     let n = width / 5;
-    let names = ["q", "dq", "theta_m", "dtheta_m", "i_a"];
-    let label = |c: usize| format!("{}[{}]", names[c / n], c % n + 1);
+    let label = |c: usize| accuracy::output_name(c, n);
     let detail = std::env::var_os("DETAIL").is_some();
     let trace = std::env::var_os("TRACE").is_some();
     if detail {
@@ -172,9 +115,9 @@ fn main() {
         let k: usize = k.parse().expect("steps per ms");
         let h = H / k as f64;
         let (out, ns) = run(name, method, h);
-        let (e, c) = rel_err(&out, &reference, width);
+        let (e, c) = accuracy::relative_error(&out, &reference, width);
         let (half, _) = run(name, method, h / 2.0);
-        let (e2, c2) = rel_err(&out, &half, width);
+        let (e2, c2) = accuracy::relative_error(&out, &half, width);
         println!(
             "{name} {m} h={:.4} ms: error {e:.2e} ({}), halving {e2:.2e} ({}), {ns:.0} ns/step",
             h * 1e3,
@@ -182,7 +125,7 @@ fn main() {
             label(c2)
         );
         if detail {
-            let each: Vec<String> = output_errors(&out, &reference, width)
+            let each: Vec<String> = accuracy::output_errors(&out, &reference, width)
                 .iter()
                 .enumerate()
                 .map(|(c, e)| format!("{}={e:.1e}", label(c)))

@@ -23,12 +23,12 @@ use flexible_robot::{RneaDerivatives, Robot, RobotDescription, rnea, rnea_deriva
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let usage =
-        "usage: rnea_cost scara|puma560|chain12 rnea|point|tangent|rnea_tangent|derivatives COUNT";
+    let usage = "usage: rnea_cost scara|puma560|chain12|ur5 rnea|point|tangent|rnea_tangent|derivatives COUNT";
     let description = match args.get(1).map(String::as_str) {
         Some("scara") => RobotDescription::scara(),
         Some("puma560") => RobotDescription::puma560(),
         Some("chain12") => RobotDescription::chain12(),
+        Some("ur5") => RobotDescription::ur5(),
         _ => {
             eprintln!("{usage}");
             std::process::exit(2);

@@ -47,6 +47,8 @@ pub const SCARA_TOML: &str = include_str!("../robots/scara.toml");
 pub const PUMA560_TOML: &str = include_str!("../robots/puma560.toml");
 /// A synthetic 12-joint spatial chain (benchmarks and tests of long chains).
 pub const CHAIN12_TOML: &str = include_str!("../robots/chain12.toml");
+/// The Universal Robots UR5 (published DH and masses, cylinder inertias, assumed drives).
+pub const UR5_TOML: &str = include_str!("../robots/ur5.toml");
 
 /// Kind of joint i: which DH entry is the joint variable q_i.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -597,6 +599,11 @@ impl RobotDescription {
     /// A synthetic 12-joint spatial chain, from `robots/chain12.toml`.
     pub fn chain12() -> Self {
         Self::from_toml_str(CHAIN12_TOML).expect("shipped robots/chain12.toml is valid")
+    }
+
+    /// The UR5 (its plant FMU: UR5.fmu), from `robots/ur5.toml`.
+    pub fn ur5() -> Self {
+        Self::from_toml_str(UR5_TOML).expect("shipped robots/ur5.toml is valid")
     }
 
     /// Parses and validates a description.

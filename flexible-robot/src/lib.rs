@@ -10,6 +10,8 @@
 //!   voltage inputs held over a communication step, its integrator (see `INTEGRATOR.md`),
 //!   serialisable [`PlantState`] for save/restore, energy and analytic linearisation.
 //!
+//! * [`accuracy`]: the integrator's accuracy scenarios and error measure (INTEGRATOR.md).
+//!
 //! No FMI code lives here; the plant FMU wraps [`FlexibleJointPlant`].
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
@@ -17,6 +19,7 @@
 // the equations do; iterator chains over five zipped slices would read worse.
 #![allow(clippy::needless_range_loop)]
 
+pub mod accuracy;
 pub mod description;
 pub mod dynamics;
 mod error;

@@ -884,12 +884,11 @@ mod tests {
     /// and over the link rows (q'') alone relative to their own largest entry.
     #[test]
     fn analytic_linearisation_matches_central_differences() {
-        let ur5 = RobotDescription::from_toml_str(include_str!("../robots/ur5.toml")).unwrap();
         for d in [
             RobotDescription::scara(),
             RobotDescription::puma560(),
             RobotDescription::chain12(),
-            ur5,
+            RobotDescription::ur5(),
         ] {
             let n = d.joint_count();
             let name = d.name.clone();
@@ -978,51 +977,48 @@ mod tests {
         }
     }
 
-    /// Runs the constant-voltage scenario and returns the outputs (x after each step).
-    fn run_scenario(settings: IntegratorSettings, steps: usize) -> Vec<f64> {
-        let mut plant = FlexibleJointPlant::new(Robot::scara(), settings).unwrap();
-        let mut out = Vec::with_capacity(steps * 20);
-        for _ in 0..steps {
-            plant.advance(H, &V, &[0.0; 4]).unwrap();
-            out.extend_from_slice(plant.state().x.as_slice());
-        }
-        out
-    }
-
-    /// Halving the default internal step changes no output (q, q', θm, θm', Ia) of the 15 s
-    /// constant-voltage scenario by more than 2e-8 relative to the signal's largest
-    /// magnitude over the run (1/5 of the 1e-7 error budget of INTEGRATOR.md; measured
-    /// 7.8e-9). Slow in debug builds: run with
-    /// `cargo test -p flexible-robot --release -- --ignored` there.
+    /// Every shipped robot's internal step (its description's `max_internal_step`, else the
+    /// default) is converged: halving it changes no output (q, q', θm, θm', Ia) of its 15 s
+    /// scenario (`accuracy`: the SCARA's voltage step from rest, the others about a static
+    /// equilibrium) by more than 2e-8 relative to the output's largest magnitude over the run
+    /// (1/5 of INTEGRATOR.md's 1e-7 budget). Measured: SCARA 7.8e-9 at 0.5 ms, Puma 560
+    /// 9.8e-9 and chain 2.6e-9 at 0.1 ms, UR5 1.35e-8 at 1/30 ms. Slow in debug builds: run
+    /// with `cargo test -p flexible-robot --release` there.
     #[test]
     #[cfg_attr(
         debug_assertions,
-        ignore = "about a minute in debug; run with --release"
+        ignore = "minutes in debug; cargo test --release runs it (test.sh does)"
     )]
-    fn default_step_is_converged() {
-        let settings = IntegratorSettings::default();
-        let halved = IntegratorSettings {
-            max_internal_step: settings.max_internal_step / 2.0,
-            ..settings
-        };
-        let a = run_scenario(settings, 15_000);
-        let b = run_scenario(halved, 15_000);
-        for c in 0..20 {
-            let scale = b
-                .iter()
-                .skip(c)
-                .step_by(20)
-                .fold(1e-12f64, |m, v| m.max(v.abs()));
-            let diff = a
-                .iter()
-                .zip(&b)
-                .skip(c)
-                .step_by(20)
-                .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    fn every_shipped_robot_step_is_converged() {
+        use crate::accuracy;
+        for robot in [
+            RobotDescription::scara(),
+            RobotDescription::puma560(),
+            RobotDescription::chain12(),
+            RobotDescription::ur5(),
+        ] {
+            let name = robot.name.clone();
+            let n = robot.joint_count();
+            let settings = IntegratorSettings {
+                max_internal_step: robot
+                    .max_internal_step
+                    .unwrap_or(IntegratorSettings::default().max_internal_step),
+                ..IntegratorSettings::default()
+            };
+            let halved = IntegratorSettings {
+                max_internal_step: settings.max_internal_step / 2.0,
+                ..settings
+            };
+            let a = accuracy::run(robot.clone(), settings, accuracy::STEPS).unwrap();
+            let b = accuracy::run(robot, halved, accuracy::STEPS).unwrap();
+            let (change, c) = accuracy::relative_error(&a, &b, 5 * n);
             assert!(
-                diff / scale <= 2e-8,
-                "output {c}: relative change {:e}",
-                diff / scale
+                change <= accuracy::HALVING_BUDGET,
+                "{name} at {:e} s: halving the internal step changes {} by {change:e} \
+                 (relative), more than {:e}",
+                settings.max_internal_step,
+                accuracy::output_name(c, n),
+                accuracy::HALVING_BUDGET
             );
         }
     }

@@ -525,14 +525,12 @@ mod tests {
     use crate::dynamics::{crba, rnea};
     use crate::test_robots::{assert_close, spec_motor};
 
-    const UR5_TOML: &str = include_str!("../../robots/ur5.toml");
-
     fn robots() -> Vec<Robot> {
         [
             RobotDescription::scara(),
             RobotDescription::puma560(),
             RobotDescription::chain12(),
-            RobotDescription::from_toml_str(UR5_TOML).unwrap(),
+            RobotDescription::ur5(),
         ]
         .into_iter()
         .map(|d| Robot::new(d).unwrap())
