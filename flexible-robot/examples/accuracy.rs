@@ -21,16 +21,11 @@ use flexible_robot::accuracy::{self, COMMUNICATION_STEP as H, STEPS};
 use flexible_robot::*;
 
 fn robot(name: &str) -> RobotDescription {
-    match name {
-        "scara" => RobotDescription::scara(),
-        "puma560" => RobotDescription::puma560(),
-        "chain12" => RobotDescription::chain12(),
-        "ur5" => RobotDescription::ur5(),
-        other => {
-            eprintln!("unknown robot `{other}` (scara, puma560, chain12, ur5)");
-            std::process::exit(2);
-        }
-    }
+    RobotDescription::shipped(name).unwrap_or_else(|| {
+        let names = RobotDescription::SHIPPED.join(", ");
+        eprintln!("unknown robot `{name}` ({names})");
+        std::process::exit(2);
+    })
 }
 
 /// The scenario's outputs at this method and internal step, and the time per 1 ms step (ns).

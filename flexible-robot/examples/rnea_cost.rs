@@ -24,15 +24,9 @@ use flexible_robot::{RneaDerivatives, Robot, RobotDescription, rnea, rnea_deriva
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let usage = "usage: rnea_cost scara|puma560|chain12|ur5 rnea|point|tangent|rnea_tangent|derivatives COUNT";
-    let description = match args.get(1).map(String::as_str) {
-        Some("scara") => RobotDescription::scara(),
-        Some("puma560") => RobotDescription::puma560(),
-        Some("chain12") => RobotDescription::chain12(),
-        Some("ur5") => RobotDescription::ur5(),
-        _ => {
-            eprintln!("{usage}");
-            std::process::exit(2);
-        }
+    let Some(description) = args.get(1).and_then(|name| RobotDescription::shipped(name)) else {
+        eprintln!("{usage}");
+        std::process::exit(2);
     };
     let kernel = args.get(2).cloned().unwrap_or_default();
     let count: usize = match args.get(3).map(|s| s.parse()) {

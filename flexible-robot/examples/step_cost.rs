@@ -24,15 +24,9 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let usage =
         "usage: step_cost scara|puma560|chain12|ur5 STEPS [WARM_UP_STEPS [INTERNAL_STEP_S]]";
-    let description = match args.get(1).map(String::as_str) {
-        Some("scara") => RobotDescription::scara(),
-        Some("puma560") => RobotDescription::puma560(),
-        Some("chain12") => RobotDescription::chain12(),
-        Some("ur5") => RobotDescription::ur5(),
-        _ => {
-            eprintln!("{usage}");
-            std::process::exit(2);
-        }
+    let Some(description) = args.get(1).and_then(|name| RobotDescription::shipped(name)) else {
+        eprintln!("{usage}");
+        std::process::exit(2);
     };
     let parse = |i: usize, default: Option<usize>| -> usize {
         match args.get(i) {

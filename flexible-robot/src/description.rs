@@ -606,6 +606,20 @@ impl RobotDescription {
         Self::from_toml_str(UR5_TOML).expect("shipped robots/ur5.toml is valid")
     }
 
+    /// The names of the shipped robots, as [`shipped`](Self::shipped) takes them.
+    pub const SHIPPED: [&'static str; 4] = ["scara", "puma560", "chain12", "ur5"];
+
+    /// A shipped robot by its file's stem (`scara`, `puma560`, `chain12`, `ur5`).
+    pub fn shipped(name: &str) -> Option<Self> {
+        match name {
+            "scara" => Some(Self::scara()),
+            "puma560" => Some(Self::puma560()),
+            "chain12" => Some(Self::chain12()),
+            "ur5" => Some(Self::ur5()),
+            _ => None,
+        }
+    }
+
     /// Parses and validates a description.
     ///
     /// Missing, unknown and mistyped fields are reported with their place

@@ -745,35 +745,12 @@ mod tests {
 
     use super::*;
     use crate::RobotDescription;
-    use crate::test_robots::{assert_close, planar_arm, planar_link};
-
-    fn robots() -> Vec<Robot> {
-        [
-            RobotDescription::scara(),
-            RobotDescription::puma560(),
-            RobotDescription::chain12(),
-        ]
-        .into_iter()
-        .map(|d| Robot::new(d).unwrap())
-        .collect()
-    }
-
-    /// Deterministic pseudo-random numbers in [−1, 1) (no dev-dependency needed).
-    fn sample(seed: &mut u64, len: usize, scale: f64) -> Vec<f64> {
-        (0..len)
-            .map(|_| {
-                *seed = seed
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                scale * (((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0)
-            })
-            .collect()
-    }
+    use crate::test_robots::{assert_close, planar_arm, planar_link, sample, shipped_robots};
 
     #[test]
     fn mass_matrix_is_symmetric_positive_definite() {
         let mut seed = 1;
-        for robot in robots() {
+        for robot in shipped_robots() {
             let mut ws = robot.workspace();
             for _ in 0..20 {
                 let q = sample(&mut seed, robot.joint_count(), 2.0);
@@ -788,7 +765,7 @@ mod tests {
     #[test]
     fn rnea_equals_d_ddq_plus_c_dq_plus_g() {
         let mut seed = 2;
-        for robot in robots() {
+        for robot in shipped_robots() {
             let n = robot.joint_count();
             let mut ws = robot.workspace();
             for _ in 0..20 {
@@ -814,7 +791,7 @@ mod tests {
     #[test]
     fn coriolis_vector_satisfies_skew_symmetry_property() {
         let mut seed = 3;
-        for robot in robots() {
+        for robot in shipped_robots() {
             let n = robot.joint_count();
             let mut ws = robot.workspace();
             for _ in 0..20 {

@@ -1,6 +1,27 @@
 //! Small robots built in code for the tests.
 
+use crate::Robot;
 use crate::description::*;
+
+/// Every shipped robot ([`RobotDescription::SHIPPED`]), built.
+pub(crate) fn shipped_robots() -> Vec<Robot> {
+    RobotDescription::SHIPPED
+        .iter()
+        .map(|name| Robot::new(RobotDescription::shipped(name).unwrap()).unwrap())
+        .collect()
+}
+
+/// Deterministic pseudo-random numbers in [−scale, scale) (a 64-bit LCG; no dev-dependency).
+pub(crate) fn sample(seed: &mut u64, len: usize, scale: f64) -> Vec<f64> {
+    (0..len)
+        .map(|_| {
+            *seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            scale * (((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0)
+        })
+        .collect()
+}
 
 /// docs/MODEL.md §1 motor (Table 3) with stiffness K.
 pub(crate) fn spec_motor(k: f64) -> MotorDescription {

@@ -523,31 +523,7 @@ mod tests {
     use crate::RobotDescription;
     use crate::description::{InertiaDescription, JointDescription, LinkDescription};
     use crate::dynamics::{crba, rnea};
-    use crate::test_robots::{assert_close, spec_motor};
-
-    fn robots() -> Vec<Robot> {
-        [
-            RobotDescription::scara(),
-            RobotDescription::puma560(),
-            RobotDescription::chain12(),
-            RobotDescription::ur5(),
-        ]
-        .into_iter()
-        .map(|d| Robot::new(d).unwrap())
-        .collect()
-    }
-
-    /// Deterministic pseudo-random numbers in [−scale, scale).
-    fn sample(seed: &mut u64, len: usize, scale: f64) -> Vec<f64> {
-        (0..len)
-            .map(|_| {
-                *seed = seed
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                scale * (((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0)
-            })
-            .collect()
-    }
+    use crate::test_robots::{assert_close, sample, shipped_robots, spec_motor};
 
     /// ∂τ/∂q, ∂τ/∂q' by central differences of [`rnea`] with step `h` per coordinate: the
     /// 3-point (f(h) − f(−h))/2h, or with `fourth_order` the 5-point
@@ -601,7 +577,7 @@ mod tests {
     #[test]
     fn jacobians_match_central_differences_of_rnea() {
         let mut seed = 11;
-        for robot in robots() {
+        for robot in shipped_robots() {
             let n = robot.joint_count();
             let mut d = RneaDerivatives::new(&robot);
             let (mut worst3, mut worst5): (f64, f64) = (0.0, 0.0);
@@ -632,7 +608,7 @@ mod tests {
     #[test]
     fn tangent_pass_is_the_jacobians_applied_to_the_direction() {
         let mut seed = 12;
-        for robot in robots() {
+        for robot in shipped_robots() {
             let n = robot.joint_count();
             let mut ws = robot.workspace();
             let mut d = RneaDerivatives::new(&robot);
@@ -737,7 +713,7 @@ mod tests {
         use crate::dynamics::{coriolis_vector, nonlinear_effects};
         let mut seed = 15;
         let h = 1e-5;
-        for robot in robots() {
+        for robot in shipped_robots() {
             let n = robot.joint_count();
             let mut ws = robot.workspace();
             let mut d = RneaDerivatives::new(&robot);
