@@ -46,11 +46,17 @@ def test_fixed_layout_fits_the_report_figures(n, scale, tmp_path):
 
 
 def test_problems_are_found_and_constrained_layout_takes_over(tmp_path):
-    plt, fig = draw_grid(4, 1.0, ylabel_pad=120.0)  # the y labels pushed far left: do not fit
+    plt, fig = draw_grid(4, 1.0)
     figures._fit_columns(fig)
+    for ax in fig.axes:  # the y labels pushed far left after the columns were fitted: do not fit
+        ax.yaxis.labelpad = 120.0
     fig.canvas.draw()
     found = figures.layout_problems(fig)
     assert any("outside the figure" in p for p in found) and any("overlap" in p for p in found)
+    # _save fits the columns to those labels again; the first row's x labels, reaching into the
+    # second row's titles, are what the fixed margins do not provide for
+    for ax in fig.axes[:2]:
+        ax.set_xlabel("a label below the first row")
     figures._save(fig, tmp_path / "f.png", [])
     assert fig.get_layout_engine() is not None  # the fallback
     assert figures.layout_problems(fig) == []

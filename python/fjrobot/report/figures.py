@@ -66,13 +66,11 @@ def _fit_columns(fig) -> bool:
     need = [0.0] * cols
     for ax in axes:
         c = ax.get_subplotspec().colspan.start
-        width = 0.0
-        for tick in ax.yaxis._update_ticks():
-            if tick.label1.get_visible() and tick.label1.get_text():
-                width = max(width, tick.label1.get_window_extent(renderer).width)
-        tick_room = (ax.yaxis.get_tick_padding() + ax.yaxis.majorTicks[0].get_pad()) * fig.dpi / 72
-        label = ax.yaxis.label.get_window_extent(renderer).width if ax.yaxis.label.get_text() else 0.0
-        need[c] = max(need[c], (width + tick_room + label + 4.0 * fig.dpi / 72) / fig.dpi + 0.06)
+        # The y axis' tick marks, tick labels, label pad and label as this draw will show them
+        # (Axis.get_tightbbox updates the ticks and the label position for the current view).
+        deco = ax.yaxis.get_tightbbox(renderer)
+        room = ax.get_window_extent(renderer).x0 - deco.x0 if deco is not None else 0.0
+        need[c] = max(need[c], room / fig.dpi + 0.06)
     L = dict(_LAYOUT)
     L["left"] = max(L["left"], need[0])
     if cols > 1:
@@ -83,25 +81,11 @@ def _fit_columns(fig) -> bool:
     return True
 
 
-def _texts(ax, renderer) -> list:
-    """Window extents of what ax shows outside its plotting area or inside it as text: title,
-    axis labels, tick labels, offset texts, legend."""
-    boxes = []
-    for axis in (ax.xaxis, ax.yaxis):
-        for tick in axis._update_ticks():  # the ticks this draw shows
-            for label in (tick.label1, tick.label2):
-                if label.get_visible() and label.get_text():
-                    boxes.append(label.get_window_extent(renderer))
-        for t in (axis.label, axis.offsetText):
-            if t.get_visible() and t.get_text():
-                boxes.append(t.get_window_extent(renderer))
-    for t in (ax.title, ax._left_title, ax._right_title):
-        if t.get_visible() and t.get_text():
-            boxes.append(t.get_window_extent(renderer))
-    leg = ax.get_legend()
-    if leg is not None:
-        boxes.append(leg.get_window_extent(renderer))
-    return boxes
+def suptitle_artist(fig):
+    """The figure's suptitle as a Text artist, or None (public API only: the figure text that
+    shows `fig.get_suptitle()`)."""
+    text = fig.get_suptitle()
+    return next((t for t in fig.texts if text and t.get_text() == text), None)
 
 
 def layout_problems(fig) -> list[str]:
@@ -114,14 +98,13 @@ def layout_problems(fig) -> list[str]:
     problems: list[str] = []
     panels = []
     for i, ax in enumerate(a for a in fig.axes if a.get_visible()):
-        area = ax.get_window_extent(renderer)
-        boxes = _texts(ax, renderer)
-        for b in boxes:
-            if b.x0 < page.x0 - 0.5 or b.y0 < page.y0 - 0.5 or b.x1 > page.x1 + 0.5 or b.y1 > page.y1 + 0.5:
-                problems.append(f"panel {i + 1}: a text outside the figure ({b.bounds})")
-        panels.append(Bbox.union([area] + boxes))
-    sup = fig._suptitle
-    if sup is not None and sup.get_text():
+        # The panel and all it shows: titles, axis labels, tick labels, offset texts, legend.
+        b = Bbox.union([ax.get_window_extent(renderer), ax.get_tightbbox(renderer)])
+        if b.x0 < page.x0 - 0.5 or b.y0 < page.y0 - 0.5 or b.x1 > page.x1 + 0.5 or b.y1 > page.y1 + 0.5:
+            problems.append(f"panel {i + 1}: a text outside the figure ({b.bounds})")
+        panels.append(b)
+    sup = suptitle_artist(fig)
+    if sup is not None:
         sb = sup.get_window_extent(renderer)
         if sb.x0 < page.x0 or sb.x1 > page.x1 or sb.y1 > page.y1 + 0.5:
             problems.append("the suptitle is outside the figure")
@@ -142,8 +125,9 @@ def _save(fig, path: Path, files: list[str]) -> None:
     write the drawn pixels as PNG (what savefig writes, without drawing again)."""
     import matplotlib as mpl
 
-    if fig._suptitle is not None:  # a fixed distance from the top edge, not 2 % of the height
-        fig._suptitle.set_y(1 - 0.09 / fig.get_size_inches()[1])
+    sup = suptitle_artist(fig)
+    if sup is not None:  # a fixed distance from the top edge, not 2 % of the height
+        sup.set_y(1 - 0.09 / fig.get_size_inches()[1])
     fits = _fit_columns(fig)
     fig.canvas.draw()
     if not fits or layout_problems(fig):
