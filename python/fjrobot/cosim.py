@@ -361,9 +361,9 @@ def simulate_loop(
     connections wire the loop (default: ssp.loop_ssp(controller_fmu), the ClosedLoop-*.ssp that
     build-fmu writes beside the FMUs; the FMI 3.0 loop is wired from the same SSP, by element
     names). fmi_version: 2 or 3, the version the three FMUs must be, or None (default) for the
-    version they are (all three the same). engine: "direct" (default, direct.py; FMI 2.0) or
-    "reference" (see _Loop.run; the same FMI calls and bits; the FMI 3.0 loop always). Returns a
-    CosimResult (info["fmi_version"], info["engine"]).
+    version they are (all three the same). engine: "direct" (default, direct.py: the raw FMI 2.0
+    or FMI 3.0 functions) or "reference" (see _Loop.run; the same FMI calls and bits). Returns a
+    CosimResult (info["fmi_version"], info["engine"]: the engine that stepped).
     """
     if order not in ORDERS:
         raise CosimError(f"order must be one of {ORDERS}, got {order!r}")
@@ -515,10 +515,11 @@ class _Loop:
         return exchange_in_dependency_order, exchange_jacobi
 
     def run(self, progress: Callable[[float, float], None] | None, progress_every: int) -> None:
-        """Step the loop: engine "direct" (direct.py: the raw FMI 2.0 functions, every value read
-        and written in place in one preallocated row per communication point), or "reference"
-        (per-FMU buffers through fmpy's wrappers; also the FMUs direct.supports() refuses). Both
-        make the same FMI calls in the same order. self.stepping: (wall s, CPU s) of this."""
+        """Step the loop: engine "direct" (direct.py: the raw FMI 2.0 or 3.0 functions, every value
+        read and written in place in one preallocated row per communication point), or "reference"
+        (per-FMU buffers through fmpy's wrappers; also the loops direct.supports() refuses). Both
+        make the same FMI calls in the same order and raise direct.StepEnded for an fmi3DoStep
+        that sets terminateSimulation or earlyReturn. self.stepping: (wall s, CPU s) of this."""
         t0, c0 = _time.perf_counter(), _time.process_time()
         if self.engine == "direct" and direct.supports(self):
             self.engine_used = "direct"
@@ -532,7 +533,7 @@ class _Loop:
         first, jacobi = self._exchanges()
         exchange = first if self.order == "sample-hold" else jacobi
         times, steps, n_steps, t_stop = self.times, self.steps, self.n_steps, self.t_stop
-        ts, cs, ps = self.fmus["trajectory"].slave, self.fmus["controller"].slave, self.fmus["plant"].slave
+        slaves = [(role, self.fmus[role].slave) for role in ROLES]
         first(0, float(times[0]))
         every = max(1, int(progress_every))
         if progress is not None:
@@ -540,9 +541,9 @@ class _Loop:
         for k in range(n_steps):
             t = float(times[k])
             hk = float(steps[k])
-            ts.doStep(t, hk)
-            cs.doStep(t, hk)
-            ps.doStep(t, hk)
+            for role, s in slaves:  # FMU3Slave.doStep returns its flags, FMU2Slave's None
+                if (flags := s.doStep(t, hk)) and (flags[1] or flags[2]):
+                    direct.check_step_flags(role, flags, t, hk)
             exchange(k + 1, float(times[k + 1]))
             if progress is not None and ((k + 1) % every == 0 or k + 1 == n_steps):
                 progress(float(times[k + 1]), t_stop)

@@ -261,15 +261,14 @@ def test_fmu_error_propagates_and_cleans_up(mocks, monkeypatch, engine):
         orig = FMU2Slave.doStep
         monkeypatch.setattr(FMU2Slave, "doStep", lambda self, t, h, *a: orig(self, t + 0.5, h, *a))
     else:  # the direct engine calls the raw function it bound
-        orig_init = direct.RawFmi2.__init__
+        orig_init = direct.RawFmi.__init__
 
-        def late_clock(self, slave):
-            orig_init(self, slave)
-            raw, untyped = self.do_step, self.untyped["fmi2DoStep"]
-            self.do_step = lambda c, t, h, flag: raw(c, t + 0.5, h, flag)
-            self.untyped["fmi2DoStep"] = lambda c, t, h, flag: untyped(c, ctypes.c_double(t.value + 0.5), h, flag)
+        def late_clock(self, slave, fmi_version):
+            orig_init(self, slave, fmi_version)
+            raw = self.do_step
+            self.do_step = lambda c, t, h, flag: raw(c, ctypes.c_double(t.value + 0.5), h, flag)
 
-        monkeypatch.setattr(direct.RawFmi2, "__init__", late_clock)
+        monkeypatch.setattr(direct.RawFmi, "__init__", late_clock)
     with pytest.raises(FMICallException, match="fmi2DoStep"):
         simulate_loop(mocks["trajectory"], mocks["dafc"], mocks["plant"], stop_time=0.1, step=0.01, engine=engine)
     assert len(extracted) == 3 and not any(os.path.exists(d) for d in extracted)
