@@ -426,7 +426,7 @@ class _Loop:
         self.from_traj = [(ctrl_in.index(dn), traj_out.index(sn)) for src, sn, _, dn in connections if src == "trajectory"]
         self.from_plant = [(ctrl_in.index(dn), plant_out.index(sn)) for src, sn, _, dn in connections if src == "plant"]
         plant_v = [dn for _, _, dst, dn in connections if dst == "plant"]
-        self.v_src = np.array([ctrl_out.index(nm) for nm in plant_v], dtype=np.intp)
+        self.v_src = np.array([ctrl_out.index(sn) for _, sn, dst, _ in connections if dst == "plant"], dtype=np.intp)
         plant_phi = indexed_names(plant.names("input"), "phi")
         self.phi_fn = phi_function(phi, plant_phi)
         self.plant_in = plant_v + (plant_phi if self.phi_fn is not None else [])

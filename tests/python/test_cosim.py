@@ -420,13 +420,27 @@ def test_closed_loop_is_deterministic_across_runs_and_processes(controller, orde
 @pytest.mark.parametrize("controller,order,params", [
     ("dafc", "sample-hold", {}), ("dafc", "sample-hold", {"alpha": [16.8, 16.9, 16.6, 31.5]}),
     ("dafc", "delayed", {}), ("mfpic", "sample-hold", {}), ("mfpic", "delayed", {})])
-def test_direct_engine_gives_the_reference_engine_s_15_s_loop_bit_for_bit(controller, order, params):
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_direct_engine_gives_the_reference_engine_s_15_s_loop_bit_for_bit(controller, order, params, fmi_version):
     """The default engine (cosim's direct.py: raw FMI calls into one preallocated row per
     communication point) against the reference engine (per-FMU buffers through fmpy's wrappers,
-    the loop as it was before): the paper's 15 s loop, every recorded variable, the same bits."""
-    ref = run(controller, 15.0, order, controller_params=params or None, engine="reference")
-    new = run(controller, 15.0, order, controller_params=params or None)
+    the loop as it was before): the paper's 15 s loop, every recorded variable, the same bits.
+    Under FMI 3.0 (fmi3GetFloat64 / fmi3SetFloat64 of whole arrays, fmi3DoStep) both engines
+    give, besides, the bits of the FMI 2.0 loop on the direct engine."""
+    paths = fmu_paths(fmi_version=fmi_version)
+    if not all(paths[k].is_file() for k in ("trajectory", controller, "plant")):
+        pytest.skip(f"FMI {fmi_version}.0 FMUs missing")
+    fmus = [paths[k] for k in ("trajectory", controller, "plant")]
+    kw = dict(stop_time=15.0, step=H, order=order, controller_params=params or None)
+    ref = simulate_loop(*fmus, engine="reference", **kw)
+    new = simulate_loop(*fmus, **kw)
     assert (ref.info["engine"], new.info["engine"]) == ("reference", "direct")
+    assert new.info["fmi_version"] == fmi_version
     assert list(new.values) == list(ref.values) and new.time.size == 15001
     for name in ref.values:
         assert new[name].tobytes() == ref[name].tobytes(), name
+    if fmi_version == 3:
+        fmi2 = run(controller, 15.0, order, controller_params=params or None)
+        assert fmi2.info["engine"] == "direct" and list(fmi2.values) == list(new.values)
+        for name in fmi2.values:
+            assert new[name].tobytes() == fmi2[name].tobytes(), name

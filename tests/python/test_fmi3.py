@@ -171,8 +171,7 @@ def test_vectors_are_arrays_where_their_elements_agree():
 def test_fjrobot_simulate_fmi3_equals_fmi2_bit_for_bit(controller, tmp_path, capsys):
     """`fjrobot simulate --fmi 3` (fmpy's FMU3Slave, arrays read and written whole) against
     `--fmi 2` over 15 s: the CSVs (every recorded variable, 17 significant digits, so every bit)
-    and the printed maxima are the same (FMI 3.0 steps on the reference engine, FMI 2.0 on the
-    direct one)."""
+    and the printed maxima are the same (both on the direct engine: raw fmi3* and fmi2* calls)."""
     from fjrobot.cli import main
 
     paths2, paths3 = fmu_paths(), fmu_paths(fmi_version=3)
@@ -189,11 +188,163 @@ def test_fjrobot_simulate_fmi3_equals_fmi2_bit_for_bit(controller, tmp_path, cap
     assert printed[3] == printed[2] and "joint 4" in printed[3]
     res = simulate_loop(*[paths3[k] for k in ("trajectory", controller, "plant")], stop_time=0.1)
     assert res.info["fmi_version"] == 3 and np.abs(res["plant.q[1]"]).max() > 0, "the version is the FMUs'"
-    # The FMI 2.0 loop steps on the direct engine (raw fmi2* calls), the FMI 3.0 one on the
-    # reference engine: the equal CSVs above compare the two engines too.
-    assert res.info["engine"] == "reference"
+    # Both loops step on the direct engine (raw fmi3* / fmi2* calls); test_cosim.py compares
+    # each with the reference engine over the same 15 s.
+    assert res.info["engine"] == "direct"
     res2 = simulate_loop(*[paths2[k] for k in ("trajectory", controller, "plant")], stop_time=0.1)
     assert res2.info["engine"] == "direct"
+
+
+# ---------------------------------------------------------------------------------------------
+# the direct engine under FMI 3.0 (cosim's direct.py on fmi3GetFloat64/SetFloat64/DoStep)
+# ---------------------------------------------------------------------------------------------
+
+
+def _loop3(controller="dafc", n_steps=600, **kw):
+    paths = fmu_paths(fmi_version=3)
+    if not all(paths[k].is_file() for k in ("trajectory", controller, "plant")):
+        pytest.skip("FMI 3.0 FMUs missing")
+    return simulate_loop(*[paths[k] for k in ("trajectory", controller, "plant")], stop_time=n_steps * 1e-3,
+                         step=1e-3, fmi_version=3, **kw)
+
+
+def _same_bits(a, b):
+    assert list(a.values) == list(b.values) and a.time.tobytes() == b.time.tobytes()
+    for name in a.values:
+        assert a[name].tobytes() == b[name].tobytes(), name
+
+
+@pytest.mark.parametrize("case", ["sample-hold", "delayed", "delayed-ns", "phi", "phi-constant", "record", "mfpic",
+                                  "mfpic-delayed", "zero-steps"])
+def test_the_fmi3_direct_engine_equals_the_reference_engine_bit_for_bit(case):
+    """600 steps (more than two blocks of direct.BLOCK) on the direct engine and on the
+    reference engine: the same names, progress calls and bits; phi given goes through the
+    direct engine's one-call-at-a-time exchange; `record` adds elements of arrays that are not
+    read otherwise (alpha[2], yhat0[2,3]: the whole array is read, one element recorded)."""
+    kw: dict = {"order": "delayed" if "delayed" in case else "sample-hold"}
+    if case == "delayed-ns":
+        kw["time_grid"] = "ns"
+    if case == "phi":
+        kw["phi"] = lambda t: np.array([math.sin(7 * t), 0.5, 0.0, -0.25])
+    if case == "phi-constant":
+        kw["phi"] = [0.1, 0.0, 0.2, 0.0]
+    if case == "record":
+        kw["record"] = {"controller": ["alpha[2]", "yhat0[2,3]", "kp"], "plant": ["m[2]"], "trajectory": ["t_f"]}
+    controller = "mfpic" if case.startswith("mfpic") else "dafc"
+    n = 0 if case == "zero-steps" else 600
+    calls: dict[str, list] = {"reference": [], "direct": []}
+    res = {e: _loop3(controller, n, engine=e, progress_every=7, progress=lambda t, end, e=e: calls[e].append(t), **kw)
+           for e in ("reference", "direct")}
+    assert {e: r.info["engine"] for e, r in res.items()} == {"reference": "reference", "direct": "direct"}
+    assert calls["direct"] == calls["reference"] and len(calls["direct"]) == 1 + -(-n // 7)
+    _same_bits(res["direct"], res["reference"])
+    if case == "record":
+        assert {"controller.alpha[2]", "controller.yhat0[2,3]", "plant.m[2]"} <= set(res["direct"].values)
+
+
+@pytest.mark.parametrize("phi", [None, [0.0] * 4], ids=["block", "one-call-at-a-time"])
+@pytest.mark.parametrize("function", ["fmi3DoStep", "fmi3GetFloat64", "fmi3SetFloat64"])
+def test_a_failing_fmi3_call_in_the_direct_engine_raises_naming_the_function(monkeypatch, function, phi):
+    """The plant's 10th call of `function` is made wrong (doStep from a communication point 0.5 s
+    late, get/set with nValues one too many): the FMU answers fmi3Error, the direct engine raises
+    fmpy's FMICallException naming the function, at once (the step it happened in)."""
+    from fmpy.fmi1 import FMICallException
+
+    from fjrobot import direct
+
+    orig_init, calls = direct.RawFmi.__init__, []
+
+    def wrong(f, do_step):
+        def call(*args):
+            calls.append(args)
+            if len(calls) != 10:
+                return f(*args)
+            if do_step:
+                return f(args[0], ctypes.c_double(args[1].value + 0.5), *args[2:])
+            return f(*args[:4], ctypes.c_size_t(args[4].value + 1))
+        return call
+
+    def init(self, slave, fmi_version):
+        orig_init(self, slave, fmi_version)
+        if slave.instanceName == "plant":
+            which = {"fmi3DoStep": "do_step", "fmi3GetFloat64": "get", "fmi3SetFloat64": "set"}[function]
+            setattr(self, which, wrong(getattr(self, which), which == "do_step"))
+
+    monkeypatch.setattr(direct.RawFmi, "__init__", init)
+    with pytest.raises(FMICallException, match=f"{function} failed with status 3"):
+        _loop3(n_steps=50, phi=phi)
+    assert len(calls) == 10
+
+
+@pytest.mark.parametrize("engine", ["direct", "reference"])
+@pytest.mark.parametrize("flag", ["terminateSimulation", "earlyReturn"])
+def test_an_fmi3_step_that_ends_early_or_asks_to_terminate_is_not_ignored(monkeypatch, flag, engine):
+    """fmi3DoStep's out flags: the controller's 5th doStep reports terminateSimulation or
+    earlyReturn (set here after the FMU's own call); both engines raise StepEnded naming the FMU,
+    the flag and the step, rather than step on."""
+    from fmpy.fmi3 import FMU3Slave
+
+    from fjrobot import direct
+
+    n = []
+    if engine == "direct":
+        orig_init = direct.RawFmi.__init__
+
+        def init(self, slave, fmi_version):
+            orig_init(self, slave, fmi_version)
+            if slave.instanceName == "controller":
+                f = self.do_step
+
+                def do_step(c, t, h, no_set, event, terminate, early, last):
+                    st = f(c, t, h, no_set, event, terminate, early, last)
+                    n.append(t)
+                    if len(n) == 5:
+                        ctypes.c_bool.from_address((terminate if flag == "terminateSimulation" else early).value).value = True
+                        ctypes.c_double.from_address(last.value).value = t.value + 1e-4
+                    return st
+                self.do_step = do_step
+
+        monkeypatch.setattr(direct.RawFmi, "__init__", init)
+    else:
+        orig = FMU3Slave.doStep
+
+        def do_step(self, t, h, *a):
+            out = orig(self, t, h, *a)
+            if self.instanceName == "controller":
+                n.append(t)
+                if len(n) == 5:
+                    return (out[0], flag == "terminateSimulation", flag == "earlyReturn", t + 1e-4)
+            return out
+
+        monkeypatch.setattr(FMU3Slave, "doStep", do_step)
+    with pytest.raises(direct.StepEnded, match=rf"controller: fmi3DoStep\(t = 0.004, h = 0.001\) returned {flag}"):
+        _loop3(n_steps=20, engine=engine)
+    assert len(n) == 5
+
+
+@pytest.mark.parametrize("controller,swapped", [("dafc", "v"), ("mfpic", "dtheta_m")])
+def test_an_fmi3_loop_the_row_cannot_hold_steps_on_the_reference_engine(tmp_path, controller, swapped):
+    """Elements 1 and 2 of an array input wired crosswise (the plant's v[1], v[2] from the
+    controller's v[2], v[1]; the MFPIC's dtheta_m[1], dtheta_m[2] from the plant's dtheta_m[2],
+    dtheta_m[1]): under FMI 3.0 one array no longer feeds the other in order, so
+    direct.supports refuses and the loop steps on the reference engine; its bits are those of the
+    FMI 2.0 loop with the same wiring on the direct engine (scalars, any order), and not those of
+    the loop wired straight."""
+    import mockfmu
+    from fjrobot.ssp import loop_ssp, read_connections
+
+    paths2, paths3 = fmu_paths(), fmu_paths(fmi_version=3)
+    if not all(p[k].is_file() for p in (paths2, paths3) for k in ("trajectory", controller, "plant")):
+        pytest.skip("FMUs missing")
+    swap = {f"{swapped}[1]": f"{swapped}[2]", f"{swapped}[2]": f"{swapped}[1]"}
+    conns = [(a, swap.get(b, b), c, d) for a, b, c, d in read_connections(loop_ssp(paths2[controller]))]
+    ssp = mockfmu.write_ssp(tmp_path / "swapped.ssp", conns)
+    res = {v: simulate_loop(*[p[k] for k in ("trajectory", controller, "plant")], stop_time=0.1, ssp=ssp)
+           for v, p in ((2, paths2), (3, paths3))}
+    assert (res[2].info["engine"], res[3].info["engine"]) == ("direct", "reference")
+    _same_bits(res[3], res[2])
+    straight = simulate_loop(*[paths3[k] for k in ("trajectory", controller, "plant")], stop_time=0.1)
+    assert straight.info["engine"] == "direct" and straight["plant.q[1]"].tobytes() != res[3]["plant.q[1]"].tobytes()
 
 
 def test_a_master_that_runs_fmi2_only_refuses_fmi3_fmus_by_name():
