@@ -61,12 +61,13 @@ class StepEnded(CosimError):
     """An fmi3DoStep set terminateSimulation or earlyReturn (role, flag, t, h in the message)."""
 
 
-def check_step_flags(role: str, flags: Any, t: float, h: float, last: float | None = None) -> None:
-    """StepEnded if flags (fmpy's FMU3Slave.doStep result, (event, terminate, early, last), or
-    None from FMU2Slave) say the step ended early or the FMU asked to terminate."""
+def check_step_flags(role: str, flags: Any, t: float, h: float) -> None:
+    """StepEnded if flags (fmpy's FMU3Slave.doStep result, (eventHandlingNeeded,
+    terminateSimulation, earlyReturn, lastSuccessfulTime), or None from FMU2Slave) say the FMU
+    asked to terminate or returned early (fmpy instantiates with earlyReturnAllowed = false)."""
     if flags and (flags[1] or flags[2]):
         what = ("terminateSimulation (the FMU asks to end the simulation)" if flags[1] else
-                f"earlyReturn at lastSuccessfulTime = {flags[3] if last is None else last!r}, not allowed")
+                f"earlyReturn at lastSuccessfulTime = {flags[3]!r} (early return was not allowed)")
         raise StepEnded(f"{role}: fmi3DoStep(t = {t!r}, h = {h!r}) returned {what}; the loop stops")
 
 
@@ -192,8 +193,8 @@ class Layout:
         # the controller's inputs: the variables fed from the trajectory, then those fed from the plant
         cin_t = _elements(ctrl, [loop.ctrl_in[p] for p, _ in loop.from_traj])
         cin_p = _elements(ctrl, [loop.ctrl_in[p] for p, _ in loop.from_plant])
-        if any(src.get(nm, ("",))[0] != "trajectory" for nm in cin_t) or any(src.get(nm, ("",))[0] != "plant"
-                                                                             for nm in cin_p):
+        role_of = {nm: role for nm, (role, _) in src.items()}
+        if any(role_of.get(nm) != "trajectory" for nm in cin_t) or any(role_of.get(nm) != "plant" for nm in cin_p):
             raise _NoLayout("a controller input variable is fed from two FMUs, or in part")
         t_conn, p_conn = _whole(traj, [src[nm][1] for nm in cin_t]), _whole(plant, [src[nm][1] for nm in cin_p])
         # the plant's inputs: v from the controller, then phi
@@ -279,7 +280,7 @@ class _StepFlags:
         if self.word.value:
             flags = (ctypes.c_bool * 8).from_buffer(self.word)
             for i, role in enumerate(ROLES):
-                check_step_flags(role, (False, flags[2 * i], flags[2 * i + 1], None), t, h, self.last[i].value)
+                check_step_flags(role, (False, flags[2 * i], flags[2 * i + 1], self.last[i].value), t, h)
 
 
 class _Bound:

@@ -1,6 +1,8 @@
 """Reading and writing FMI 3.0 Float64 values by element name in one call (cosim.py's FMI 3.0
-loop): an array variable is read and written whole (fmi3GetFloat64 / fmi3SetFloat64 with nValues
-= its number of elements), the elements picked out by index from buffers made once."""
+loop on the reference engine; the direct engine, direct.py, reads the same whole variables
+straight into its rows): an array variable is read and written whole (fmi3GetFloat64 /
+fmi3SetFloat64 with nValues = its number of elements), the elements picked out by index from
+buffers made once."""
 
 from __future__ import annotations
 

@@ -1,14 +1,16 @@
 """Speed of the fmpy closed loop and of `fjrobot report`, the two places a user waits.
 
-    python tests/python/bench_speed.py [--fmu-dir DIR] [--repeat 3] [--no-report] [--no-loop]
+    python tests/python/bench_speed.py [--fmu-dir DIR] [--repeat 5] [--fmi 2,3] [--no-report] [--no-loop]
                                        [--baseline PYTHON_DIR] [--report-repeat N] [--json FILE]
 
 Loop: the 15 s SCARA closed loop (Trajectory -> controller -> Plant, 1 ms exact sample-and-hold,
-15,000 steps) in this process, with `engine="reference"` (per-FMU buffers through fmpy's wrapper
-methods: the loop as it was before the direct engine) and with the default `engine="direct"`
-(python/fjrobot/direct.py). Printed: the stepping alone (the exchange at t_0 and the 15,000
-steps; set-up and unpacking excluded), wall and CPU seconds, best of --repeat, microseconds per
-step, and whether the two engines gave the same bits. The master's own share: the same loop over
+15,000 steps) in this process, over the FMI 2.0 and the FMI 3.0 FMUs (--fmi), each with
+`engine="reference"` (per-FMU buffers through fmpy's wrapper methods: the loop as it was before
+the direct engine) and with the default `engine="direct"` (python/fjrobot/direct.py), the four
+variants interleaved --repeat times. Printed: the stepping alone (the exchange at t_0 and the
+15,000 steps; set-up and unpacking excluded), wall seconds best and median, CPU seconds median,
+microseconds per step (median), each variant's median wall time over FMI 2.0 direct's, and
+whether all variants gave the same bits. The master's own share: the same loop over
 the C mock FMUs of tests/python/mockfmu.py (the same variable names and calls, 2 joints,
 dynamics of a few flops, built with gcc) costs what the master costs; the rest of the real loop's
 time is spent inside the FMUs.
@@ -31,6 +33,7 @@ import json
 import os
 import resource
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -51,24 +54,38 @@ def _stepping(res: Any) -> tuple[float, float]:
     return res.info["stepping_wall_time"], res.info["stepping_cpu_time"]
 
 
-def bench_loop(fmu_dir: str, controller: str, repeat: int) -> dict[str, Any]:
+def _label(fmi_version: int, engine: str) -> str:
+    return f"fmi{fmi_version} {engine}"
+
+
+def bench_loop(fmu_dir: str, controller: str, repeat: int, versions: Sequence[int] = (2, 3)) -> dict[str, Any]:
+    """Every (FMI version, engine) `repeat` times, interleaved (a change of load falls on all of
+    them alike); per variant the best and the median of the stepping's wall and CPU seconds."""
     from fjrobot.cosim import run_scenario
 
     out: dict[str, Any] = {"controller": controller, "load_before": _load()}
+    variants = [_label(v, e) for v in versions for e in ("reference", "direct")]
+    runs: dict[str, list[tuple[float, float, float]]] = {label: [] for label in variants}
     results = {}
-    for engine in ("reference", "direct"):
-        best = None
-        for _ in range(max(1, repeat)):
-            res = run_scenario(controller, fmu_dir, stop_time=15.0, step=1e-3, engine=engine)
-            w, c = _stepping(res)
-            if best is None or w < best[0]:
-                best = (w, c, res.wall_time)
-            results[engine] = res
-        n = results[engine].time.size - 1
-        out[engine] = {"stepping_wall": best[0], "stepping_cpu": best[1], "total_wall": best[2], "steps": n,
-                       "us_per_step": 1e6 * best[0] / n}
-    a, b = results["reference"], results["direct"]
-    out["identical"] = list(a.values) == list(b.values) and all(a[k].tobytes() == b[k].tobytes() for k in a.values)
+    for _ in range(max(1, repeat)):
+        for v in versions:
+            for engine in ("reference", "direct"):
+                res = run_scenario(controller, fmu_dir, v, stop_time=15.0, step=1e-3, engine=engine)
+                if res.info["engine"] != engine:
+                    raise RuntimeError(f"FMI {v}.0 engine={engine!r} stepped on {res.info['engine']!r}")
+                runs[_label(v, engine)].append((*_stepping(res), res.wall_time))
+                results[_label(v, engine)] = res
+    for label, xs in runs.items():
+        n = results[label].time.size - 1
+        best = min(xs)
+        med_wall, med_cpu = statistics.median(x[0] for x in xs), statistics.median(x[1] for x in xs)
+        out[label] = {"stepping_wall": best[0], "stepping_cpu": best[1], "total_wall": best[2], "steps": n,
+                      "median_wall": med_wall, "median_cpu": med_cpu, "runs": len(xs),
+                      "us_per_step": 1e6 * med_wall / n}
+    a = results[variants[0]]
+    out["identical"] = all(list(a.values) == list(b.values) and all(a[k].tobytes() == b[k].tobytes() for k in a.values)
+                           for b in results.values())
+    out["variants"] = variants
     out["load_after"] = _load()
     return out
 
@@ -122,23 +139,33 @@ def bench_report(fmu_dir: str, python_dir: Path) -> dict[str, Any]:
 
 
 def _print_loop(rows: Sequence[dict[str, Any]], master: dict[str, Any] | None) -> None:
-    print("\nfmpy closed loop, 15 s SCARA, 1 ms sample-and-hold, 15,000 steps (stepping alone, best of the repeats)")
-    print(f"{'controller':10s} {'engine':10s} {'wall s':>8s} {'CPU s':>8s} {'us/step':>8s}  same bits  load")
+    print("\nfmpy closed loop, 15 s SCARA, 1 ms sample-and-hold, 15,000 steps (stepping alone; best and median of "
+          "the repeats, the variants interleaved)")
+    print(f"{'controller':10s} {'variant':15s} {'best wall':>9s} {'med wall':>9s} {'med CPU':>8s} {'us/step':>8s}"
+          f"  {'/ fmi2 direct':>13s}  same bits")
     for r in rows:
-        for e in ("reference", "direct"):
-            x = r[e]
-            print(f"{r['controller']:10s} {e:10s} {x['stepping_wall']:8.3f} {x['stepping_cpu']:8.3f} {x['us_per_step']:8.1f}"
-                  f"  {'yes' if r['identical'] else 'NO':9s}  {r['load_before']}")
-        print(f"{'':10s} speed-up {r['reference']['stepping_wall'] / r['direct']['stepping_wall']:.2f}x (wall), "
-              f"{r['reference']['stepping_cpu'] / r['direct']['stepping_cpu']:.2f}x (CPU)")
+        base = r.get("fmi2 direct") or r[r["variants"][-1]]
+        for label in r["variants"]:
+            x = r[label]
+            print(f"{r['controller']:10s} {label:15s} {x['stepping_wall']:9.3f} {x['median_wall']:9.3f} "
+                  f"{x['median_cpu']:8.3f} {x['us_per_step']:8.1f}  {x['median_wall'] / base['median_wall']:13.3f}"
+                  f"  {'yes' if r['identical'] else 'NO'}")
+        for v in (2, 3):
+            ref, new = r.get(_label(v, "reference")), r.get(_label(v, "direct"))
+            if ref and new:
+                print(f"{'':10s} FMI {v}.0 direct over reference: {ref['median_wall'] / new['median_wall']:.2f}x (median "
+                      f"wall), {ref['median_cpu'] / new['median_cpu']:.2f}x (median CPU)")
+        print(f"{'':10s} {r['load_before']} -> {r['load_after']}")
     if master is None:
         print("master's own share: n/a (no gcc for the mock FMUs)")
         return
     for r in rows:
         for e in ("reference", "direct"):
-            m, x = master[e], r[e]
+            m, x = master[e], r.get(_label(2, e))
+            if x is None:
+                continue
             fmu = max(0.0, x["stepping_cpu"] - m["stepping_cpu"])
-            print(f"{r['controller']:10s} {e:10s} master {m['stepping_cpu']:.3f} s CPU "
+            print(f"{r['controller']:10s} fmi2 {e:10s} master {m['stepping_cpu']:.3f} s CPU "
                   f"({100 * m['stepping_cpu'] / x['stepping_cpu']:.0f} %), inside the FMUs {fmu:.3f} s "
                   f"({100 * fmu / x['stepping_cpu']:.0f} %)")
 
@@ -163,7 +190,8 @@ def _print_report(rows: Sequence[dict[str, Any]]) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python tests/python/bench_speed.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("--fmu-dir", default=None, help="default: $FJR_FMU_DIR, else target/fmu of the checkout")
-    ap.add_argument("--repeat", type=int, default=3, help="loop runs per engine (best is printed)")
+    ap.add_argument("--repeat", type=int, default=5, help="loop runs per variant (best and median are printed)")
+    ap.add_argument("--fmi", default="2,3", help="FMI versions of the loop (each on both engines)")
     ap.add_argument("--controllers", default="dafc,mfpic")
     ap.add_argument("--no-loop", action="store_true")
     ap.add_argument("--no-report", action="store_true")
@@ -177,7 +205,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     fmu_dir = str(Path(a.fmu_dir) if a.fmu_dir else default_fmu_dir())
     doc: dict[str, Any] = {"fmu_dir": fmu_dir, "cpus": os.cpu_count()}
     if not a.no_loop:
-        doc["loop"] = [bench_loop(fmu_dir, c, a.repeat) for c in a.controllers.split(",") if c]
+        doc["loop"] = [bench_loop(fmu_dir, c, a.repeat, [int(v) for v in a.fmi.split(",")]) for c in a.controllers.split(",") if c]
         doc["master_alone"] = bench_master_alone(a.repeat)
         _print_loop(doc["loop"], doc["master_alone"])
     if not a.no_report:

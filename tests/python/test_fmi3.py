@@ -317,9 +317,10 @@ def test_an_fmi3_step_that_ends_early_or_asks_to_terminate_is_not_ignored(monkey
             return out
 
         monkeypatch.setattr(FMU3Slave, "doStep", do_step)
-    with pytest.raises(direct.StepEnded, match=rf"controller: fmi3DoStep\(t = 0.004, h = 0.001\) returned {flag}"):
+    with pytest.raises(direct.StepEnded, match=rf"controller: fmi3DoStep\(t = 0.004, h = 0.001\) returned {flag}") as e:
         _loop3(n_steps=20, engine=engine)
     assert len(n) == 5
+    assert ("lastSuccessfulTime = 0.004" in str(e.value)) == (flag == "earlyReturn")
 
 
 @pytest.mark.parametrize("controller,swapped", [("dafc", "v"), ("mfpic", "dtheta_m")])
