@@ -10,9 +10,10 @@ master's own work per step is less:
   fmi3GetFloat64, fmi3SetFloat64, fmi3DoStep) are bound once per instance as fresh ctypes
   function objects over the FMU's library (fmpy's own are not touched) and called directly,
   without argtypes, on ctypes objects made before the loop (components, value references,
-  counts, every t_k and h_k as c_double, the pointers into the rows), which ctypes passes as
-  they are: no wrapper, no array built per call, no conversion of Python ints. A get or set is
-  called on a tuple of its arguments made once (`f(*args)`: ctypes takes the tuple as it is);
+  counts, the pointers into the rows, t_k and h_k as two c_double written before each step),
+  which ctypes passes as they are: no wrapper, no array built per call, no conversion of Python
+  ints. Each call is made on a tuple of its arguments made once (`f(*args)`: ctypes takes the
+  tuple as it is, cheaper than building it per call);
 * every communication point t_k has one row, and each get writes straight into it, each set
   reads straight from it: per step one get per FMU for all the values the master reads from it
   and one set for all the inputs of each FMU, and no copy per value. The row is laid out so that
@@ -358,28 +359,28 @@ def _stepper(b: _Bound, exchange: Callable[[int, float, str], None], times: list
 
 def _block_stepper(b: _Bound, rows: np.ndarray, times: list[float], steps: list[float],
                    order: str) -> Callable[[int, int], None]:
-    """step(k0, k1), k1 - k0 <= BLOCK: the same calls inlined, on ctypes objects made once: every
-    t_k and h_k as c_double, and per get or set call and staging row the argument tuple with the
-    pointer into that row; the block is copied into `rows` after its steps."""
+    """step(k0, k1), k1 - k0 <= BLOCK: the same calls inlined, each on a tuple of ctypes objects
+    made once: per doStep (t_k and h_k written into its two c_double before each step), and per
+    get or set call and staging row, with the pointer into that row; the block is copied into
+    `rows` after its steps."""
     stage = np.zeros((BLOCK, rows.shape[1]))
     sb, ss = stage.ctypes.data, stage.strides[0]
     A_t, A_p, A_c, A_cin, A_pin = ([(*pre, ctypes.c_void_p(sb + i * ss + off), *post) for i in range(BLOCK)]
                                    for _, pre, post, off in (b.get_t, b.get_p, b.get_c, b.set_c, b.set_p))
-    obj = {}  # one c_double per distinct value
-    T = [obj.setdefault(x, ctypes.c_double(x)) if x not in obj else obj[x] for x in times]
-    H = [obj.setdefault(x, ctypes.c_double(x)) if x not in obj else obj[x] for x in steps]
+    # the three doSteps' arguments, t_k and h_k set in t and h before each step
+    t, h = ctypes.c_double(0.0), ctypes.c_double(0.0)
+    D_t, D_c, D_p = ((c, t, h, b.true, *flags) for _, c, flags in b.do)
     tg, pg, cg, cs, ps = (spec[0] for spec in (b.get_t, b.get_p, b.get_c, b.set_c, b.set_p))
-    (td, tc, ft), (cd, cc, fc), (pd, pc, fp) = b.do
-    true, W, jacobi, word = b.true, FMI_WARNING, order != "sample-hold", b.flags.word
+    td, cd, pd = (f for f, _, _ in b.do)
+    W, jacobi, word = FMI_WARNING, order != "sample-hold", b.flags.word
     get, set_, do = b.get_name, b.set_name, b.do_name
 
     def step(k0: int, k1: int) -> None:
         if k1 - k0 > BLOCK:
             raise ValueError(f"at most {BLOCK} steps at a time, got {k1 - k0}")
         for i in range(k1 - k0):
-            t, h = T[k0 + i], H[k0 + i]
-            if (st := td(tc, t, h, true, *ft)) > W or (st := cd(cc, t, h, true, *fc)) > W or \
-                    (st := pd(pc, t, h, true, *fp)) > W:
+            t.value, h.value = times[k0 + i], steps[k0 + i]
+            if (st := td(*D_t)) > W or (st := cd(*D_c)) > W or (st := pd(*D_p)) > W:
                 raise _failed(do, st)
             if word.value:
                 b.flags.check(t.value, h.value)
@@ -395,5 +396,5 @@ def _block_stepper(b: _Bound, rows: np.ndarray, times: list[float], steps: list[
                 raise _failed(set_, st)
         rows[k0 + 1:k1 + 1] = stage[:k1 - k0]
 
-    step.alive = (stage, A_t, A_p, A_c, A_cin, A_pin, T, H, b)  # what the pointers point into
+    step.alive = (stage, A_t, A_p, A_c, A_cin, A_pin, D_t, D_c, D_p, b)  # what the pointers point into
     return step
