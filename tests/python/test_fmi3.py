@@ -299,7 +299,8 @@ def test_an_fmi3_step_that_ends_early_or_asks_to_terminate_is_not_ignored(monkey
                     st = f(c, t, h, no_set, event, terminate, early, last)
                     n.append(t)
                     if len(n) == 5:
-                        ctypes.c_bool.from_address((terminate if flag == "terminateSimulation" else early).value).value = True
+                        raised = terminate if flag == "terminateSimulation" else early
+                        ctypes.c_bool.from_address(raised.value).value = True
                         ctypes.c_double.from_address(last.value).value = t.value + 1e-4
                     return st
                 self.do_step = do_step
