@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 
@@ -44,6 +45,24 @@ def default_fmu_dir() -> Path:
 
 FMU_NAMES = {"trajectory": "Trajectory", "plant": "Plant", "dafc": "Dafc", "mfpic": "Mfpic"}
 FMU_FILES = {k: f"{v}.fmu" for k, v in FMU_NAMES.items()}
+DEFAULT_PLANT = FMU_NAMES["plant"]
+MAX_PLANT_NAME = 64  # flexible-robot/src/naming.rs MAX_IDENTIFIER_LEN
+_PLANT_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+
+
+def plant_name_problem(name: object) -> str | None:
+    """Why `name` cannot be a plant FMU's name (its model identifier, the stem of its file), or
+    None: the form build-fmu gives it (flexible-robot/src/naming.rs `check_identifier`: an ASCII
+    letter, then ASCII letters, digits and `_`, at most 64 characters; the C keywords and Windows
+    device names it also refuses are left to it, as no such file can exist)."""
+    if not isinstance(name, str):
+        return f"must be a string (the plant FMU's name, e.g. \"UR5\" for UR5.fmu), got {name!r}"
+    if len(name) > MAX_PLANT_NAME:
+        return f"{name!r} is longer than {MAX_PLANT_NAME} characters"
+    if not _PLANT_NAME.fullmatch(name):
+        return (f"{name!r} is no model identifier: an ASCII letter, then ASCII letters, digits and '_' "
+                "(the name build-fmu gives the plant, e.g. \"UR5\" for UR5.fmu; not a file name or path)")
+    return None
 
 
 def fmu_file(name: str, fmi_version: int = 2) -> str:

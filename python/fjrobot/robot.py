@@ -29,6 +29,7 @@ parameter table declares them as `min` in the Plant FMU's model description, and
 
 from __future__ import annotations
 
+import io
 import math
 import tomllib
 import xml.etree.ElementTree as ET
@@ -48,6 +49,8 @@ __all__ = [
     "parse_robot",
     "load_robot",
     "parameter_minima",
+    "fmu_robot_toml",
+    "ROBOT_RESOURCE",
     "FMI_SYMBOLS",
     "dh_transform",
     "forward_kinematics",
@@ -56,6 +59,8 @@ __all__ = [
 JOINT_KINDS = ("revolute", "prismatic")
 MOTOR_KEYS = ("J", "B", "r", "K", "R", "L", "Kb", "Km", "v_max")
 INERTIA_KEYS = ("xx", "yy", "zz", "xy", "xz", "yz")
+# Where build-fmu packages the robot file a plant FMU is built for (flexible-robot RESOURCE_FILE).
+ROBOT_RESOURCE = "resources/robot.toml"
 
 # The Plant FMU's name of each per-joint parameter (`K` is `K[i]`; `com[i,k]` is link.com[k-1])
 # and where it sits in a [[joints]] entry.
@@ -245,6 +250,20 @@ def parameter_minima(model_description: str | Path) -> dict[str, float]:
         if sv.get("causality") == "parameter" and real is not None and real.get("min") is not None:
             minima[sv.get("name")] = float(real.get("min"))
     return minima
+
+
+def fmu_robot_toml(fmu: str | Path | bytes) -> str:
+    """The robot file a plant FMU was built for (its `resources/robot.toml`, packaged by build-fmu),
+    as text; fmu: the .fmu's path or bytes. RobotDescriptionError if it has none or it is no UTF-8."""
+    where = "the FMU's bytes" if isinstance(fmu, (bytes, bytearray)) else str(fmu)
+    try:
+        with zipfile.ZipFile(io.BytesIO(fmu) if isinstance(fmu, (bytes, bytearray)) else fmu) as z:
+            return z.read(ROBOT_RESOURCE).decode("utf-8")
+    except KeyError:
+        raise RobotDescriptionError(f"{where} has no {ROBOT_RESOURCE} (not a plant FMU of build-fmu, or an "
+                                    "older one: rebuild it)") from None
+    except (OSError, zipfile.BadZipFile, UnicodeDecodeError) as exc:
+        raise RobotDescriptionError(f"{where}: cannot read {ROBOT_RESOURCE}: {exc}") from None
 
 
 _INERTIA_INDEX = {"xx": (0, 0), "yy": (1, 1), "zz": (2, 2), "xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}

@@ -11,8 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from ..paths import NoWorkspaceError, repo_root
-
-ROBOT_RESOURCE = "resources/robot.toml"
+from ..robot import ROBOT_RESOURCE
 PAPER_ROBOT = Path("flexible-robot") / "robots" / "scara.toml"
 PAPER_STOP_TIME = 15.0
 

@@ -25,6 +25,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="complete an existing table: skip the runs it has")
     p.add_argument("--serial", action="store_true", help="run in this process, without Dask")
     p.add_argument("--fmu-dir", type=Path, help="directory of the FMUs (overrides $FJR_FMU_DIR and the file)")
+    p.add_argument("--plant", metavar="NAME",
+                   help="the plant FMU's name, NAME.fmu in the FMU folder (overrides the file's `plant`; default Plant, "
+                        "the paper's SCARA; a plant built with --robot is named after its robot, e.g. UR5)")
     p.add_argument("--stability", type=Path, help="the stability binary (default: target/release/stability)")
     p.add_argument("--plots", type=Path, metavar="DIR", help="where the plots go (default: beside --out)")
     p.add_argument("--no-plots", action="store_true", help="no plots at the end")
@@ -41,7 +44,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         from .runner import run_study
 
-        study = load_study(args.study, args.fmu_dir)
+        study = load_study(args.study, args.fmu_dir, args.plant)
         out = args.out if args.out is not None else Path("out") / "studies" / f"{study.name}.parquet"
         table = run_study(study, out, workers=args.workers, scheduler=args.scheduler, limit=args.limit,
                           resume=args.resume, serial=args.serial, stability=args.stability,

@@ -6,7 +6,8 @@
   inside) and, where the strict spectral radius crosses 1, that contour (dashed); one map per
   controller case;
 - a grid of one axis: max_e against the axis, one line per case;
-- a Monte Carlo: histograms of max |e_j| per joint, one colour per case, and the largest error
+- a Monte Carlo: histograms of max |e_j| per joint (as many columns as the plant has joints, each
+  in its joint's unit from the table's metadata), one colour per case, and the largest error
   against every random factor (scatter).
 """
 
@@ -19,6 +20,7 @@ import numpy as np
 import pyarrow as pa
 
 from .spec import Study
+from .store import joint_units
 
 __all__ = ["study_plots"]
 
@@ -144,8 +146,10 @@ def _line(plt: Any, study: Study, cases: list[tuple[str, pa.Table]], path: Path)
     return path
 
 
-def _mc_hist(plt: Any, study: Study, cases: list[tuple[str, pa.Table]], n: int, path: Path) -> Path:
-    """One row of histograms per case (its own bins: the cases may lie decades apart)."""
+def _mc_hist(plt: Any, study: Study, cases: list[tuple[str, pa.Table]], units: list[str], path: Path) -> Path:
+    """One row of histograms per case (its own bins: the cases may lie decades apart), one
+    column per joint (units: of each joint's position)."""
+    n = len(units)
     fig, axs = plt.subplots(len(cases), n, figsize=(2.6 * n, 2.1 * len(cases) + 0.5), squeeze=False)
     for k, (name, sub) in enumerate(cases):
         for j in range(n):
@@ -157,7 +161,7 @@ def _mc_hist(plt: Any, study: Study, cases: list[tuple[str, pa.Table]], n: int, 
             ax.ticklabel_format(axis="x", style="sci", scilimits=(-2, 3), useOffset=False)
             ax.tick_params(labelsize=7)
             if k == len(cases) - 1:
-                ax.set_xlabel(f"max |e{j + 1}| ({'m' if n == 4 and j == 2 else 'rad'})", fontsize=8)
+                ax.set_xlabel(f"max |e{j + 1}| ({units[j]})", fontsize=8)
             if j == 0:
                 ax.set_ylabel(f"{name}\nruns", fontsize=8)
     fig.suptitle(f"{study.name}: {study.samples} samples, seed {study.seed}", fontsize=9)
@@ -197,7 +201,9 @@ def study_plots(table: pa.Table, study: Study, out_dir: str | Path) -> list[Path
     paths = []
     if study.mc_params:
         n = sum(1 for c in table.column_names if c.startswith("max_abs_e["))
-        paths.append(_mc_hist(plt, study, cases, n, out_dir / f"{study.name}-hist.png"))
+        units = joint_units(table)
+        units = units if units is not None and len(units) == n else ["rad or m"] * n  # a table of an older version
+        paths.append(_mc_hist(plt, study, cases, units, out_dir / f"{study.name}-hist.png"))
         paths.append(_mc_scatter(plt, study, cases, out_dir / f"{study.name}-scatter.png"))
     elif len(study.axes) == 2:
         for name, sub in cases:

@@ -3,10 +3,13 @@ on an existing Dask cluster), store the rows as they come.
 
     table = run_study(load_study("studies/alpha23.toml"), out="out/studies/alpha23.parquet")
 
-The FMUs travel to the workers as bytes inside a worker plugin (no shared file system needed);
+The FMUs are those of the study's fmu_dir: Trajectory, the controllers, and the plant the study
+names (`plant`, paths.fmu_paths: `Plant.fmu`, the paper's SCARA, or e.g. `UR5.fmu`), all built for
+one robot (checked: the same joint count). They travel to the workers as bytes inside a worker
+plugin (no shared file system needed), with the plant's robot file (its `resources/robot.toml`);
 each worker unpacks them once. The stability binary runs on the client (the design alpha) and on
-the workers (spectral radius per run): on a cluster it must exist at the same path everywhere,
-otherwise those rows carry `linear_error` and the study goes on.
+the workers (spectral radius per run), both on that robot file: on a cluster the binary must
+exist at the same path everywhere, otherwise those rows carry `linear_error` and the study goes on.
 """
 
 from __future__ import annotations
@@ -20,7 +23,8 @@ from typing import Any, Callable, Mapping
 
 import pyarrow as pa
 
-from ..paths import FMU_FILES
+from ..paths import DEFAULT_PLANT, fmu_paths
+from ..robot import RobotDescriptionError, fmu_robot_toml
 from ..ssp import loop_ssp
 from .adapter import fmu_digest
 from .linear import default_stability_binary, design_alpha
@@ -28,7 +32,7 @@ from .metrics import metric_columns
 from .points import RunSpec, expand_runs
 from .progress import Progress
 from .spec import Study, StudyError
-from .store import ResultStore, table_schema
+from .store import JOINT_UNITS_KEY, ResultStore, table_schema
 from .task import RunnerState, StudyPlugin, execute, execute_local, plugin_name
 
 __all__ = ["Prepared", "prepare", "run_study"]
@@ -49,12 +53,13 @@ class Prepared:
     presets: dict[str, dict[str, float]]
 
 
-def _starts(path: Path) -> dict[str, Any]:
-    """FMI name -> start value (as the model description writes it; None if it has none)."""
+def _describe(path: Path) -> tuple[dict[str, Any], dict[str, str | None]]:
+    """FMI name -> start value (as the model description writes it; None if it has none), and
+    FMI name -> unit."""
     from fmpy import read_model_description
 
     md = read_model_description(str(path))
-    return {v.name: v.start for v in md.modelVariables}
+    return {v.name: v.start for v in md.modelVariables}, {v.name: v.unit for v in md.modelVariables}
 
 
 def _v_max(kind: str, params: Mapping[str, Any], starts: Mapping[str, Any], n: int) -> list[float]:
@@ -65,38 +70,69 @@ def _v_max(kind: str, params: Mapping[str, Any], starts: Mapping[str, Any], n: i
     return [float(ctrl[f"v_max[{j}]"]) for j in range(1, n + 1)]
 
 
-def _presets(study: Study, stability: Path) -> dict[str, dict[str, float]]:
+def _joints(names: Any, base: str) -> int:
+    """How many base[i] the names hold (the joint count of an FMU)."""
+    return sum(1 for nm in names if nm.startswith(f"{base}["))
+
+
+def _presets(study: Study, stability: Path, nominal: list[float], robot: str) -> dict[str, dict[str, float]]:
     out: dict[str, dict[str, float]] = {}
     design: list[float] | None = None
     for case in study.cases:
         if case.preset == "stable":
-            design = design if design is not None else design_alpha(stability, study.step)
+            design = design if design is not None else design_alpha(stability, study.step, nominal, robot)
             out[case.name] = {f"alpha[{i}]": a for i, a in enumerate(design, 1)}
     return out
 
 
-def prepare(study: Study, stability: str | Path | None = None) -> Prepared:
-    """Read the FMUs, compute the presets (one stability analysis if a case needs the design)
-    and every run of the study."""
-    stability = Path(stability) if stability is not None else default_stability_binary()
-    kinds = sorted({c.kind for c in study.cases})
-    blobs, starts = {}, {}
+def _load_fmus(study: Study, kinds: list[str]) -> tuple[dict[str, bytes], dict[str, dict[str, Any]], list[str]]:
+    """(role -> .fmu bytes, with "ssp-<kind>" the loops' SSPs and "robot" the plant's robot file;
+    role -> FMI name -> start value; the plant's unit of q[i] per joint). StudyError if a file is
+    missing or the FMUs are not built for one robot."""
+    paths = fmu_paths(study.fmu_dir, plant=study.plant)
+    blobs, starts, units = {}, {}, {}
     for role in ["trajectory", "plant", *kinds]:
-        path = study.fmu_dir / FMU_FILES[role]
+        path = paths[role]
         if not path.is_file():
-            raise StudyError(f"FMU not found: {path} (build them: cargo run --release -p build-fmu -- --out target/fmu)")
+            named = role == "plant" and study.plant != DEFAULT_PLANT
+            raise StudyError(f"FMU not found: {path} " + (
+                f"(the study's plant = {study.plant!r}; build it: cargo run --release -p build-fmu -- --robot FILE "
+                f"--out {study.fmu_dir})" if named else "(build them: cargo run --release -p build-fmu -- --out target/fmu)"))
         blobs[role] = path.read_bytes()
-        starts[role] = _starts(path)
+        starts[role], units[role] = _describe(path)
     for kind in kinds:  # the loop's wiring travels with the FMUs
-        ssp = loop_ssp(study.fmu_dir / FMU_FILES[kind])
+        ssp = loop_ssp(paths[kind])
         if not ssp.is_file():
             raise StudyError(f"SSP not found: {ssp} (build-fmu writes it beside the FMUs)")
         blobs[f"ssp-{kind}"] = ssp.read_bytes()
-    n = sum(1 for nm in starts["plant"] if nm.startswith("q0["))
-    presets = _presets(study, stability)
+    n = _joints(starts["plant"], "q")
+    counts = {f"{paths['trajectory'].name}": _joints(starts["trajectory"], "q_ref"),
+              **{paths[k].name: _joints(starts[k], "q_ref") for k in kinds}}
+    other = {name: c for name, c in counts.items() if c != n}
+    if other:
+        raise StudyError(f"the plant {paths['plant'].name} has {n} joints, but "
+                         + ", ".join(f"{name} has {c}" for name, c in other.items())
+                         + f" (in {study.fmu_dir}): build the FMUs for the plant's robot together, "
+                         "cargo run --release -p build-fmu -- --robot FILE --out DIR")
+    try:
+        blobs["robot"] = fmu_robot_toml(blobs["plant"]).encode("utf-8")
+    except RobotDescriptionError as e:
+        raise StudyError(f"{paths['plant']}: {e}; the linear analysis needs the plant's robot") from None
+    return blobs, starts, [units["plant"].get(f"q[{j}]") or "?" for j in range(1, n + 1)]
+
+
+def prepare(study: Study, stability: str | Path | None = None) -> Prepared:
+    """Read the FMUs (the study's plant and its robot file), compute the presets (one stability
+    analysis on that robot if a case needs the design) and every run of the study."""
+    stability = Path(stability) if stability is not None else default_stability_binary()
+    kinds = sorted({c.kind for c in study.cases})
+    blobs, starts, units = _load_fmus(study, kinds)
+    n, robot = len(units), blobs["robot"].decode("utf-8")
+    nominal = [float(starts["dafc"][f"alpha[{i}]"]) for i in range(1, n + 1)] if "dafc" in starts else []
+    presets = _presets(study, stability, nominal, robot)
     runs = expand_runs(study, starts, presets, n)
     ident = {"study": study.name, "stop_time": study.stop_time, "threshold": study.divergence_threshold,
-             "fmus": {r: fmu_digest(b) for r, b in blobs.items()},
+             "fmus": {r: fmu_digest(b) for r, b in blobs.items() if r != "robot"},  # the robot is the plant's
              "runs": [[r.run, r.case, r.kind, r.step, dict(r.params)] for r in runs]}
     study_id = hashlib.sha256(json.dumps(ident, sort_keys=True, default=repr).encode()).hexdigest()[:16]
     linear_ok = stability.is_file()
@@ -107,7 +143,8 @@ def prepare(study: Study, stability: str | Path | None = None) -> Prepared:
         "linear": r.linear, "stability": str(stability) if linear_ok else None,
     } for r in runs]
     param_cols = list(dict.fromkeys(c for r in runs for c in r.columns))
-    schema = table_schema(param_cols, metric_columns(n), study_id, study.name)
+    schema = table_schema(param_cols, metric_columns(n), study_id, study.name,
+                          {"fjrobot.plant": study.plant, JOINT_UNITS_KEY: ",".join(units)})
     return Prepared(study, runs, payloads, blobs, schema, study_id, presets)
 
 

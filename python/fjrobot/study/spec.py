@@ -2,6 +2,9 @@
 
     name = "alpha23"                 # names the default output out/studies/<name>.parquet
     fmu_dir = "../target/fmu"        # relative to the study file (--fmu-dir overrides)
+    plant = "Plant"                  # the plant FMU's name: <fmu_dir>/<plant>.fmu (--plant overrides);
+                                     # "Plant" (default) is the paper's SCARA, a plant built with
+                                     # `build-fmu --robot FILE` is named after its robot ("UR5")
     stop_time = 15.0                 # s
     step = 1e-3                      # communication step h (s)
     divergence_threshold = 1.0       # max |e| (rad or m) above which a run counts as diverged
@@ -29,7 +32,10 @@
     uniform = [0.5, 1.5]             # or normal = [mean, sd]
 
 Every parameter is an FMI start value set in initialization mode; names are those of the FMUs'
-modelDescription.xml.
+modelDescription.xml. The plant's robot sets the joint count n (the `alpha[i]`, `m[i]`, ... of
+its FMUs, i = 1..n) and is the robot of the linear analysis (its `resources/robot.toml`); the
+trajectory and controller FMUs in fmu_dir must be built for the same robot (build-fmu builds the
+four together).
 """
 
 from __future__ import annotations
@@ -42,6 +48,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
+
+from ..paths import DEFAULT_PLANT, plant_name_problem
 
 __all__ = ["StudyError", "Axis", "Case", "McParam", "Study", "load_study", "parse_study"]
 
@@ -105,6 +113,7 @@ class Study:
     seed: int = 0
     divergence_threshold: float = 1.0
     fixed: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)  # role -> name -> value
+    plant: str = DEFAULT_PLANT  # the plant FMU's name (model identifier): <fmu_dir>/<plant>.fmu
 
     @property
     def kind(self) -> str:
@@ -244,8 +253,18 @@ def _parse_mc(mc: Mapping[str, Any]) -> tuple[tuple[McParam, ...], int, int]:
     return tuple(params), samples, seed
 
 
-def parse_study(data: Mapping[str, Any], source: Path | None = None, fmu_dir: str | Path | None = None) -> Study:
-    """A Study from the parsed TOML (see the module docstring). fmu_dir overrides the file's."""
+def _plant(data: Mapping[str, Any], plant: str | None) -> str:
+    where = "--plant" if plant is not None else "study: 'plant'"
+    name = plant if plant is not None else data.get("plant", DEFAULT_PLANT)
+    problem = plant_name_problem(name)
+    if problem is not None:
+        raise StudyError(f"{where} {problem}")
+    return name
+
+
+def parse_study(data: Mapping[str, Any], source: Path | None = None, fmu_dir: str | Path | None = None,
+                plant: str | None = None) -> Study:
+    """A Study from the parsed TOML (see the module docstring). fmu_dir and plant override the file's."""
     base = source.parent if source is not None else Path.cwd()
     name = data.get("name", source.stem if source is not None else None)
     if not isinstance(name, str) or not name:
@@ -271,12 +290,13 @@ def parse_study(data: Mapping[str, Any], source: Path | None = None, fmu_dir: st
         stop_time=_number(data, "stop_time", None, "study"), step=_number(data, "step", 1e-3, "study"),
         cases=_parse_cases(data.get("controller")), axes=axes, mc_params=mc_params, samples=samples,
         seed=seed, divergence_threshold=_number(data, "divergence_threshold", 1.0, "study"), fixed=fixed,
+        plant=_plant(data, plant),
     )
     return study
 
 
-def load_study(path: str | Path, fmu_dir: str | Path | None = None) -> Study:
-    """Read and check a study file."""
+def load_study(path: str | Path, fmu_dir: str | Path | None = None, plant: str | None = None) -> Study:
+    """Read and check a study file (fmu_dir, plant: as for parse_study)."""
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
@@ -284,4 +304,4 @@ def load_study(path: str | Path, fmu_dir: str | Path | None = None) -> Study:
         raise StudyError(f"study file not found: {path}") from None
     except tomllib.TOMLDecodeError as e:
         raise StudyError(f"{path}: not valid TOML: {e}") from None
-    return parse_study(data, path.resolve(), fmu_dir)
+    return parse_study(data, path.resolve(), fmu_dir, plant)

@@ -22,24 +22,37 @@ import pyarrow.parquet as pq
 
 from .spec import StudyError
 
-__all__ = ["ResultStore", "table_schema", "EXECUTION_COLUMNS", "read_table"]
+__all__ = ["ResultStore", "table_schema", "EXECUTION_COLUMNS", "JOINT_UNITS_KEY", "read_table", "joint_units"]
 
 ID_KEY = b"fjrobot.study_id"
+# The unit of each joint's position (and so of its max_abs_e[j], rms_e[j]): "rad,rad,m,rad" for
+# the SCARA, from the plant FMU's q[j]; written by the runner, read by the plots.
+JOINT_UNITS_KEY = "fjrobot.joint_units"
 # Columns that describe how a run was executed, not its result: they differ between two
 # executions of the same study; every other column is reproducible bit for bit.
 EXECUTION_COLUMNS = ("wall_time_s", "worker")
 
 
-def table_schema(param_columns: Sequence[str], metric_columns: Sequence[str], study_id: str, name: str) -> pa.Schema:
+def table_schema(param_columns: Sequence[str], metric_columns: Sequence[str], study_id: str, name: str,
+                 metadata: Mapping[str, str] | None = None) -> pa.Schema:
     """run, point, controller, the varied quantities, the metrics, the linear analysis, status,
-    error, wall time, worker."""
+    error, wall time, worker; metadata: further key -> text of the file (the plant's name, the
+    joints' units)."""
     fields = [pa.field("run", pa.int64(), nullable=False), pa.field("point", pa.int64()), pa.field("controller", pa.string())]
     fields += [pa.field(c, pa.float64()) for c in param_columns]
     fields += [pa.field(c, pa.bool_() if c == "diverged" else pa.float64()) for c in metric_columns]
     fields += [pa.field("rho", pa.float64()), pa.field("rho_resolved", pa.float64()),
                pa.field("status", pa.string()), pa.field("error", pa.string()), pa.field("linear_error", pa.string()),
                pa.field("wall_time_s", pa.float64()), pa.field("worker", pa.string())]
-    return pa.schema(fields, metadata={ID_KEY: study_id.encode(), b"fjrobot.study": name.encode()})
+    meta = {ID_KEY: study_id.encode(), b"fjrobot.study": name.encode()}
+    meta.update({k.encode(): v.encode() for k, v in (metadata or {}).items()})
+    return pa.schema(fields, metadata=meta)
+
+
+def joint_units(table: pa.Table) -> list[str] | None:
+    """The unit of each joint's position ("rad" or "m") the table's metadata records, or None."""
+    raw = (table.schema.metadata or {}).get(JOINT_UNITS_KEY.encode())
+    return raw.decode().split(",") if raw else None
 
 
 def read_table(path: str | Path) -> pa.Table:

@@ -1,7 +1,8 @@
 """What runs on a worker: one closed-loop run -> one row (failures included).
 
-A `RunnerState` holds the FMUs' bytes and, per controller kind, a `LoopSession` (each FMU unpacked
-once, instances reset between runs). On Dask it lives in a worker plugin (`StudyPlugin`), which
+A `RunnerState` holds the FMUs' bytes, the plant's robot file (for the spectral radius of each
+run, on that robot) and, per controller kind, a `LoopSession` (each FMU unpacked once, instances
+reset between runs). On Dask it lives in a worker plugin (`StudyPlugin`), which
 the scheduler also installs on workers that join or restart later; the serial runner uses one in
 the client's process. `execute(payload)` is the task.
 """
@@ -30,10 +31,12 @@ ERROR_LIMIT = 2000  # characters of an error message kept in the table
 
 class RunnerState:
     """The FMUs of one study on one process. blobs: "trajectory", "plant", "dafc", "mfpic" ->
-    .fmu bytes (only the controllers the study uses)."""
+    .fmu bytes (only the controllers the study uses), "ssp-<kind>" -> the loops' SSPs, "robot" ->
+    the plant's robot file (UTF-8; the linear analysis' --robot)."""
 
     def __init__(self, blobs: Mapping[str, bytes], workdir: str | Path | None = None) -> None:
         self.blobs = dict(blobs)
+        self.robot = self.blobs["robot"].decode("utf-8") if self.blobs.get("robot") is not None else None
         self.workdir = workdir
         self.sessions: dict[str, LoopSession] = {}
         self.lock = threading.Lock()
@@ -99,7 +102,7 @@ def _run(state: RunnerState, payload: Mapping[str, Any]) -> dict[str, Any]:
         row.update(status="error", error=_error_text(e))
     if payload.get("linear") is not None and payload.get("stability") is not None:
         try:
-            row["rho"], row["rho_resolved"] = spectral_radius(payload["stability"], payload["linear"])
+            row["rho"], row["rho_resolved"] = spectral_radius(payload["stability"], payload["linear"], state.robot)
         except Exception as e:
             row["linear_error"] = _error_text(e)
     row["wall_time_s"] = time.perf_counter() - wall0
