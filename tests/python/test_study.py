@@ -1,6 +1,7 @@
 """fjrobot.study: grids and Monte Carlo studies on Dask (reproducible, resumable, failures as rows).
 
-Short stop times (0.5 s) keep this quick; the shipped 15 s studies are in studies/.
+Short stop times (0.5 s) keep this quick; the shipped 15 s studies are in studies/. The named-plant
+tests build the UR5's FMUs once (cargo, native platform) into a temporary folder.
 """
 
 from __future__ import annotations
@@ -8,7 +9,10 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 import signal
+import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,10 +22,10 @@ pa = pytest.importorskip("pyarrow", reason="pyarrow not installed (the study ext
 import pyarrow.parquet as pq  # noqa: E402
 
 from fjrobot import cosim  # noqa: E402
-from fjrobot.study import EXECUTION_COLUMNS, StudyError, main, parse_study, prepare, run_study  # noqa: E402
+from fjrobot.study import EXECUTION_COLUMNS, StudyError, load_study, main, parse_study, prepare, run_study  # noqa: E402
 from fjrobot.study.adapter import LoopSession, RunError, scenario_paths  # noqa: E402
 from fjrobot.study.linear import default_stability_binary, run_stability, spectral_radius  # noqa: E402
-from fjrobot.study.store import ResultStore, table_schema  # noqa: E402
+from fjrobot.study.store import ResultStore, joint_units, table_schema  # noqa: E402
 
 FMU_DIR = cosim.default_fmu_dir()
 STABILITY = default_stability_binary()
@@ -305,3 +309,161 @@ relative = true
     rho = table.column("rho_resolved").to_pylist()
     assert min(rho) < 1.0 < max(rho)  # the linear boundary crosses this grid
     assert json.loads(json.dumps(table.column_names))[:3] == ["run", "point", "controller"]
+
+
+# ---------------------------------------------------------------------------------------------
+# a named plant: the study's `plant`, another robot (the UR5, 6 joints), its own linear analysis
+# ---------------------------------------------------------------------------------------------
+
+REPO = Path(__file__).resolve().parents[2]
+UR5_TOML = REPO / "flexible-robot" / "robots" / "ur5.toml"
+
+
+@pytest.fixture(scope="module")
+def ur5_dir(tmp_path_factory) -> Path:
+    """Trajectory, Dafc, Mfpic, UR5.fmu and the loops' SSPs built for the UR5 into a temporary folder
+    (native platform only)."""
+    if shutil.which("cargo") is None:
+        pytest.skip("cargo is not on PATH")
+    out = tmp_path_factory.mktemp("ur5-fmus")
+    proc = subprocess.run(["cargo", "run", "--release", "-q", "-p", "build-fmu", "--", "--robot", str(UR5_TOML),
+                           "--out", str(out), "--platforms", "native"], cwd=REPO, capture_output=True, text=True,
+                          timeout=1800)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return out
+
+
+def ur5_grid(ur5_dir: Path) -> dict:
+    """The stable design of the UR5 and alpha_6 at 5x it (above its linear window, about 20.6).
+    (Parse with fmu_dir=: $FJR_FMU_DIR, the SCARA's folder, would override the file's.)"""
+    return {"name": "ur5", "fmu_dir": str(ur5_dir), "plant": "UR5", "stop_time": 0.3,
+            "controller": [{"kind": "dafc", "preset": "stable"}],
+            "grid": {"axis": [{"var": "controller.alpha[6]", "values": [1.0, 5.0], "relative": True}]}}
+
+
+@pytest.fixture(scope="module")
+def ur5_serial(ur5_dir, tmp_path_factory):
+    """The UR5 grid through the command (serial): its table and the folder of its plots."""
+    if not STABILITY.is_file():
+        pytest.skip(f"{STABILITY} not built")
+    d = tmp_path_factory.mktemp("ur5-study")
+    (d / "ur5.toml").write_text("\n".join([
+        'name = "ur5"', f'fmu_dir = "{ur5_dir}"', 'plant = "UR5"', "stop_time = 0.3",
+        "[[controller]]", 'kind = "dafc"', 'preset = "stable"',
+        "[[grid.axis]]", 'var = "controller.alpha[6]"', "values = [1.0, 5.0]", "relative = true", ""]))
+    assert main([str(d / "ur5.toml"), "--serial", "--quiet", "--out", str(d / "ur5.parquet"),
+                 "--fmu-dir", str(ur5_dir)]) == 0
+    return pq.read_table(d / "ur5.parquet"), d
+
+
+def _stability_on_ur5_file(alpha: list[float]) -> dict:
+    """The stability binary run directly on the repository's UR5 file at gains alpha."""
+    return run_stability(STABILITY, ["--no-step-sensitivity", "--robot", str(UR5_TOML),
+                                     "--alpha", ",".join(repr(a) for a in alpha)])
+
+
+def test_a_study_on_a_named_plant_runs_its_robot_with_its_own_linear_analysis(ur5_dir, ur5_serial):
+    from fmpy import read_model_description
+
+    from fjrobot.presets import read_presets
+
+    table, d = ur5_serial
+    assert table.num_rows == 2 and set(table.column("status").to_pylist()) == {"ok"}
+    assert table.schema.metadata[b"fjrobot.plant"] == b"UR5"
+    assert joint_units(table) == ["rad"] * 6
+    for metric in ("max_abs_e", "rms_e", "t_sat", "peak_abs_i"):
+        assert [c for c in table.column_names if c.startswith(f"{metric}[")] == [f"{metric}[{j}]" for j in range(1, 7)]
+    e = np.array([table.column(f"max_abs_e[{j}]").to_pylist() for j in range(1, 7)])
+    assert np.all(np.isfinite(e)) and np.all(e > 0)
+    assert e[1, 0] > 10 * e[0, 0], "the shoulder (joint 2) carries the stretched arm's gravity"
+    assert (d / "ur5-line.png").is_file()
+    # The design is the stability binary's on the UR5's own file, from the DAFC's nominal alpha
+    # (200 each: the paper gives only the SCARA's), and it is the UR5 loop's `stable` preset.
+    md = read_model_description(str(ur5_dir / "Dafc.fmu"))
+    nominal = [float(v.start) for v in md.modelVariables if v.name.startswith("alpha[")]
+    assert len(nominal) == 6
+    direct = _stability_on_ur5_file(nominal)["design"]
+    design = direct["alpha"]
+    alpha6 = table.column("controller.alpha[6]").to_pylist()
+    assert alpha6 == [design[5], 5.0 * design[5]]
+    ssp = read_presets(ur5_dir / "ClosedLoop-Dafc.ssp")["stable"].values
+    assert [ssp[f"alpha[{i}]"] for i in range(1, 7)] == design
+    # Each run's spectral radius is the UR5's, bit for bit: at the design, and above joint 6's window.
+    rho, resolved = table.column("rho").to_pylist(), table.column("rho_resolved").to_pylist()
+    assert (rho[0], resolved[0]) == (direct["closed_loop"]["spectral_radius"],
+                                     direct["closed_loop"]["resolved_spectral_radius"])
+    above = _stability_on_ur5_file([*design[:5], 5.0 * design[5]])["nominal"]
+    assert (rho[1], resolved[1]) == (above["spectral_radius"], above["resolved_spectral_radius"])
+    assert rho[0] < 1.0 < rho[1]
+
+
+def test_the_robot_file_travels_to_the_dask_workers(ur5_dir, ur5_serial, tmp_path):
+    table = run_study(parse_study(ur5_grid(ur5_dir), fmu_dir=ur5_dir), tmp_path / "ur5.parquet", workers=2,
+                      show_progress=False)
+    assert table.column("linear_error").to_pylist() == [None, None]
+    assert_same_table(table, ur5_serial[0])
+
+
+def test_named_plant_variables_are_checked_against_its_own_joint_count(ur5_dir):
+    data = {**ur5_grid(ur5_dir), "controller": [{"kind": "dafc"}, {"kind": "mfpic"}]}
+    m6_axis = {"axis": [{"var": "plant.m[6]", "values": [0.5, 2.0], "relative": True}]}
+    ok = prepare(parse_study({**data, "grid": m6_axis}, fmu_dir=ur5_dir))
+    import tomllib
+
+    m6 = tomllib.loads(UR5_TOML.read_text())["joints"][5]["link"]["mass"]
+    assert [r.params["plant"]["m[6]"] for r in ok.runs[::2]] == pytest.approx([0.5 * m6, 2.0 * m6], rel=1e-12)
+    assert all(r.linear is None for r in ok.runs)  # the plant is varied: not the analysed robot
+    assert all(len(p["v_max"]) == 6 for p in ok.payloads)
+    for var in ("plant.m[7]", "controller.alpha[7]"):
+        with pytest.raises(StudyError, match=re.escape(f"no variable '{var.split('.', 1)[1]}'")):
+            prepare(parse_study({**data, "grid": {"axis": [{"var": var, "values": [1.0], "relative": True}]}},
+                                fmu_dir=ur5_dir))
+
+
+@needs_fmus
+def test_fmus_of_two_robots_in_one_folder_are_refused(ur5_dir, tmp_path):
+    for name in ("Trajectory.fmu", "Dafc.fmu", "ClosedLoop-Dafc.ssp"):  # the SCARA's
+        shutil.copy(FMU_DIR / name, tmp_path / name)
+    shutil.copy(ur5_dir / "UR5.fmu", tmp_path / "UR5.fmu")
+    data = {**ur5_grid(ur5_dir), "controller": [{"kind": "dafc"}]}
+    with pytest.raises(StudyError, match="the plant UR5.fmu has 6 joints, but Trajectory.fmu has 4, Dafc.fmu has 4"):
+        prepare(parse_study(data, fmu_dir=tmp_path))
+
+
+@pytest.mark.parametrize("plant, words", [
+    ("../UR5", "'plant' '../UR5' is no model identifier"),
+    ("UR5.fmu", "'plant' 'UR5.fmu' is no model identifier"),
+    ("", "'plant' '' is no model identifier"),
+    ("5R", "is no model identifier"),
+    (6, "'plant' must be a string"),
+    ("U" * 65, "longer than 64 characters"),
+])
+def test_a_bad_plant_name_is_refused_with_the_reason(plant, words):
+    with pytest.raises(StudyError, match=re.escape(words)):
+        parse_study({**mc_study(), "plant": plant})
+
+
+def test_the_plant_option_overrides_the_file_and_is_checked_as_the_option():
+    assert parse_study(mc_study()).plant == "Plant"
+    assert parse_study({**mc_study(), "plant": "UR5"}, plant="Puma560").plant == "Puma560"
+    with pytest.raises(StudyError, match=re.escape("--plant 'a/b' is no model identifier")):
+        parse_study(mc_study(), plant="a/b")
+
+
+@needs_fmus
+def test_a_plant_that_is_not_in_the_folder_is_refused_naming_the_key(tmp_path, capsys):
+    with pytest.raises(StudyError, match=re.escape("Nope.fmu (the study's plant = 'Nope'; build it")):
+        prepare(parse_study({**mc_study(stable=False), "plant": "Nope"}))
+    study = tmp_path / "s.toml"
+    study.write_text(f'name = "s"\nfmu_dir = "{FMU_DIR}"\nplant = "my robot"\nstop_time = 0.1\n'
+                     '[[controller]]\nkind = "dafc"\n')
+    assert main([str(study), "--serial", "--quiet"]) == 2
+    assert "study: 'plant' 'my robot' is no model identifier" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "studies").glob("*.toml")), ids=lambda p: p.name)
+def test_the_shipped_study_files_parse(path, monkeypatch):
+    monkeypatch.delenv("FJR_FMU_DIR", raising=False)
+    study = load_study(path)
+    assert study.n_runs >= 9 and study.fmu_dir.parent == REPO / "target"
+    assert study.plant == ("UR5" if path.stem.startswith("ur5") else "Plant")

@@ -1,8 +1,11 @@
 """Studies beyond one run: parameter grids and Monte Carlo robustness of the closed loop, on Dask.
 
     python -m fjrobot.study studies/alpha23.toml --workers 2 --out out/studies/alpha23.parquet
+    python -m fjrobot.study studies/ur5-alpha6.toml   # another robot's plant: plant = "UR5"
 
-Modules: spec (the study file), points (its runs), adapter (the fmpy master, FMUs unpacked once
+The plant is the FMU the study names (`plant`, default `Plant`, the paper's SCARA), with the
+trajectory and controllers built for the same robot; the linear analysis runs on that plant's own
+robot file. Modules: spec (the study file), points (its runs), adapter (the fmpy master, FMUs unpacked once
 and reset between runs), metrics (one row's numbers), linear (the stability binary), task (what
 a worker runs), store (the incremental, resumable Parquet table), runner (serial, LocalCluster or
 a cluster by address), progress, plots, cli (`main`).

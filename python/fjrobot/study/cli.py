@@ -26,8 +26,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--serial", action="store_true", help="run in this process, without Dask")
     p.add_argument("--fmu-dir", type=Path, help="directory of the FMUs (overrides $FJR_FMU_DIR and the file)")
     p.add_argument("--plant", metavar="NAME",
-                   help="the plant FMU's name, NAME.fmu in the FMU folder (overrides the file's `plant`; default Plant, "
-                        "the paper's SCARA; a plant built with --robot is named after its robot, e.g. UR5)")
+                   help="the plant FMU's name, NAME.fmu in the FMU folder (overrides the file's `plant`; default "
+                        "Plant, the paper's SCARA; a plant built with --robot is named after its robot, e.g. UR5)")
     p.add_argument("--stability", type=Path, help="the stability binary (default: target/release/stability)")
     p.add_argument("--plots", type=Path, metavar="DIR", help="where the plots go (default: beside --out)")
     p.add_argument("--no-plots", action="store_true", help="no plots at the end")

@@ -5,7 +5,8 @@
   resolved-band spectral radius is 1 (solid; modes other than the unresolved resonances decay
   inside) and, where the strict spectral radius crosses 1, that contour (dashed); one map per
   controller case;
-- a grid of one axis: max_e against the axis, one line per case;
+- a grid of one axis: max_e against the axis, one line per case, and below it the linear
+  analysis' spectral radii (strict and resolved-band) where the table has them;
 - a Monte Carlo: histograms of max |e_j| per joint (as many columns as the plant has joints, each
   in its joint's unit from the table's metadata), one colour per case, and the largest error
   against every random factor (scatter).
@@ -130,16 +131,37 @@ def _linear_contours(ax: Any, sub: pa.Table, cx: str, cy: str, xs: np.ndarray, y
 
 
 def _line(plt: Any, study: Study, cases: list[tuple[str, pa.Table]], path: Path) -> Path:
+    """max_e against the one axis, one line per case; below it, where the table has them, the
+    linear analysis' spectral radii at the same gains (strict and resolved-band) with the line 1."""
     axis = study.axes[0]
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    linear = [(name, sub) for name, sub in cases if np.isfinite(_col(sub, "rho")).any()]
+    fig, axs = plt.subplots(2 if linear else 1, 1, figsize=(6.4, 6.4 if linear else 4.0), sharex=True,
+                            squeeze=False, height_ratios=[3, 2] if linear else None)
+    ax = axs[0][0]
     for k, (name, sub) in enumerate(cases):
         c = _axis_column(sub, axis)
         order = np.argsort(_col(sub, c))
         ax.plot(_col(sub, c)[order], _col(sub, "max_e")[order], "o-", color=_COLOURS[k % 5], label=name)
     ax.set_yscale("log")
-    ax.set_xlabel(_axis_column(cases[0][1], axis))
     ax.set_ylabel("max |e| over joints and time (rad or m)")
+    ax.set_title(f"{study.name}: h = {study.step * 1e3:g} ms, t_f = {study.stop_time:g} s", fontsize=10)
     ax.legend(fontsize=8)
+    if linear:
+        lx = axs[1][0]
+        for k, (name, sub) in enumerate(linear):
+            c = _axis_column(sub, axis)
+            order = np.argsort(_col(sub, c))
+            for col, style, what in (("rho", "o-", "spectral radius"), ("rho_resolved", "s--", "resolved-band")):
+                lx.plot(_col(sub, c)[order], _col(sub, col)[order], style, color=_COLOURS[k % 5], ms=4,
+                        label=f"{name}: {what}")
+        lx.axhline(1.0, color="black", lw=0.8)
+        lx.ticklabel_format(axis="y", useOffset=False)
+        lx.set_ylabel("linear analysis: |lambda| max", fontsize=9)
+        lx.legend(fontsize=7)
+    bottom = axs[-1][0]
+    if axis.relative:
+        _log_axis(bottom, bottom.xaxis)
+    bottom.set_xlabel(_axis_column(cases[0][1], axis))
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)

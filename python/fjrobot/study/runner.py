@@ -94,10 +94,11 @@ def _load_fmus(study: Study, kinds: list[str]) -> tuple[dict[str, bytes], dict[s
     for role in ["trajectory", "plant", *kinds]:
         path = paths[role]
         if not path.is_file():
-            named = role == "plant" and study.plant != DEFAULT_PLANT
-            raise StudyError(f"FMU not found: {path} " + (
-                f"(the study's plant = {study.plant!r}; build it: cargo run --release -p build-fmu -- --robot FILE "
-                f"--out {study.fmu_dir})" if named else "(build them: cargo run --release -p build-fmu -- --out target/fmu)"))
+            hint = "(build them: cargo run --release -p build-fmu -- --out target/fmu)"
+            if role == "plant" and study.plant != DEFAULT_PLANT:
+                hint = (f"(the study's plant = {study.plant!r}; build it: cargo run --release -p build-fmu -- "
+                        f"--robot FILE --out {study.fmu_dir})")
+            raise StudyError(f"FMU not found: {path} {hint}")
         blobs[role] = path.read_bytes()
         starts[role], units[role] = _describe(path)
     for kind in kinds:  # the loop's wiring travels with the FMUs
