@@ -467,3 +467,19 @@ def test_the_shipped_study_files_parse(path, monkeypatch):
     study = load_study(path)
     assert study.n_runs >= 9 and study.fmu_dir.parent == REPO / "target"
     assert study.plant == ("UR5" if path.stem.startswith("ur5") else "Plant")
+
+
+@needs_fmus
+def test_a_plant_without_its_robot_file_is_refused_for_the_linear_analysis(tmp_path):
+    import zipfile
+
+    for name in ("Trajectory.fmu", "Dafc.fmu", "Mfpic.fmu", "ClosedLoop-Dafc.ssp", "ClosedLoop-Mfpic.ssp"):
+        shutil.copy(FMU_DIR / name, tmp_path / name)
+    with zipfile.ZipFile(FMU_DIR / "Plant.fmu") as src, zipfile.ZipFile(tmp_path / "Plant.fmu", "w") as dst:
+        for item in src.infolist():
+            if item.filename != "resources/robot.toml":
+                dst.writestr(item, src.read(item))
+    with pytest.raises(StudyError, match=re.escape("has no resources/robot.toml")):
+        prepare(parse_study(mc_study(samples=1, stable=False), fmu_dir=tmp_path))
+    mfpic = {**mc_study(samples=1), "controller": [{"kind": "mfpic"}]}  # no linear analysis: no robot needed
+    assert len(prepare(parse_study(mfpic, fmu_dir=tmp_path)).runs) == 1

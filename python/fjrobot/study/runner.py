@@ -75,7 +75,7 @@ def _joints(names: Any, base: str) -> int:
     return sum(1 for nm in names if nm.startswith(f"{base}["))
 
 
-def _presets(study: Study, stability: Path, nominal: list[float], robot: str) -> dict[str, dict[str, float]]:
+def _presets(study: Study, stability: Path, nominal: list[float], robot: str | None) -> dict[str, dict[str, float]]:
     out: dict[str, dict[str, float]] = {}
     design: list[float] | None = None
     for case in study.cases:
@@ -88,7 +88,7 @@ def _presets(study: Study, stability: Path, nominal: list[float], robot: str) ->
 def _load_fmus(study: Study, kinds: list[str]) -> tuple[dict[str, bytes], dict[str, dict[str, Any]], list[str]]:
     """(role -> .fmu bytes, with "ssp-<kind>" the loops' SSPs and "robot" the plant's robot file;
     role -> FMI name -> start value; the plant's unit of q[i] per joint). StudyError if a file is
-    missing or the FMUs are not built for one robot."""
+    missing, the FMUs are not built for one robot, or a DAFC study's plant has no robot file."""
     paths = fmu_paths(study.fmu_dir, plant=study.plant)
     blobs, starts, units = {}, {}, {}
     for role in ["trajectory", "plant", *kinds]:
@@ -117,8 +117,9 @@ def _load_fmus(study: Study, kinds: list[str]) -> tuple[dict[str, bytes], dict[s
                          "cargo run --release -p build-fmu -- --robot FILE --out DIR")
     try:
         blobs["robot"] = fmu_robot_toml(blobs["plant"]).encode("utf-8")
-    except RobotDescriptionError as e:
-        raise StudyError(f"{paths['plant']}: {e}; the linear analysis needs the plant's robot") from None
+    except RobotDescriptionError as e:  # only the DAFC's linear analysis needs it
+        if "dafc" in kinds:
+            raise StudyError(f"{paths['plant']}: {e}; the DAFC's linear analysis needs it") from None
     return blobs, starts, [units["plant"].get(f"q[{j}]") or "?" for j in range(1, n + 1)]
 
 
@@ -128,7 +129,7 @@ def prepare(study: Study, stability: str | Path | None = None) -> Prepared:
     stability = Path(stability) if stability is not None else default_stability_binary()
     kinds = sorted({c.kind for c in study.cases})
     blobs, starts, units = _load_fmus(study, kinds)
-    n, robot = len(units), blobs["robot"].decode("utf-8")
+    n, robot = len(units), blobs["robot"].decode("utf-8") if "robot" in blobs else None
     nominal = [float(starts["dafc"][f"alpha[{i}]"]) for i in range(1, n + 1)] if "dafc" in starts else []
     presets = _presets(study, stability, nominal, robot)
     runs = expand_runs(study, starts, presets, n)
