@@ -107,7 +107,7 @@ def _load_fmus(study: Study, kinds: list[str]) -> tuple[dict[str, bytes], dict[s
             raise StudyError(f"SSP not found: {ssp} (build-fmu writes it beside the FMUs)")
         blobs[f"ssp-{kind}"] = ssp.read_bytes()
     n = _joints(starts["plant"], "q")
-    counts = {f"{paths['trajectory'].name}": _joints(starts["trajectory"], "q_ref"),
+    counts = {paths["trajectory"].name: _joints(starts["trajectory"], "q_ref"),
               **{paths[k].name: _joints(starts[k], "q_ref") for k in kinds}}
     other = {name: c for name, c in counts.items() if c != n}
     if other:
