@@ -171,6 +171,13 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["sweep"]:
+        # Everything after `sweep` is the study command's, options first included (`sweep
+        # --help`): argparse's REMAINDER does not take an option as its first word.
+        from .study.cli import main as study_main
+
+        return study_main(argv[1:])
     a = parser().parse_args(argv)
     return int(a.func(a))
 

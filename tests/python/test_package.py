@@ -69,6 +69,16 @@ def test_help_answers_at_once_without_heavy_imports(sub):
     assert wall < 2.0, wall
 
 
+def test_sweep_help_is_the_study_commands():
+    """`fjrobot sweep --help` (an option as the first word after the subcommand) answers with the
+    study command's options, exit 0; a missing study file is its error, exit 2."""
+    proc, _ = _fjrobot("sweep", "--help")
+    assert proc.returncode == 0, proc.stderr
+    assert "usage: fjrobot sweep" in proc.stdout and "--plant" in proc.stdout
+    proc, _ = _fjrobot("sweep", "--serial", "no-such-study.toml")
+    assert proc.returncode == 2 and "no-such-study.toml" in proc.stderr, proc.stderr
+
+
 def test_report_help_shows_fmu_dir_as_optional_with_its_default():
     proc, _ = _fjrobot("report", "--help")
     usage = proc.stdout.split("\n\n")[0]

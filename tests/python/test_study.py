@@ -125,6 +125,7 @@ def test_session_recovers_after_an_fmu_error():
     ({"montecarlo": {"samples": 0, "seed": 1, "param": []}}, "samples must be a positive integer"),
     ({"grid": {"axis": [{"var": "alpha[2]", "values": [1]}]}}, "<role>.<FMI name>"),
     ({"fixed": {"controller": {"k1": 1}}}, "[fixed]: roles are"),
+    ({"plnt": "UR5"}, "unknown key(s) ['plnt']"),
 ])
 def test_bad_study_files_are_refused_with_the_reason(change, words):
     data = {**mc_study(), **change}

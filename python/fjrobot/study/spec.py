@@ -262,9 +262,17 @@ def _plant(data: Mapping[str, Any], plant: str | None) -> str:
     return name
 
 
+# The study file's top-level keys (a misspelt one would otherwise be ignored without a word).
+STUDY_KEYS = ("name", "fmu_dir", "plant", "stop_time", "step", "divergence_threshold", "controller", "grid",
+              "montecarlo", "fixed")
+
+
 def parse_study(data: Mapping[str, Any], source: Path | None = None, fmu_dir: str | Path | None = None,
                 plant: str | None = None) -> Study:
     """A Study from the parsed TOML (see the module docstring). fmu_dir and plant override the file's."""
+    unknown_keys = sorted(set(data) - set(STUDY_KEYS))
+    if unknown_keys:
+        raise StudyError(f"study: unknown key(s) {unknown_keys}; the keys are {', '.join(STUDY_KEYS)}")
     base = source.parent if source is not None else Path.cwd()
     name = data.get("name", source.stem if source is not None else None)
     if not isinstance(name, str) or not name:
