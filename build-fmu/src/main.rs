@@ -25,6 +25,7 @@ mod interface;
 mod platform;
 mod presets;
 mod ssp;
+mod step_check;
 
 use std::fs;
 use std::io::Write;
@@ -130,6 +131,11 @@ struct Args {
     /// Do not write the closed-loop SSP packages (ClosedLoop-Dafc.ssp, ClosedLoop-Mfpic.ssp).
     #[arg(long)]
     no_ssp: bool,
+    /// Do not check the plant's default internal step for convergence (the robot's 15 s
+    /// accuracy scenario at that step and at half of it; a warning with a converged step if it
+    /// is not).
+    #[arg(long)]
+    no_step_check: bool,
     /// Binary platforms, comma-separated: linux64, win64, darwin64, aarch64-darwin, `all`, or
     /// `native` (the host's own build only: fast, no cross toolchain). Default: every platform
     /// whose toolchain is present (`scripts/setup-cross.sh` installs them), naming the missing.
@@ -817,6 +823,9 @@ fn run(args: Args) -> Result<(), Failure> {
             })
             .collect::<Result<_, _>>()?
     };
+    if !args.no_step_check && selected.iter().any(|f| f.role == PLANT) {
+        step_check::report(&robot, &plant);
+    }
     cargo_build(&root, &selected)?;
     let target = target_dir(&root);
     for &platform in &platforms {

@@ -93,3 +93,113 @@ pub fn output_name(c: usize, n: usize) -> String {
     let names = ["q", "dq", "theta_m", "dtheta_m", "i_a"];
     format!("{}[{}]", names[c / n], c % n + 1)
 }
+
+/// The change on halving one internal step over a robot's scenario (the convergence criterion
+/// of INTEGRATOR.md).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HalvingCheck {
+    /// The internal step checked (s).
+    pub internal_step: f64,
+    /// The largest relative change of an output (infinite if a run failed, e.g. diverged).
+    pub change: f64,
+    /// That output's name (e.g. `dq[4]`), or the failed run's error.
+    pub output: String,
+}
+
+impl HalvingCheck {
+    /// Whether the change is within [`HALVING_BUDGET`].
+    pub fn converged(&self) -> bool {
+        self.change <= HALVING_BUDGET
+    }
+}
+
+/// Runs `robot`'s scenario with ETDRK4 at `internal_step` and at half of it. Errors if the
+/// scenario cannot be set up (e.g. no holding voltage: a zero torque constant); a run that
+/// fails on the way (a step so large that the integration diverges) counts as not converged.
+pub fn halving_check(robot: &RobotDescription, internal_step: f64) -> Result<HalvingCheck, Error> {
+    let settings = |step: f64| IntegratorSettings {
+        max_internal_step: step,
+        ..IntegratorSettings::default()
+    };
+    settings(internal_step).validate()?;
+    scenario(robot.clone(), settings(internal_step))?;
+    let n = robot.joint_count();
+    let runs = run(robot.clone(), settings(internal_step), STEPS)
+        .and_then(|a| Ok((a, run(robot.clone(), settings(internal_step / 2.0), STEPS)?)));
+    Ok(match runs {
+        Ok((a, b)) => {
+            let (change, c) = relative_error(&a, &b, 5 * n);
+            HalvingCheck {
+                internal_step,
+                change,
+                output: output_name(c, n),
+            }
+        }
+        Err(e) => HalvingCheck {
+            internal_step,
+            change: f64::INFINITY,
+            output: e.to_string(),
+        },
+    })
+}
+
+/// Internal steps per 1 ms communication step that [`suggest_step`] chooses from.
+pub const STEPS_PER_MS: [u32; 15] = [1, 2, 3, 4, 5, 6, 8, 10, 12, 15, 20, 25, 30, 40, 50];
+
+/// A converged internal step for `robot` when `failed` (a [`halving_check`] that did not
+/// converge) is not: the method being fourth order, the change scales as the step's fourth
+/// power, which predicts the step 1 ms / k of [`STEPS_PER_MS`] to try first; that and at most
+/// two finer ones are checked. `None` if none of them converges (or the prediction is beyond
+/// 50 steps per ms).
+pub fn suggest_step(
+    robot: &RobotDescription,
+    failed: &HalvingCheck,
+) -> Result<Option<HalvingCheck>, Error> {
+    let predicted = if failed.change.is_finite() && failed.change > 0.0 {
+        failed.internal_step * (HALVING_BUDGET / failed.change).powf(0.25)
+    } else {
+        failed.internal_step / 4.0
+    };
+    let candidates = STEPS_PER_MS
+        .iter()
+        .map(|&k| COMMUNICATION_STEP / f64::from(k))
+        .filter(|&step| step <= predicted && step < failed.internal_step)
+        .take(3);
+    for step in candidates {
+        let check = halving_check(robot, step)?;
+        if check.converged() {
+            return Ok(Some(check));
+        }
+    }
+    Ok(None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The SCARA at a 1 ms internal step is not converged (8.9e-8, INTEGRATOR.md); the
+    /// fourth-order prediction gives 0.69 ms, so 0.5 ms is tried first, and converges.
+    #[test]
+    #[cfg_attr(
+        debug_assertions,
+        ignore = "long in debug; cargo test --release runs it (test.sh does)"
+    )]
+    fn the_scaras_1_ms_step_is_refused_and_half_of_it_suggested() {
+        let scara = RobotDescription::scara();
+        let coarse = halving_check(&scara, 1e-3).unwrap();
+        assert!(!coarse.converged(), "{coarse:?}");
+        assert_eq!(coarse.output, "dq[4]");
+        let suggested = suggest_step(&scara, &coarse).unwrap().unwrap();
+        assert_eq!(suggested.internal_step, 5e-4);
+        assert!(suggested.converged(), "{suggested:?}");
+    }
+
+    /// A robot without a holding voltage (Km = 0) has no scenario: an error, not a verdict.
+    #[test]
+    fn a_robot_without_a_scenario_is_an_error() {
+        let mut robot = RobotDescription::puma560();
+        robot.joints[0].motor.torque_constant = 0.0;
+        assert!(halving_check(&robot, 5e-4).is_err());
+    }
+}
