@@ -36,7 +36,30 @@ def ur5_dir(tmp_path_factory) -> Path:
                            "--out", str(out), "--only", "Plant"], cwd=REPO, capture_output=True, text=True,
                           timeout=1800)
     assert proc.returncode == 0, proc.stderr[-3000:]
+    # build-fmu's step check: the UR5 file's 1/30 ms converges on its accuracy scenario
+    assert "build-fmu: UR5: default internal step 1/30 ms converged" in proc.stderr, proc.stderr[-3000:]
     return out
+
+
+def test_a_plant_whose_default_step_is_not_converged_is_built_with_a_warning_and_a_step(tmp_path):
+    """The UR5 without its file's max_internal_step runs at the 0.5 ms default, which is not
+    converged (INTEGRATOR.md: 5.3e-4 on halving): build-fmu still builds it, and says so, with a
+    step it has checked to converge."""
+    if shutil.which("cargo") is None:
+        pytest.skip("cargo is not on PATH")
+    robot = tmp_path / "ur5.toml"
+    robot.write_text("".join(line for line in UR5_TOML.read_text().splitlines(keepends=True)
+                             if not line.startswith("max_internal_step")))
+    proc = subprocess.run(["cargo", "run", "--release", "-q", "-p", "build-fmu", "--", "--robot", str(robot),
+                           "--out", str(tmp_path / "out"), "--only", "Plant", "--platforms", "native", "--no-ssp",
+                           "--fmi", "2"], cwd=REPO, capture_output=True, text=True, timeout=1800)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert (tmp_path / "out" / "UR5.fmu").is_file()
+    warning = [line for line in proc.stderr.splitlines() if line.startswith("build-fmu: warning: UR5:")]
+    assert len(warning) == 1, proc.stderr[-3000:]
+    assert "the default internal step 1/2 ms is not converged" in warning[0]
+    assert "halving it changes i_a[4]" in warning[0]
+    assert "1/30 ms converges" in warning[0] and "max_internal_step = 3.3333333333333335e-5" in warning[0]
 
 
 def _need_plant():
