@@ -46,11 +46,20 @@ pub fn run(
     settings: IntegratorSettings,
     steps: usize,
 ) -> Result<Vec<f64>, Error> {
-    let (mut plant, v) = scenario(robot, settings)?;
+    let (plant, v) = scenario(robot, settings)?;
+    advance_scenario(plant, &v, steps)
+}
+
+/// The outputs of a scenario's plant over `steps` communication steps under the held `v`.
+fn advance_scenario(
+    mut plant: FlexibleJointPlant,
+    v: &[f64],
+    steps: usize,
+) -> Result<Vec<f64>, Error> {
     let phi = vec![0.0; v.len()];
     let mut out = Vec::with_capacity(steps * 5 * v.len());
     for _ in 0..steps {
-        plant.advance(COMMUNICATION_STEP, &v, &phi)?;
+        plant.advance(COMMUNICATION_STEP, v, &phi)?;
         out.extend_from_slice(plant.state().x.as_slice());
     }
     Ok(out)
@@ -121,11 +130,12 @@ pub fn halving_check(robot: &RobotDescription, internal_step: f64) -> Result<Hal
         max_internal_step: step,
         ..IntegratorSettings::default()
     };
-    settings(internal_step).validate()?;
-    scenario(robot.clone(), settings(internal_step))?;
+    // Set-up errors are the caller's; a failure while advancing is the verdict "not converged".
+    let (plant, v) = scenario(robot.clone(), settings(internal_step))?;
+    let (halved, _) = scenario(robot.clone(), settings(internal_step / 2.0))?;
     let n = robot.joint_count();
-    let runs = run(robot.clone(), settings(internal_step), STEPS)
-        .and_then(|a| Ok((a, run(robot.clone(), settings(internal_step / 2.0), STEPS)?)));
+    let runs = advance_scenario(plant, &v, STEPS)
+        .and_then(|a| Ok((a, advance_scenario(halved, &v, STEPS)?)));
     Ok(match runs {
         Ok((a, b)) => {
             let (change, c) = relative_error(&a, &b, 5 * n);

@@ -884,12 +884,7 @@ mod tests {
     /// and over the link rows (q'') alone relative to their own largest entry.
     #[test]
     fn analytic_linearisation_matches_central_differences() {
-        for d in [
-            RobotDescription::scara(),
-            RobotDescription::puma560(),
-            RobotDescription::chain12(),
-            RobotDescription::ur5(),
-        ] {
+        for d in RobotDescription::SHIPPED.map(|name| RobotDescription::shipped(name).unwrap()) {
             let n = d.joint_count();
             let name = d.name.clone();
             let mut plant =
@@ -991,12 +986,8 @@ mod tests {
     )]
     fn every_shipped_robot_step_is_converged() {
         use crate::accuracy;
-        for robot in [
-            RobotDescription::scara(),
-            RobotDescription::puma560(),
-            RobotDescription::chain12(),
-            RobotDescription::ur5(),
-        ] {
+        for robot in RobotDescription::SHIPPED.map(|name| RobotDescription::shipped(name).unwrap())
+        {
             let name = robot.name.clone();
             let n = robot.joint_count();
             let settings = IntegratorSettings {
