@@ -59,12 +59,16 @@ def fmu_dir() -> Path:
     return Path(env) if env else REPO / "target" / "fmu"
 
 
-def run_build_fmu(out: Path, robot: Path | None = None, only: str = "Plant") -> subprocess.CompletedProcess:
-    """Runs build-fmu (from the workspace root) and returns the finished process (not checked)."""
+def run_build_fmu(out: Path, robot: Path | None = None, only: str | None = "Plant",
+                  extra: tuple[str, ...] = ()) -> subprocess.CompletedProcess:
+    """Runs build-fmu (from the workspace root; `only` None: every FMU; `extra`: further options)
+    and returns the finished process (not checked)."""
     exe = cargo()
     if exe is None:
         pytest.skip("cargo is not available: cannot build the plant FMU with build-fmu")
-    cmd = [exe, "run", "-q", "--release", "-p", "build-fmu", "--", "--out", str(out), "--only", only]
+    cmd = [exe, "run", "-q", "--release", "-p", "build-fmu", "--", "--out", str(out), *extra]
+    if only is not None:
+        cmd += ["--only", only]
     if robot is not None:
         cmd += ["--robot", str(robot)]
     return subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=BUILD_TIMEOUT)

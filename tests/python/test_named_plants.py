@@ -10,8 +10,6 @@ holds it.
 
 from __future__ import annotations
 
-import shutil
-import subprocess
 import zipfile
 from pathlib import Path
 
@@ -19,6 +17,7 @@ import numpy as np
 import pytest
 
 from fjrobot.cosim import default_fmu_dir
+from plant_fixtures import run_build_fmu
 
 REPO = Path(__file__).resolve().parents[2]
 PLANT = default_fmu_dir() / "Plant.fmu"
@@ -29,12 +28,8 @@ UR5_TOML = REPO / "flexible-robot" / "robots" / "ur5.toml"
 def ur5_dir(tmp_path_factory) -> Path:
     """UR5.fmu and UR5-fmi3.fmu built into a temporary folder, for every platform build-fmu builds
     by default (as the test command's build)."""
-    if shutil.which("cargo") is None:
-        pytest.skip("cargo is not on PATH")
     out = tmp_path_factory.mktemp("ur5")
-    proc = subprocess.run(["cargo", "run", "--release", "-q", "-p", "build-fmu", "--", "--robot", str(UR5_TOML),
-                           "--out", str(out), "--only", "Plant"], cwd=REPO, capture_output=True, text=True,
-                          timeout=1800)
+    proc = run_build_fmu(out, UR5_TOML)
     assert proc.returncode == 0, proc.stderr[-3000:]
     # build-fmu's step check: the UR5 file's 1/30 ms converges on its accuracy scenario
     assert "build-fmu: UR5: default internal step 1/30 ms converged" in proc.stderr, proc.stderr[-3000:]
@@ -45,14 +40,10 @@ def test_a_plant_whose_default_step_is_not_converged_is_built_with_a_warning_and
     """The UR5 without its file's max_internal_step runs at the 0.5 ms default, which is not
     converged (INTEGRATOR.md: 5.3e-4 on halving): build-fmu still builds it, and says so, with a
     step it has checked to converge."""
-    if shutil.which("cargo") is None:
-        pytest.skip("cargo is not on PATH")
     robot = tmp_path / "ur5.toml"
     robot.write_text("".join(line for line in UR5_TOML.read_text().splitlines(keepends=True)
                              if not line.startswith("max_internal_step")))
-    proc = subprocess.run(["cargo", "run", "--release", "-q", "-p", "build-fmu", "--", "--robot", str(robot),
-                           "--out", str(tmp_path / "out"), "--only", "Plant", "--platforms", "native", "--no-ssp",
-                           "--fmi", "2"], cwd=REPO, capture_output=True, text=True, timeout=1800)
+    proc = run_build_fmu(tmp_path / "out", robot, extra=("--platforms", "native", "--no-ssp", "--fmi", "2"))
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert (tmp_path / "out" / "UR5.fmu").is_file()
     warning = [line for line in proc.stderr.splitlines() if line.startswith("build-fmu: warning: UR5:")]

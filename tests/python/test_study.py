@@ -11,7 +11,6 @@ import os
 import re
 import shutil
 import signal
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +25,7 @@ from fjrobot.study import EXECUTION_COLUMNS, StudyError, load_study, main, parse
 from fjrobot.study.adapter import LoopSession, RunError, scenario_paths  # noqa: E402
 from fjrobot.study.linear import default_stability_binary, run_stability, spectral_radius  # noqa: E402
 from fjrobot.study.store import ResultStore, joint_units, table_schema  # noqa: E402
+from plant_fixtures import run_build_fmu  # noqa: E402
 
 FMU_DIR = cosim.default_fmu_dir()
 STABILITY = default_stability_binary()
@@ -324,12 +324,8 @@ UR5_TOML = REPO / "flexible-robot" / "robots" / "ur5.toml"
 def ur5_dir(tmp_path_factory) -> Path:
     """Trajectory, Dafc, Mfpic, UR5.fmu and the loops' SSPs built for the UR5 into a temporary folder
     (native platform only)."""
-    if shutil.which("cargo") is None:
-        pytest.skip("cargo is not on PATH")
     out = tmp_path_factory.mktemp("ur5-fmus")
-    proc = subprocess.run(["cargo", "run", "--release", "-q", "-p", "build-fmu", "--", "--robot", str(UR5_TOML),
-                           "--out", str(out), "--platforms", "native"], cwd=REPO, capture_output=True, text=True,
-                          timeout=1800)
+    proc = run_build_fmu(out, UR5_TOML, only=None, extra=("--platforms", "native"))
     assert proc.returncode == 0, proc.stderr[-3000:]
     return out
 
