@@ -128,3 +128,41 @@ fn argmax(v: &[f64]) -> usize {
         })
         .0
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fourfold zero that the QR iteration returns as two reals and a ±2e-14 i pair keeps all
+    /// four members; of a genuine pair only the member with Im ≥ 0 is kept (continuous and, with
+    /// λ = e^{s h}, discrete).
+    #[test]
+    fn a_numerical_zero_is_a_mode_whatever_its_imaginary_sign() {
+        let values = [
+            Complex64::new(0.0, 0.0),
+            Complex64::new(1e-16, 0.0),
+            Complex64::new(0.0, 2e-14),
+            Complex64::new(0.0, -2e-14),
+            Complex64::new(-1.0, 3.0),
+            Complex64::new(-1.0, -3.0),
+        ];
+        let names: Vec<String> = (0..6).map(|i| format!("x[{}]", i + 1)).collect();
+        let continuous = Eigensystem {
+            values: values.to_vec(),
+            participation: vec![vec![1.0 / 6.0; 6]; 6],
+            multiplicity: vec![4, 4, 4, 4, 1, 1],
+        };
+        let modes = Mode::continuous(&continuous, &names, 1);
+        assert_eq!(modes.len(), 5, "{modes:?}");
+        assert_eq!(
+            modes.iter().filter(|m| m.natural_frequency == 0.0).count(),
+            4
+        );
+        let h = 1e-3;
+        let discrete = Eigensystem {
+            values: values.iter().map(|s| (*s * h).exp()).collect(),
+            ..continuous
+        };
+        assert_eq!(Mode::discrete(&discrete, h, &names, 1).len(), 5);
+    }
+}
