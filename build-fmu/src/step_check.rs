@@ -130,10 +130,9 @@ mod tests {
     )]
     fn the_scaras_default_step_is_reported_converged() {
         let scara = RobotDescription::scara();
-        let c = accuracy::halving_check(&scara, 5e-4).unwrap();
-        assert!(c.converged());
-        assert!(
-            converged("Plant", &c).starts_with("Plant: default internal step 1/2 ms converged")
-        );
+        let c =
+            accuracy::halving_check(&scara, IntegratorSettings::DEFAULT_MAX_INTERNAL_STEP).unwrap();
+        assert!(c.converged(), "{c:?}");
+        assert!(converged("Plant", &c).starts_with("Plant: default internal step 1 ms converged"));
     }
 }

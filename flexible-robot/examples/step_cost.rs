@@ -78,7 +78,9 @@ fn main() {
         }
     }
     println!(
-        "{steps} steps of 1 ms (internal step {internal_step:e} s), checksum {checksum:e}, q = {:?}",
-        plant.q()
+        "{steps} steps of 1 ms (internal step {internal_step:e} s), checksum {checksum:e}, q = {:?}, \
+         {} coefficient recomputations",
+        plant.q(),
+        plant.coefficient_recomputations()
     );
 }

@@ -188,20 +188,20 @@ pub fn suggest_step(
 mod tests {
     use super::*;
 
-    /// The SCARA at a 1 ms internal step is not converged (8.9e-8, INTEGRATOR.md); the
-    /// fourth-order prediction gives 0.69 ms, so 0.5 ms is tried first, and converges.
+    /// The 12-joint chain at a 0.5 ms internal step is not converged (9.1e-7, INTEGRATOR.md);
+    /// the fourth-order prediction gives 0.19 ms, so 1/6 ms is tried first, and converges.
     #[test]
     #[cfg_attr(
         debug_assertions,
         ignore = "long in debug; cargo test --release runs it (test.sh does)"
     )]
-    fn the_scaras_1_ms_step_is_refused_and_half_of_it_suggested() {
-        let scara = RobotDescription::scara();
-        let coarse = halving_check(&scara, 1e-3).unwrap();
+    fn the_chains_half_ms_step_is_refused_and_a_sixth_suggested() {
+        let chain = RobotDescription::chain12();
+        let coarse = halving_check(&chain, 5e-4).unwrap();
         assert!(!coarse.converged(), "{coarse:?}");
-        assert_eq!(coarse.output, "dq[4]");
-        let suggested = suggest_step(&scara, &coarse).unwrap().unwrap();
-        assert_eq!(suggested.internal_step, 5e-4);
+        assert_eq!(coarse.output, "dq[12]");
+        let suggested = suggest_step(&chain, &coarse).unwrap().unwrap();
+        assert_eq!(suggested.internal_step, 1e-3 / 6.0);
         assert!(suggested.converged(), "{suggested:?}");
     }
 

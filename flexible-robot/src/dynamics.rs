@@ -665,6 +665,20 @@ pub(crate) fn forward_dynamics_from_kinematics(
     Ok(())
 }
 
+/// D(q) and its Cholesky factor in `ws` (kinematics, CRBA, factorisation; no RNEA): the
+/// factor later solves of [`forward_dynamics_with_factor`] use.
+///
+/// Errors with the 0-based failing pivot if D(q) is not positive definite.
+pub(crate) fn factor_mass_matrix(
+    robot: &Robot,
+    ws: &mut Workspace,
+    q: &[f64],
+) -> Result<(), usize> {
+    update_kinematics(robot, ws, q);
+    crba_from_kinematics(robot, ws);
+    cholesky_factor(ws)
+}
+
 /// ws.ddq = τ − ws.tau (the right-hand side D q'' = τ − C q' − g of eq. (1)).
 fn subtract_bias(ws: &mut Workspace, tau: &[f64]) {
     let bias = ws.tau.as_slice();

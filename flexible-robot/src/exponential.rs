@@ -31,6 +31,13 @@
 //! deterministic functions of the state, so a cache hit gives exactly the coefficients a
 //! recomputation would: restored plants replay bit for bit.
 //!
+//! An internal step dt that does not resolve the robot's fastest mode (ω dt > 0.7, e.g. the
+//! SCARA at its 1 ms default) gets the midpoint treatment ([`Midpoint`]): the modes are made
+//! at every internal step from D at its predicted midpoint instead of D0, and the modes with
+//! ω dt > 0.7 get their deflection acceleration solved with that inertia and the Coriolis
+//! damping of their modal mass in their blocks: the terms of N that are linear in their fast
+//! motion, which ETDRK4's polynomial treatment of N in time cannot follow.
+//!
 //! Any A gives the same f; the choice only moves error (INTEGRATOR.md has the measurements).
 //!
 //! Nothing here allocates after [`ExponentialRk4::new`].
@@ -58,6 +65,21 @@ const W_NC: usize = 5; // h (4φ3 − φ2)(hA)
 /// (4 %), so their coefficients are seldom recomputed. The motor ratios' diagonals, where the
 /// motors differ, use the fine grid.
 const FAST_MODE_THRESHOLD: f64 = 0.05;
+
+/// Modes with ω dt above this (dt: the internal step) are not resolved by the step: for them
+/// ETDRK4's polynomial treatment of N in time misses the change of the link inertia over the
+/// step and the Coriolis forces' action on the mode's own velocity, both resonant. Such modes
+/// are frozen at the inertia of the step's predicted midpoint (whose factor stages a and b
+/// also solve with), their deflection acceleration at the other stages is solved with that
+/// inertia, and their block carries the modal-mass damping c (see [`Midpoint`]).
+const MIDPOINT_THRESHOLD: f64 = 0.7;
+/// The damping c is rounded so that c dt is a multiple of 2^-DAMPING_GRID_BITS (an absolute
+/// grid: c is small, about 1e-7 to 1e-6 s⁻¹ on the SCARA, and crosses zero with the joint
+/// speeds, where a relative grid would be dense), so that its block's coefficients are seldom
+/// recomputed; the rounding goes into N (any A gives the same f). Measured on the SCARA at
+/// 1 ms (INTEGRATOR.md): 2^-28 (every c rounded to zero) misses the halving criterion, 2^-30
+/// and 2^-32 meet it.
+const DAMPING_GRID_BITS: i32 = 32;
 const FINE_GRID_BITS: i32 = 26;
 const COARSE_GRID_BITS: i32 = 4;
 
@@ -145,13 +167,12 @@ fn double(phi: &[Matrix5; 4]) -> [Matrix5; 4] {
 }
 
 /// The entries (row, column) of a mode's generator (`ModeRates::generator`) that are zero
-/// whatever the rates: 15 of the 25, and they stay zero under balancing and scaling.
-const GENERATOR_ZEROS: [(usize, usize); 15] = [
+/// whatever the rates: 14 of the 25, and they stay zero under balancing and scaling.
+const GENERATOR_ZEROS: [(usize, usize); 14] = [
     (0, 0),
     (0, 2),
     (0, 3),
     (0, 4),
-    (1, 1),
     (1, 3),
     (1, 4),
     (2, 0),
@@ -169,14 +190,15 @@ const GENERATOR_ZEROS: [(usize, usize); 15] = [
 /// same order otherwise). Adding a product z_ik p_kj = ±0 (p finite) to a partial sum leaves a
 /// non-zero sum unchanged and a zero one zero, so every entry has the bits of the full product
 /// except possibly the sign of an exact zero (and finite entries stay finite: a non-finite p
-/// is caught by the caller). 10 products per column instead of 25.
+/// is caught by the caller). 11 products per column instead of 25.
 #[inline(always)]
 fn mul_generator(z: &Matrix5, p: &Matrix5) -> Matrix5 {
     let z = |i: usize, k: usize| z[(i, k)];
     let mut c = [[0.0; 5]; 5];
     for (c, p) in c.iter_mut().zip(&p.data.0) {
         c[0] = z(0, 1) * p[1];
-        c[1] = z(1, 2) * p[2] + z(1, 0) * p[0];
+        let c1 = z(1, 1) * p[1] + z(1, 0) * p[0];
+        c[1] = z(1, 2) * p[2] + c1;
         c[2] = z(2, 3) * p[3];
         let c3 = z(3, 2) * p[2] + z(3, 0) * p[0];
         let c3 = z(3, 3) * p[3] + c3;
@@ -206,6 +228,21 @@ fn round_to_grid(c: f64, bits: i32) -> f64 {
     }
     let scale = 2f64.powi(bits);
     libm::exp2(libm::round(libm::log2(c) * scale) / scale)
+}
+
+/// As [`round_to_grid`], on the grid of `bits` bits of mantissa (round half up): spacing
+/// 2^-bits of the binade, between 2^-(bits+1) and 2^-bits of c. Integer operations on the
+/// representation only (`round_to_grid` takes log2 and exp2, about 140 instructions): the
+/// midpoint treatment, which rounds every mode's rates at every internal step, uses it. A
+/// carry into the exponent gives the next power of two; an infinity stays infinite.
+fn round_mantissa(c: f64, bits: i32) -> f64 {
+    if c.is_nan() || c <= 0.0 {
+        return c;
+    }
+    let dropped = (52 - bits) as u32;
+    let half = 1u64 << (dropped - 1);
+    let mask = !((1u64 << dropped) - 1);
+    f64::from_bits((c.to_bits() + half) & mask)
 }
 
 /// Cyclic Jacobi eigen-decomposition of the symmetric m × m `a` (row-major, overwritten):
@@ -336,6 +373,9 @@ struct ModeRates {
     rho: f64,
     /// Kb/L.
     kb: f64,
+    /// The modal-mass damping of a mode the step does not resolve: y'' = μ (z − y) − c y'
+    /// (zero for the others).
+    c: f64,
 }
 
 impl ModeRates {
@@ -346,10 +386,11 @@ impl ModeRates {
         km: f64::NAN,
         rho: f64::NAN,
         kb: f64::NAN,
+        c: f64::NAN,
     };
 
-    fn bits(&self) -> [u64; 6] {
-        [self.mu, self.a, self.b, self.km, self.rho, self.kb].map(f64::to_bits)
+    fn bits(&self) -> [u64; 7] {
+        [self.mu, self.a, self.b, self.km, self.rho, self.kb, self.c].map(f64::to_bits)
     }
 
     /// The block's generator on (y, y', z, z', e).
@@ -361,11 +402,12 @@ impl ModeRates {
             km,
             rho,
             kb,
+            c,
         } = *self;
         #[rustfmt::skip]
         let g = Matrix5::new(
             0.0, 1.0, 0.0, 0.0, 0.0,
-            -mu, 0.0, mu, 0.0, 0.0,
+            -mu, -c, mu, 0.0, 0.0,
             0.0, 0.0, 0.0, 1.0, 0.0,
             a, 0.0, -a, -b, km,
             0.0, 0.0, 0.0, -kb, -rho,
@@ -393,6 +435,32 @@ struct JointRatios {
     k: Vec<f64>,
     r: Vec<f64>,
     j: Vec<f64>,
+}
+
+/// The midpoint treatment of the modes an internal step does not resolve
+/// (`MIDPOINT_THRESHOLD`). Per internal step, from D_n = D(q_n) and q''_n at its start:
+/// D_mid = D(q_n + dt/2 q'_n + dt²/8 q''_n) gives the modes; a treated mode k's deflection
+/// acceleration at a stage with inertia D(q) is solved with D_mid: with u = D(q)⁻¹(τs − C q'
+/// − g), v = u − r θm'' and v_f = T⁻¹ P T v (P the projector on the treated modes) the stage
+/// uses u − v_f + D_mid⁻¹ D(q) v_f; and its block gets y_k'' = μ_k (z_k − y_k) − c_k y_k'
+/// with c_k = (T D_mid⁻¹ ∂(C q')/∂q' T⁻¹)_kk, the linearised Coriolis force along the mode.
+/// Since ∂(C q')/∂q' = 2 C (Christoffel form) and φᵀ C φ = ½ φᵀ D' φ (D' − 2C skew), with
+/// the mode shape φ_k = T⁻¹ e_k (φ_kᵀ D_mid φ_k = 1/μ_k): c_k = μ_k φ_kᵀ D' φ_k, the rate of
+/// change of the mode's modal mass, with D' ≈ (D_mid − D_n) / (dt/2).
+#[derive(Debug, Clone)]
+struct Midpoint {
+    /// Whether the current `prepare_midpoint` holds (else the modes are D0's).
+    active: bool,
+    /// The treated modes (ω dt > MIDPOINT_THRESHOLD): the first `treated_count` entries.
+    treated: Vec<usize>,
+    treated_count: usize,
+    /// D_mid⁻¹ (n × n).
+    inverse: Vec<f64>,
+    /// D at the internal step's start and at its stage c (n × n, symmetric).
+    start_mass: Vec<f64>,
+    stage_mass: Vec<f64>,
+    /// Scratch for the correction (3n).
+    scratch: Vec<f64>,
 }
 
 /// A mode's cached coefficients and the (rounded rates, dt) they were computed for.
@@ -437,6 +505,11 @@ pub(crate) struct ExponentialRk4 {
     to_motor: Vec<f64>,
     from_link: Vec<f64>,
     from_motor: Vec<f64>,
+    midpoint: Midpoint,
+    /// The fastest mode's ω = √μ_max (rad/s) at the reference configuration q = 0, which
+    /// decides whether an internal step gets the midpoint treatment (a constant of the
+    /// robot, so the choice is the same whatever the state: restored plants replay exactly).
+    reference_rate: f64,
 }
 
 impl ExponentialRk4 {
@@ -479,8 +552,10 @@ impl ExponentialRk4 {
             functions: [Matrix5::zeros(); 6],
         };
         let zeros = |len: usize| vec![0.0; len];
+        let reference_rate = fastest_rate_at_rest(robot, &ratios.link_scale);
         Self {
             n,
+            reference_rate,
             ratios,
             coefficients: vec![empty; n],
             recomputations: 0,
@@ -500,7 +575,56 @@ impl ExponentialRk4 {
             to_motor: zeros(n * n),
             from_link: zeros(n * n),
             from_motor: zeros(n * n),
+            midpoint: Midpoint {
+                active: false,
+                treated: vec![0; n],
+                treated_count: 0,
+                inverse: zeros(n * n),
+                start_mass: zeros(n * n),
+                stage_mass: zeros(n * n),
+                scratch: zeros(3 * n),
+            },
         }
+    }
+
+    /// Whether an internal step dt leaves the robot's fastest mode unresolved (ω dt >
+    /// MIDPOINT_THRESHOLD at q = 0): then every internal step is prepared with
+    /// [`prepare_midpoint`](Self::prepare_midpoint), else with [`prepare`](Self::prepare).
+    pub(crate) fn needs_midpoint(&self, dt: f64) -> bool {
+        self.reference_rate * dt > MIDPOINT_THRESHOLD
+    }
+
+    /// D at the current internal step's start, to be written before
+    /// [`prepare_midpoint`](Self::prepare_midpoint) (n × n).
+    pub(crate) fn start_mass_mut(&mut self) -> &mut [f64] {
+        &mut self.midpoint.start_mass
+    }
+
+    /// The start inertia of the next internal step: that of the last step's stage c, whose
+    /// time it is at (its factor solves the step's first stage, as for stage b).
+    pub(crate) fn start_from_stage_c(&mut self) {
+        let m = &mut self.midpoint;
+        m.start_mass.copy_from_slice(&m.stage_mass);
+    }
+
+    /// The modes the last [`prepare_midpoint`](Self::prepare_midpoint) treated: per mode its
+    /// index, μ (exact), damping c (rounded) and shape φ = T⁻¹ e_k (tests only).
+    #[cfg(test)]
+    pub(crate) fn treated_modes(&self) -> Vec<(usize, f64, f64, Vec<f64>)> {
+        let n = self.n;
+        let m = &self.midpoint;
+        m.treated[..m.treated_count]
+            .iter()
+            .map(|&k| {
+                let shape = (0..n).map(|i| self.from_link[i * n + k]).collect();
+                (
+                    k,
+                    self.jacobi[k * n + k],
+                    self.coefficients[k].rates.c,
+                    shape,
+                )
+            })
+            .collect()
     }
 
     /// How many times block coefficients were (re)computed.
@@ -512,6 +636,30 @@ impl ExponentialRk4 {
     /// `communication_step` (`inverse_mass`: D0⁻¹, n × n) and makes the coefficients of every
     /// mode for internal step dt current (recomputing only what changed).
     pub(crate) fn prepare(&mut self, inverse_mass: &[f64], communication_step: f64, dt: f64) {
+        self.midpoint.active = false;
+        self.decompose(inverse_mass);
+        self.update_modes(communication_step, dt, None);
+    }
+
+    /// As [`prepare`](Self::prepare) for one internal step dt in the midpoint treatment
+    /// ([`Midpoint`]): `mid_mass` and `mid_inverse` are D_mid and D_mid⁻¹ (n × n), with
+    /// [`start_mass_mut`](Self::start_mass_mut) holding D_n; the factor of D_mid must be the
+    /// one the step's `ddq` solves with when asked to reuse (stages a and b).
+    pub(crate) fn prepare_midpoint(
+        &mut self,
+        mid_mass: &[f64],
+        mid_inverse: &[f64],
+        communication_step: f64,
+        dt: f64,
+    ) {
+        self.midpoint.active = true;
+        self.midpoint.inverse.copy_from_slice(mid_inverse);
+        self.decompose(mid_inverse);
+        self.update_modes(communication_step, dt, Some(mid_mass));
+    }
+
+    /// The modes of K^½ D⁻¹ K^½ (`inverse_mass` D⁻¹) and the modal transforms.
+    fn decompose(&mut self, inverse_mass: &[f64]) {
         let n = self.n;
         let s = &self.ratios.link_scale;
         for i in 0..n {
@@ -531,8 +679,49 @@ impl ExponentialRk4 {
                 self.from_motor[i * n + k] = w / sm;
             }
         }
+    }
+
+    /// Every mode's rates and, where they changed, coefficients; with `mid_mass` (D_mid) the
+    /// treated modes and their damping c_k ([`Midpoint`]).
+    fn update_modes(&mut self, communication_step: f64, dt: f64, mid_mass: Option<&[f64]>) {
+        let n = self.n;
+        let ratios = &self.ratios;
+        // The rates' grid: the midpoint treatment rounds at every internal step, with the
+        // cheaper mantissa grid; the modes made once per communication step keep the
+        // logarithmic one (their measured figures in INTEGRATOR.md are with it).
+        let round = if mid_mass.is_some() {
+            round_mantissa
+        } else {
+            round_to_grid
+        };
+        self.midpoint.treated_count = 0;
         for k in 0..n {
             let mu_exact = self.jacobi[k * n + k];
+            let treated =
+                mid_mass.is_some() && libm::sqrt(mu_exact.max(0.0)) * dt > MIDPOINT_THRESHOLD;
+            if treated {
+                let m = &mut self.midpoint;
+                m.treated[m.treated_count] = k;
+                m.treated_count += 1;
+            }
+            // c_k = μ_k φ_kᵀ D' φ_k with D' ≈ (D_mid − D_n) / (dt/2), φ_k = T⁻¹ e_k.
+            let damping = match mid_mass {
+                Some(mid) if treated => {
+                    let start = &self.midpoint.start_mass;
+                    let mut quadratic = 0.0;
+                    for i in 0..n {
+                        let mut row = 0.0;
+                        for j in 0..n {
+                            row += (mid[i * n + j] - start[i * n + j]) * self.from_link[j * n + k];
+                        }
+                        quadratic += self.from_link[i * n + k] * row;
+                    }
+                    let c = mu_exact * quadratic * 2.0 / dt;
+                    let scale = 2f64.powi(DAMPING_GRID_BITS);
+                    libm::round(c * dt * scale) / (scale * dt)
+                }
+                _ => 0.0,
+            };
             let omega_h = libm::sqrt(mu_exact.max(0.0)) * communication_step;
             let bits = if omega_h > FAST_MODE_THRESHOLD {
                 FINE_GRID_BITS
@@ -554,16 +743,17 @@ impl ExponentialRk4 {
                 if sum == 0.0 {
                     p[0]
                 } else {
-                    round_to_grid(p[0] + sum, FINE_GRID_BITS)
+                    round(p[0] + sum, FINE_GRID_BITS)
                 }
             };
             let rates = ModeRates {
-                mu: round_to_grid(mu_exact, bits),
+                mu: round(mu_exact, bits),
                 a: diagonal(&ratios.a),
                 b: diagonal(&ratios.b),
                 km: diagonal(&ratios.km),
                 rho: diagonal(&ratios.rho),
                 kb: diagonal(&ratios.kb),
+                c: damping,
             };
             let cached = &mut self.coefficients[k];
             if cached.rates.bits() == rates.bits() && cached.dt.to_bits() == dt.to_bits() {
@@ -635,6 +825,61 @@ impl ExponentialRk4 {
         }
     }
 
+    /// The treated modes' deflection acceleration solved with D_mid ([`Midpoint`]): u (q'' at
+    /// the joint state x, solved with the stage's inertia `mass`) ← u − v_f + D_mid⁻¹ mass v_f.
+    fn correct_treated(&self, x: &[f64], u: &mut [f64], mass: &[f64], scratch: &mut [f64]) {
+        // The shipped robots' sizes get a copy with the size known to the compiler.
+        match self.n {
+            4 => self.correct_treated_sized(x, u, mass, scratch, 4),
+            6 => self.correct_treated_sized(x, u, mass, scratch, 6),
+            12 => self.correct_treated_sized(x, u, mass, scratch, 12),
+            n => self.correct_treated_sized(x, u, mass, scratch, n),
+        }
+    }
+
+    #[inline(always)]
+    fn correct_treated_sized(
+        &self,
+        x: &[f64],
+        u: &mut [f64],
+        mass: &[f64],
+        scratch: &mut [f64],
+        n: usize,
+    ) {
+        let p = &self.ratios;
+        let (x, u, mass) = (&x[..5 * n], &mut u[..n], &mass[..n * n]);
+        let (k, r, j, km, b) = (&p.k[..n], &p.r[..n], &p.j[..n], &p.km[..n], &p.b[..n]);
+        let (deflection, rest) = scratch[..3 * n].split_at_mut(n);
+        let (part, product) = rest.split_at_mut(n);
+        // v = u − r θm'' (eqs. (2)+(4) for θm'').
+        for i in 0..n {
+            let (q, theta, dtheta, ia) = (x[i], x[2 * n + i], x[3 * n + i], x[4 * n + i]);
+            let spring = k[i] * (r[i] * theta - q);
+            let theta_dd = km[i] * ia - b[i] * dtheta - r[i] * spring / j[i];
+            deflection[i] = u[i] - r[i] * theta_dd;
+        }
+        // v_f = T⁻¹ P T v.
+        part.fill(0.0);
+        let m = &self.midpoint;
+        for &mode in &m.treated[..m.treated_count] {
+            let row = &self.to_link[mode * n..(mode + 1) * n];
+            let amplitude: f64 = row.iter().zip(&*deflection).map(|(t, v)| t * v).sum();
+            for (i, part) in part.iter_mut().enumerate() {
+                *part += self.from_link[i * n + mode] * amplitude;
+            }
+        }
+        for (i, product) in product.iter_mut().enumerate() {
+            let row = &mass[i * n..(i + 1) * n];
+            *product = row.iter().zip(&*part).map(|(d, v)| d * v).sum();
+        }
+        let inverse = &m.inverse[..n * n];
+        for i in 0..n {
+            let row = &inverse[i * n..(i + 1) * n];
+            let solved: f64 = row.iter().zip(&*product).map(|(d, v)| d * v).sum();
+            u[i] += solved - part[i];
+        }
+    }
+
     /// The joint state of the modal stage state `y` into `x` (all five blocks).
     fn to_joint(&self, y: &[f64], x: &mut [f64]) {
         transform_blocks(&self.from_link, &self.from_motor, y, x, self.n);
@@ -701,7 +946,8 @@ impl ExponentialRk4 {
         let (n_motor, n_current) = rest.split_at_mut(n);
         mat_vec_sized(&self.to_link, ddq, n_link, n);
         for (k, coefficients) in coefficients.iter().enumerate() {
-            n_link[k] -= coefficients.rates.mu * (y[2 * n + k] - y[k]);
+            let rates = &coefficients.rates;
+            n_link[k] -= rates.mu * (y[2 * n + k] - y[k]) - rates.c * y[n + k];
         }
         if p.equal_motors {
             // Wᵀ diag(p) W = p I: the motor rows of A are exact, N holds only the input.
@@ -742,10 +988,13 @@ impl ExponentialRk4 {
         v: &[f64],
         phi: &[f64],
         first: Option<&[f64]>,
-        mut ddq: impl FnMut(&[f64], &mut [f64], bool) -> Result<(), E>,
+        mut ddq: impl FnMut(&[f64], &mut [f64], bool, Option<&mut [f64]>) -> Result<(), E>,
     ) -> Result<(), E> {
         let n = self.n;
         let take = std::mem::take::<Vec<f64>>;
+        let midpoint = self.midpoint.active;
+        let mut correction = take(&mut self.midpoint.scratch);
+        let mut stage_mass = take(&mut self.midpoint.stage_mass);
         let (mut a, mut b, mut c) = (take(&mut self.a), take(&mut self.b), take(&mut self.c));
         let (mut modal, mut physical) = (take(&mut self.modal), take(&mut self.physical));
         let (mut combo, mut motor_rhs) = (take(&mut self.combo), take(&mut self.motor_rhs));
@@ -763,7 +1012,11 @@ impl ExponentialRk4 {
                 Some(known) => acceleration.copy_from_slice(known),
                 // x is the end of the previous internal step, at the time of its stage c:
                 // that stage's factor of D serves, as for stage b.
-                None => ddq(x, &mut acceleration, true)?,
+                None => ddq(x, &mut acceleration, true, None)?,
+            }
+            if midpoint {
+                let start = &self.midpoint.start_mass;
+                self.correct_treated(x, &mut acceleration, start, &mut correction);
             }
             self.nonlinear(
                 x,
@@ -778,7 +1031,9 @@ impl ExponentialRk4 {
             // a = e^{hA/2} x + h/2 φ1(hA/2) N(x_n).
             self.combine(E_HALF, &modal, &[(PHI1_HALF, n0)], &mut a);
             self.to_joint(&a, &mut physical);
-            ddq(&physical, &mut acceleration, false)?;
+            // In the midpoint treatment a is at the time of D_mid, and q_a − q_mid = O(h³):
+            // D_mid's factor serves (and the correction is the identity).
+            ddq(&physical, &mut acceleration, midpoint, None)?;
             self.nonlinear(
                 &physical,
                 &a,
@@ -794,7 +1049,7 @@ impl ExponentialRk4 {
             self.to_joint(&b, &mut physical);
             // b is at the same time as a, and q_b − q_a = O(h³): D(q_a)'s factor serves
             // (INTEGRATOR.md measures what it costs in accuracy: little).
-            ddq(&physical, &mut acceleration, true)?;
+            ddq(&physical, &mut acceleration, true, None)?;
             self.nonlinear(
                 &physical,
                 &b,
@@ -811,7 +1066,12 @@ impl ExponentialRk4 {
             }
             self.combine(E_HALF, &a, &[(PHI1_HALF, &combo)], &mut c);
             self.to_joint(&c, &mut physical);
-            ddq(&physical, &mut acceleration, false)?;
+            if midpoint {
+                ddq(&physical, &mut acceleration, false, Some(&mut stage_mass))?;
+                self.correct_treated(&physical, &mut acceleration, &stage_mass, &mut correction);
+            } else {
+                ddq(&physical, &mut acceleration, false, None)?;
+            }
             self.nonlinear(
                 &physical,
                 &c,
@@ -845,7 +1105,29 @@ impl ExponentialRk4 {
         self.motor_rhs = motor_rhs;
         self.scratch_rhs = scratch_rhs;
         self.ddq = acceleration;
+        self.midpoint.scratch = correction;
+        self.midpoint.stage_mass = stage_mass;
         result
+    }
+}
+
+/// √μ_max of K^½ D(0)⁻¹ K^½ (`link_scale` = K^½), or 0 if D(0) is not positive definite
+/// (the evaluations then report it).
+fn fastest_rate_at_rest(robot: &Robot, link_scale: &[f64]) -> f64 {
+    let n = robot.joint_count();
+    let mut ws = robot.workspace();
+    let mass = crate::dynamics::crba(robot, &mut ws, &vec![0.0; n]).clone();
+    let Some(cholesky) = mass.cholesky() else {
+        return 0.0;
+    };
+    let inverse = cholesky.inverse();
+    let s =
+        nalgebra::DMatrix::from_fn(n, n, |i, j| link_scale[i] * inverse[(i, j)] * link_scale[j]);
+    let largest = s.symmetric_eigenvalues().max();
+    if largest.is_finite() && largest > 0.0 {
+        libm::sqrt(largest)
+    } else {
+        0.0
     }
 }
 
@@ -940,7 +1222,7 @@ mod tests {
 
     /// The φ-functions with the generator's zeros skipped are those of the full products bit
     /// for bit, but for the sign of exact zeros: over the shipped robots' kinds of rates
-    /// (μ from 1 to 1e8, a motor ratio of 0 in turn) and internal steps of 0.1 ms to 10 ms.
+    /// (μ from 1 to 1e8, a motor ratio of 0 in turn, a damping c of either sign) and internal steps of 0.1 ms to 10 ms.
     #[test]
     fn skipping_the_generator_zeros_keeps_the_bits() {
         let base = ModeRates {
@@ -950,10 +1232,11 @@ mod tests {
             km: 95.0,
             rho: 1200.0,
             kb: 48.0,
+            c: 0.0,
         };
         let mut cases = 0;
         for mu in [1.0, 3.3e2, 4.1e4, 1.7e7, 1e8] {
-            for zeroed in 0..6 {
+            for zeroed in 0..8 {
                 for dt in [1e-4, 5e-4, 1e-3, 1e-2] {
                     let mut rates = ModeRates { mu, ..base };
                     match zeroed {
@@ -962,6 +1245,9 @@ mod tests {
                         3 => rates.km = 0.0,
                         4 => rates.rho = 0.0,
                         5 => rates.kb = 0.0,
+                        // A treated mode's damping, of either sign.
+                        6 => rates.c = 0.8,
+                        7 => rates.c = -0.8,
                         _ => {}
                     }
                     let mut z = rates.generator() * (0.5 * dt);
@@ -980,7 +1266,7 @@ mod tests {
                 }
             }
         }
-        assert_eq!(cases, 120);
+        assert_eq!(cases, 160);
     }
 
     /// The Jacobi decomposition of a symmetric matrix with eigenvalues spread over 1e5 (as

@@ -43,7 +43,7 @@ impl Default for IntegratorSettings {
 
 impl IntegratorSettings {
     /// Default largest internal step (s); see `INTEGRATOR.md` for the convergence evidence.
-    pub const DEFAULT_MAX_INTERNAL_STEP: f64 = 5e-4;
+    pub const DEFAULT_MAX_INTERNAL_STEP: f64 = 1e-3;
 
     /// Checks the settings.
     pub fn validate(&self) -> Result<(), Error> {

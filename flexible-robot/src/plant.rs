@@ -115,8 +115,14 @@ pub struct FlexibleJointPlant {
     ws: Workspace,
     buffers: IntegratorBuffers,
     exponential: ExponentialRk4,
-    /// D⁻¹ at the current state (n × n; the ETDRK4 link blocks), valid with `ddq`.
+    /// D⁻¹ and D at the current state (n × n; the ETDRK4 link blocks), valid with `ddq`
+    /// (D⁻¹ only when also `inverse_valid`: the midpoint treatment does not need it).
     inverse_mass: Vec<f64>,
+    inverse_valid: bool,
+    mass: Vec<f64>,
+    /// Scratch of the midpoint treatment: the predicted midpoint q and D_mid⁻¹.
+    midpoint_q: Vec<f64>,
+    midpoint_inverse: Vec<f64>,
     /// τs = K (r θm − q), scratch of the right-hand side.
     spring: DVector<f64>,
     /// Copy of x at the start of an advance, to undo a failed one.
@@ -177,18 +183,23 @@ fn link_acceleration(
     })
 }
 
-/// q'' and D⁻¹ at the plant's state x (one kinematics, RNEA, CRBA and Cholesky).
+/// q'', D and, if asked, D⁻¹ at the plant's state x (one kinematics, RNEA, CRBA and
+/// Cholesky).
 fn evaluate_at_state(
     robot: &Robot,
     ws: &mut Workspace,
     spring: &mut DVector<f64>,
     x: &DVector<f64>,
     ddq: &mut DVector<f64>,
-    inverse_mass: &mut [f64],
+    inverse_mass: Option<&mut [f64]>,
+    mass: &mut [f64],
 ) -> Result<(), RhsFailure> {
     link_acceleration(robot, ws, spring, x.as_slice(), false)?;
     ddq.copy_from(&ws.ddq);
-    dynamics::inverse_mass_matrix_from_factor(ws, inverse_mass);
+    if let Some(inverse) = inverse_mass {
+        dynamics::inverse_mass_matrix_from_factor(ws, inverse);
+    }
+    mass.copy_from_slice(ws.mass_matrix.as_slice());
     Ok(())
 }
 
@@ -249,6 +260,10 @@ impl FlexibleJointPlant {
             buffers: IntegratorBuffers::new(5 * n),
             exponential: ExponentialRk4::new(&robot),
             inverse_mass: vec![0.0; n * n],
+            inverse_valid: false,
+            mass: vec![0.0; n * n],
+            midpoint_q: vec![0.0; n],
+            midpoint_inverse: vec![0.0; n * n],
             spring: DVector::zeros(n),
             backup: DVector::zeros(5 * n),
             ddq: DVector::zeros(n),
@@ -452,6 +467,10 @@ impl FlexibleJointPlant {
             buffers,
             exponential,
             inverse_mass,
+            inverse_valid,
+            mass,
+            midpoint_q,
+            midpoint_inverse,
             spring,
             state,
             settings,
@@ -461,25 +480,63 @@ impl FlexibleJointPlant {
             ..
         } = self;
         let exponential_method = settings.method == IntegrationMethod::ExponentialRk4;
+        // Modes the internal step does not resolve get the midpoint treatment: the modes are
+        // remade at every internal step, at its predicted midpoint (src/exponential.rs,
+        // `Midpoint`); otherwise they are made once, from D0 = D(q_k), frozen over this step.
+        let midpoint = exponential_method && exponential.needs_midpoint(dt);
         if exponential_method {
-            // Link inertias of the exact blocks: the modes of K^½ D⁻¹(q_k) K^½ over all
-            // joints, frozen over this step, from the evaluation at the current state
-            // (which also gives the first stage).
-            if !*ddq_valid {
-                evaluate_at_state(robot, ws, spring, &state.x, ddq, inverse_mass)
+            // The evaluation at the current state (which also gives the first stage), with
+            // D0⁻¹ only where the modes are made from it.
+            if !*ddq_valid || !(midpoint || *inverse_valid) {
+                let inverse = (!midpoint).then_some(&mut inverse_mass[..]);
+                evaluate_at_state(robot, ws, spring, &state.x, ddq, inverse, mass)
                     .map_err(|failure| rhs_error(failure, t0, n))?;
                 *ddq_valid = true;
+                *inverse_valid = !midpoint;
             }
-            exponential.prepare(inverse_mass, h, dt);
+            if !midpoint {
+                exponential.prepare(inverse_mass, h, dt);
+            }
         }
         backup.copy_from(&state.x);
         let x = state.x.as_mut_slice();
         for k in 0..steps {
             let t_end = t0 + (k + 1) as f64 * dt;
             let stepped = match settings.method {
+                IntegrationMethod::ExponentialRk4 if midpoint => (|| {
+                    // q''_n and D_n: the state's (k = 0) or, later, from the factor of the
+                    // previous step's stage c, at the same time (as for stage b).
+                    if k == 0 {
+                        exponential.start_mass_mut().copy_from_slice(mass);
+                    } else {
+                        link_acceleration(robot, ws, spring, x, true)?;
+                        ddq.copy_from(&ws.ddq);
+                        exponential.start_from_stage_c();
+                    }
+                    for i in 0..n {
+                        midpoint_q[i] = x[i] + 0.5 * dt * x[n + i] + 0.125 * dt * dt * ddq[i];
+                    }
+                    dynamics::factor_mass_matrix(robot, ws, midpoint_q)
+                        .map_err(RhsFailure::Singular)?;
+                    dynamics::inverse_mass_matrix_from_factor(ws, midpoint_inverse);
+                    exponential.prepare_midpoint(
+                        ws.mass_matrix.as_slice(),
+                        midpoint_inverse,
+                        h,
+                        dt,
+                    );
+                    exponential.step(x, v, phi, Some(ddq.as_slice()), |x, out, reuse, mass| {
+                        link_acceleration(robot, ws, spring, x, reuse)?;
+                        out.copy_from_slice(ws.ddq.as_slice());
+                        if let Some(mass) = mass {
+                            mass.copy_from_slice(ws.mass_matrix.as_slice());
+                        }
+                        Ok(())
+                    })
+                })(),
                 IntegrationMethod::ExponentialRk4 => {
                     let first = (k == 0).then_some(ddq.as_slice());
-                    exponential.step(x, v, phi, first, |x, ddq, reuse| {
+                    exponential.step(x, v, phi, first, |x, ddq, reuse, _| {
                         link_acceleration(robot, ws, spring, x, reuse)?;
                         ddq.copy_from_slice(ws.ddq.as_slice());
                         Ok(())
@@ -501,6 +558,8 @@ impl FlexibleJointPlant {
             };
             if let Some(error) = failure {
                 x.copy_from_slice(backup.as_slice());
+                // The midpoint treatment uses `ddq` as scratch after the first internal step.
+                *ddq_valid = false;
                 return Err(error);
             }
         }
@@ -550,16 +609,25 @@ impl FlexibleJointPlant {
     /// depend on the inputs. Computed on first use after a state change, then cached.
     pub fn ddq(&mut self) -> Result<&[f64], Error> {
         if !self.ddq_valid {
+            // D0⁻¹ for the next step unless a full internal step gets the midpoint treatment
+            // (`advance` computes it if a shorter step needs it after all).
+            let midpoint = self.settings.method == IntegrationMethod::ExponentialRk4
+                && self
+                    .exponential
+                    .needs_midpoint(self.settings.max_internal_step);
+            let inverse = (!midpoint).then_some(&mut self.inverse_mass[..]);
             evaluate_at_state(
                 &self.robot,
                 &mut self.ws,
                 &mut self.spring,
                 &self.state.x,
                 &mut self.ddq,
-                &mut self.inverse_mass,
+                inverse,
+                &mut self.mass,
             )
             .map_err(|failure| rhs_error(failure, self.state.time, self.joint_count()))?;
             self.ddq_valid = true;
+            self.inverse_valid = !midpoint;
         }
         Ok(self.ddq.as_slice())
     }
@@ -1014,12 +1082,111 @@ mod tests {
         }
     }
 
+    /// The identity the midpoint treatment's damping rests on (src/exponential.rs, `Midpoint`):
+    /// φᵀ ∂(C q')/∂q' φ = φᵀ D' φ with D' = Σ_j ∂D/∂q_j q'_j, the left side from RNEA (C q'
+    /// is quadratic in q', so the central difference in q' is exact), the right from CRBA by
+    /// central differences along q'; every shipped robot, random states and directions.
+    #[test]
+    fn coriolis_linearisation_is_the_rate_of_the_inertia() {
+        let mut seed = 11;
+        for robot in crate::test_robots::shipped_robots() {
+            let n = robot.joint_count();
+            let mut ws = robot.workspace();
+            for _ in 0..10 {
+                let q = crate::test_robots::sample(&mut seed, n, 1.5);
+                let dq = crate::test_robots::sample(&mut seed, n, 2.0);
+                let phi = crate::test_robots::sample(&mut seed, n, 1.0);
+                let along =
+                    |sign: f64| -> Vec<f64> { (0..n).map(|i| dq[i] + sign * phi[i]).collect() };
+                let plus = dynamics::coriolis_vector(&robot, &mut ws, &q, &along(1.0)).clone();
+                let minus = dynamics::coriolis_vector(&robot, &mut ws, &q, &along(-1.0)).clone();
+                let coriolis: f64 = (0..n).map(|i| phi[i] * (plus[i] - minus[i]) / 2.0).sum();
+                let e = 1e-5;
+                let at =
+                    |sign: f64| -> Vec<f64> { (0..n).map(|i| q[i] + sign * e * dq[i]).collect() };
+                let d_plus = dynamics::crba(&robot, &mut ws, &at(1.0)).clone();
+                let d_minus = dynamics::crba(&robot, &mut ws, &at(-1.0)).clone();
+                let rate = (d_plus - d_minus) / (2.0 * e);
+                let inertia: f64 = (0..n)
+                    .flat_map(|i| (0..n).map(move |j| (i, j)))
+                    .map(|(i, j)| phi[i] * rate[(i, j)] * phi[j])
+                    .sum();
+                let scale = coriolis.abs().max(1e-3);
+                assert!(
+                    (coriolis - inertia).abs() <= 1e-6 * scale,
+                    "{n} joints: {coriolis:e} vs {inertia:e}"
+                );
+            }
+        }
+    }
+
+    /// The damping the midpoint treatment gives the SCARA's treated mode at 1 ms is the
+    /// linearised Coriolis force along the mode, c = μ φᵀ ∂(C q')/∂q' φ at the step's predicted
+    /// midpoint (computed here from RNEA), to within the damping grid (c dt a multiple of
+    /// 2^-32) and the first-order estimate of D' (0.25 ms off the midpoint): at 30 steps over
+    /// the first 6 s of the accuracy scenario.
+    #[test]
+    fn treated_modes_damping_is_the_linearised_coriolis_force() {
+        let mut plant = scara_plant();
+        assert_eq!(plant.settings().max_internal_step, H);
+        let grid = 2f64.powi(-32) / H;
+        let robot = plant.robot().clone();
+        let mut ws = robot.workspace();
+        let n = 4;
+        let mut largest: f64 = 0.0;
+        for sample in 0..30 {
+            for _ in 0..199 {
+                plant.advance(H, &V, &[0.0; 4]).unwrap();
+            }
+            let x = plant.state().x.clone();
+            let ddq = plant.ddq().unwrap().to_vec();
+            plant.advance(H, &V, &[0.0; 4]).unwrap();
+            let treated = plant.exponential.treated_modes();
+            assert_eq!(treated.len(), 1, "the 4176 rad/s mode alone");
+            let (_, mu, c, shape) = &treated[0];
+            assert!(mu.sqrt() * H > 4.0, "{}", mu.sqrt());
+            let q_mid: Vec<f64> = (0..n)
+                .map(|i| x[i] + 0.5 * H * x[n + i] + 0.125 * H * H * ddq[i])
+                .collect();
+            let along =
+                |sign: f64| -> Vec<f64> { (0..n).map(|i| x[n + i] + sign * shape[i]).collect() };
+            let plus = dynamics::coriolis_vector(&robot, &mut ws, &q_mid, &along(1.0)).clone();
+            let minus = dynamics::coriolis_vector(&robot, &mut ws, &q_mid, &along(-1.0)).clone();
+            let reference = mu
+                * (0..n)
+                    .map(|i| shape[i] * (plus[i] - minus[i]) / 2.0)
+                    .sum::<f64>();
+            assert!(
+                (c - reference).abs() <= 0.5 * grid + 0.05 * reference.abs(),
+                "sample {sample}: {c:e} vs {reference:e}"
+            );
+            largest = largest.max(reference.abs());
+        }
+        // Not a test of zeros: the damping reaches 1.1e-6 s⁻¹, about 5 grid cells, where a
+        // wrong sign or a factor of 2 is outside the tolerance.
+        assert!(
+            largest > 4.0 * grid,
+            "{largest:e} against a grid of {grid:e}"
+        );
+    }
+
     #[test]
     fn restore_and_replay_is_bit_identical() {
-        for method in [IntegrationMethod::ExponentialRk4, IntegrationMethod::Rk4] {
+        // ETDRK4 at its default step (the midpoint treatment, one internal step), at 0.5 ms
+        // (the midpoint treatment, two: the second starts from stage c's inertia) and at
+        // 0.1 ms (without it); RK4 at 0.5 ms (at the 1 ms default it is unstable here).
+        for (method, step) in [
+            (
+                IntegrationMethod::ExponentialRk4,
+                IntegratorSettings::DEFAULT_MAX_INTERNAL_STEP,
+            ),
+            (IntegrationMethod::ExponentialRk4, 5e-4),
+            (IntegrationMethod::ExponentialRk4, 1e-4),
+            (IntegrationMethod::Rk4, 5e-4),
+        ] {
             let settings = IntegratorSettings {
                 method,
-                ..IntegratorSettings::default()
+                max_internal_step: step,
             };
             let mut plant = FlexibleJointPlant::new(Robot::scara(), settings).unwrap();
             for _ in 0..50 {
@@ -1100,8 +1267,9 @@ mod tests {
                 })
                 .is_err()
         );
-        assert_eq!(IntegratorSettings::default().internal_steps(1e-3), 2);
-        assert_eq!(IntegratorSettings::default().internal_steps(1.2e-3), 3);
+        assert_eq!(IntegratorSettings::default().internal_steps(1e-3), 1);
+        assert_eq!(IntegratorSettings::default().internal_steps(1.2e-3), 2);
+        assert_eq!(IntegratorSettings::default().internal_steps(2e-3), 2);
     }
 
     #[test]

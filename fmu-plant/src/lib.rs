@@ -173,8 +173,8 @@ const INITIAL_STATE: [JointVector; 5] = [
 /// to go; above 1 s a step resolves no dynamics.
 const MAX_INTERNAL_STEP_RANGE: (f64, f64) = (1e-6, 1.0);
 
-/// Default of `max_internal_steps`, the most internal steps one doStep may take: 50 s of
-/// communication step at the default 0.5 ms, about 0.4 s of computing for the SCARA (4 µs each).
+/// Default of `max_internal_steps`, the most internal steps one doStep may take: 100 s of
+/// communication step at the SCARA's default 1 ms, about 0.4 s of computing (4 µs each).
 const DEFAULT_MAX_INTERNAL_STEPS: i32 = 100_000;
 
 /// How far outside the motor's rating an input or a state counts as a divergence, not a
@@ -309,7 +309,7 @@ fn declare(robot: &RobotDescription) -> (Layout, Variables) {
         ),
         Some(MAX_INTERNAL_STEP_RANGE),
         "Largest internal integration step; each communication step is split into equal steps no larger \
-         (default: the robot description's max_internal_step, else 0.5 ms, converged for the SCARA)",
+         (default: the robot description's max_internal_step, else 1 ms, converged for the SCARA)",
     );
     let max_internal_steps = v.integer_parameter(
         "max_internal_steps",
@@ -892,12 +892,12 @@ mod tests {
             ),
             Status::Error
         );
-        // The bound is the parameter: 10 internal steps of 0.5 ms pass, 11 do not.
+        // The bound is the parameter: 10 internal steps of the SCARA's 1 ms pass, 11 do not.
         let (mut i, log) = plant(|i, l| {
             assert_eq!(i.set_integer(&[l.max_internal_steps.0], &[10]), Status::Ok);
         });
-        assert_eq!(i.do_step(0.0, 5e-3), Status::Ok, "{}", log.last());
-        assert_eq!(i.do_step(5e-3, 5.5e-3), Status::Error);
+        assert_eq!(i.do_step(0.0, 10e-3), Status::Ok, "{}", log.last());
+        assert_eq!(i.do_step(10e-3, 10.5e-3), Status::Error);
         assert!(
             log.last().contains("needs 11 internal steps"),
             "{}",

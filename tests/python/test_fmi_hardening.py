@@ -17,6 +17,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+import xml.etree.ElementTree as ET
 
 import pytest
 
@@ -224,8 +225,12 @@ def test_crafted_states_are_refused_with_a_message(dirs, name, craft):
 
 
 def test_a_plant_state_with_a_tiny_internal_step_is_refused(dirs):
-    # Before: accepted, and one 1 ms step then took about 1e297 internal steps.
-    r, _ = child(_crafted_code(dirs["Plant"], _replace_all(5e-4, 1e-300)))
+    # Before: accepted, and one 1 ms step then took about 1e297 internal steps. The state holds
+    # max_internal_step at its start value (the SCARA's default, 1 ms; the rotor damping B =
+    # 0.001 has the same bits and becomes 1e-300 too, which is a valid damping).
+    root = ET.parse(Path(dirs["Plant"]) / "modelDescription.xml").getroot()
+    step = next(v for v in root.iter("ScalarVariable") if v.get("name") == "max_internal_step")
+    r, _ = child(_crafted_code(dirs["Plant"], _replace_all(float(step[0].get("start")), 1e-300)))
     assert r["status"] == fh.ERROR and "max_internal_step" in r["message"], r["message"]
 
 

@@ -37,9 +37,9 @@ def ur5_dir(tmp_path_factory) -> Path:
 
 
 def test_a_plant_whose_default_step_is_not_converged_is_built_with_a_warning_and_a_step(tmp_path):
-    """The UR5 without its file's max_internal_step runs at the 0.5 ms default, which is not
-    converged (INTEGRATOR.md: 5.3e-4 on halving): build-fmu still builds it, and says so, with a
-    step it has checked to converge."""
+    """The UR5 without its file's max_internal_step runs at the 1 ms default, which is not
+    converged (1.0e-2 on halving): build-fmu still builds it, and says so, with a step it has
+    checked to converge."""
     robot = tmp_path / "ur5.toml"
     robot.write_text("".join(line for line in UR5_TOML.read_text().splitlines(keepends=True)
                              if not line.startswith("max_internal_step")))
@@ -48,7 +48,7 @@ def test_a_plant_whose_default_step_is_not_converged_is_built_with_a_warning_and
     assert (tmp_path / "out" / "UR5.fmu").is_file()
     warning = [line for line in proc.stderr.splitlines() if line.startswith("build-fmu: warning: UR5:")]
     assert len(warning) == 1, proc.stderr[-3000:]
-    assert "the default internal step 1/2 ms is not converged" in warning[0]
+    assert "the default internal step 1 ms is not converged" in warning[0]
     assert "halving it changes i_a[4]" in warning[0]
     assert "1/30 ms converges" in warning[0] and "max_internal_step = 3.3333333333333335e-5" in warning[0]
 

@@ -628,8 +628,8 @@ def test_scara_joint3_falls_under_gravity_with_zero_voltage(scara_plant):
 # (ETDRK4, 4th order) is ~1e-11 (measured by halving), far below the 1e-7 target, so what is
 # compared is the model, at an accuracy the reference (~1e-12, two unrelated methods agree)
 # can certify. At the default max_internal_step the difference is the integrator's truncation
-# error; it is recorded, and shown to be that by its 4th-order convergence
-# (test_default_integrator_error_is_fourth_order_truncation).
+# error; it is recorded, and shown to be that by its convergence at the method's order
+# (test_default_integrator_error_is_truncation_error).
 FINE_STEP = 1e-5
 
 
@@ -709,12 +709,19 @@ def test_100_steps_match_solve_ivp(which, reference_100_steps, request):
 
 
 @pytest.mark.parametrize("which", ["scara", "puma"])
-def test_default_integrator_error_is_fourth_order_truncation(which, reference_100_steps, request):
+def test_default_integrator_error_is_truncation_error(which, reference_100_steps, request):
     """At the default internal step h0 the difference to the reference is the integrator's
-    truncation error: from h0 to h0/2 it shrinks by ~2^4 = 16 over 100 steps (asymptotic range:
-    10..24). Over one step the ratio may be lower (exponential RK4's local order drops on stiff
-    problems, Hochbruck & Ostermann 2005; the SCARA measures 7.7 from 0.5 ms, 13 from 0.25 ms,
-    at a one-step error of 4.5e-11): at least 6 there, i.e. better than third order."""
+    truncation error: it shrinks on halving h0, at the rate of the method's order.
+
+    The Puma 560 (h0 = 0.1 ms) resolves all its modes: ETDRK4, fourth order, so from h0 to h0/2
+    the error shrinks by ~2^4 = 16 over 100 steps (asymptotic range: 10..24; over one step the
+    ratio may be lower, exponential RK4's local order dropping on stiff problems, Hochbruck &
+    Ostermann 2005: at least 6 there, i.e. better than third order).
+
+    The SCARA's h0 = 1 ms does not resolve its 4176 rad/s mode (ω h0 = 4.2, > 0.7): that mode
+    gets the midpoint treatment (flexible-robot/INTEGRATOR.md), whose frozen midpoint inertia is
+    second order in the step, so the error must shrink at least by 2^2 = 4 on halving (measured
+    from 1 ms: 20.5 over one step, 10.2 over 100 steps; from 0.5 ms, also treated: 4.5 and 6.7)."""
     plant, s, v, phi, X = reference_100_steps(request, which)
     h0 = float(plant.start("max_internal_step"))
     ratios = {}
@@ -724,7 +731,10 @@ def test_default_integrator_error_is_fourth_order_truncation(which, reference_10
         ratios[steps] = float(e1.max() / e2.max())
     record(f"default integrator convergence, {which}", h0=h0, ratio_1_step=ratios[1], ratio_100_steps=ratios[100])
     for steps, ratio in ratios.items():
-        low = 6.0 if steps == 1 else 10.0
+        if which == "scara":
+            low = 4.0
+        else:
+            low = 6.0 if steps == 1 else 10.0
         assert low <= ratio <= 24.0, f"{steps} steps: error ratio {ratio} for h0 = {h0} -> h0/2"
 
 
