@@ -1,6 +1,8 @@
-//! Cost of the plant at default settings: one 1 ms communication step and the 15 s
-//! constant-voltage run (15000 steps), for the SCARA (4 joints), the Puma 560 (6) and the
-//! synthetic 12-joint chain. Figures are recorded in INTEGRATOR.md.
+//! Cost of the plant at the settings its FMU takes by default (the robot file's
+//! `max_internal_step`, else the integrator's default): one 1 ms communication step and the
+//! 15 s constant-voltage run (15000 steps), for the SCARA (4 joints, 1 ms), the Puma 560 (6,
+//! 0.1 ms) and the synthetic 12-joint chain (1/6 ms), each at the step that meets
+//! INTEGRATOR.md's accuracy criteria. Figures are recorded in INTEGRATOR.md.
 //!
 //! `cargo bench -p flexible-robot --bench plant`
 use std::hint::black_box;
@@ -14,6 +16,7 @@ const H: f64 = 1e-3;
 /// (the SCARA's are those of INTEGRATOR.md; the others: ±1 V alternating, small enough to
 /// stay in a moderate motion).
 fn warmed_up(description: RobotDescription) -> (FlexibleJointPlant, Vec<f64>) {
+    let settings = settings(&description);
     let n = description.joint_count();
     let v: Vec<f64> = if n == 4 {
         vec![2.0, 2.0, -1.0, 0.1]
@@ -22,16 +25,22 @@ fn warmed_up(description: RobotDescription) -> (FlexibleJointPlant, Vec<f64>) {
             .map(|i| if i % 2 == 0 { 1.0 } else { -1.0 })
             .collect()
     };
-    let mut plant = FlexibleJointPlant::new(
-        Robot::new(description).unwrap(),
-        IntegratorSettings::default(),
-    )
-    .unwrap();
+    let mut plant = FlexibleJointPlant::new(Robot::new(description).unwrap(), settings).unwrap();
     let phi = vec![0.0; n];
     for _ in 0..1000 {
         plant.advance(H, &v, &phi).unwrap();
     }
     (plant, v)
+}
+
+/// The Plant FMU's default settings for this robot.
+fn settings(description: &RobotDescription) -> IntegratorSettings {
+    IntegratorSettings {
+        max_internal_step: description
+            .max_internal_step
+            .unwrap_or(IntegratorSettings::DEFAULT_MAX_INTERNAL_STEP),
+        ..IntegratorSettings::default()
+    }
 }
 
 fn bench(c: &mut Criterion) {
@@ -63,7 +72,7 @@ fn bench(c: &mut Criterion) {
             b.iter(|| {
                 let mut p = FlexibleJointPlant::new(
                     Robot::new(description.clone()).unwrap(),
-                    IntegratorSettings::default(),
+                    settings(&description),
                 )
                 .unwrap();
                 for _ in 0..15_000 {
