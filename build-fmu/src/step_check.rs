@@ -99,13 +99,13 @@ mod tests {
     fn the_warning_names_the_output_and_a_converged_step() {
         let text = not_converged(
             "UR5",
-            &check(5e-4, 5.33e-4, "i_a[4]"),
+            &check(1e-3, 1.02e-2, "i_a[4]"),
             &Ok(Some(check(1e-3 / 30.0, 1.35e-8, "dq[6]"))),
         );
         assert_eq!(
             text,
-            "UR5: the default internal step 1/2 ms is not converged: halving it changes i_a[4] \
-             by 5.3e-4 over the 15 s accuracy scenario (criterion 2e-8, \
+            "UR5: the default internal step 1 ms is not converged: halving it changes i_a[4] \
+             by 1.0e-2 over the 15 s accuracy scenario (criterion 2e-8, \
              flexible-robot/INTEGRATOR.md); 1/30 ms converges (change 1.4e-8): set \
              max_internal_step = 3.3333333333333335e-5 in the robot file"
         );

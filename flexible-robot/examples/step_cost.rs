@@ -14,7 +14,8 @@
 //! ```
 //!
 //! The internal step is the robot file's `max_internal_step` where it has one (what the Plant
-//! FMU uses by default), else the default 0.5 ms; a fourth argument (s) overrides it.
+//! FMU uses by default), else the integrator's default (1 ms); a fourth argument (s) overrides
+//! it.
 //!
 //! Inputs: the SCARA scenario of INTEGRATOR.md (v = 2, 2, −1, 0.1 V); the Puma 560 and the
 //! 12-joint chain: ±1 V alternating by joint (as in benches/plant.rs).
