@@ -1587,7 +1587,8 @@ mod tests {
     fn a_panic_writes_nothing_to_the_importers_stderr() {
         // The same test binary, running only `panic_child`, with output not captured (a panic
         // message of Rust's default hook would go to stderr), and a backtrace asked for.
-        let child = std::process::Command::new(std::env::current_exe().unwrap())
+        let mut command = std::process::Command::new(std::env::current_exe().unwrap());
+        command
             .args([
                 "--exact",
                 "ffi::tests::panic_child",
@@ -1595,9 +1596,22 @@ mod tests {
                 "--test-threads=1",
             ])
             .env("FJR_PANIC_CHILD", "1")
-            .env("RUST_BACKTRACE", "1")
-            .output()
-            .unwrap();
+            .env("RUST_BACKTRACE", "1");
+        // Under wine (tests/wine/cargo-test-windows.sh) creating the process now and then fails
+        // before the child starts (seen once: ERROR_INTERNAL_ERROR, os error 1359): the spawn
+        // alone is retried, at most three times; a child that ran is never retried.
+        let mut attempt = 1;
+        let child = loop {
+            match command.output() {
+                Ok(output) => break output,
+                Err(e) if attempt < 3 => {
+                    eprintln!("spawning the child failed ({e}), attempt {attempt}: again");
+                    attempt += 1;
+                    std::thread::sleep(std::time::Duration::from_millis(500));
+                }
+                Err(e) => panic!("spawning the child failed {attempt} times: {e}"),
+            }
+        };
         let stderr = String::from_utf8_lossy(&child.stderr);
         assert!(child.status.success(), "{stderr}");
         assert!(

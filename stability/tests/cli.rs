@@ -6,11 +6,25 @@ mod common;
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
+/// Runs the binary. Under wine (tests/wine/cargo-test-windows.sh) creating the process now and
+/// then fails before it starts (seen once in fmi-export's child-process test: os error 1359):
+/// the spawn alone is retried, at most three times; a run that happened is never retried.
 fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_stability"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
+    let mut attempt = 1;
+    loop {
+        match Command::new(env!("CARGO_BIN_EXE_stability"))
+            .args(args)
+            .output()
+        {
+            Ok(output) => return output,
+            Err(e) if attempt < 3 => {
+                eprintln!("spawning the binary failed ({e}), attempt {attempt}: again");
+                attempt += 1;
+                std::thread::sleep(std::time::Duration::from_millis(500));
+            }
+            Err(e) => panic!("spawning the binary failed {attempt} times: {e}"),
+        }
+    }
 }
 
 fn fails_with(args: &[&str], needle: &str) {
