@@ -600,6 +600,11 @@ impl ExponentialRk4 {
         &mut self.midpoint.start_mass
     }
 
+    /// D_mid⁻¹, to be written before [`prepare_midpoint`](Self::prepare_midpoint) (n × n).
+    pub(crate) fn mid_inverse_mut(&mut self) -> &mut [f64] {
+        &mut self.midpoint.inverse
+    }
+
     /// The start inertia of the next internal step: that of the last step's stage c, whose
     /// time it is at (its factor solves the step's first stage, as for stage b).
     pub(crate) fn start_from_stage_c(&mut self) {
@@ -642,19 +647,15 @@ impl ExponentialRk4 {
     }
 
     /// As [`prepare`](Self::prepare) for one internal step dt in the midpoint treatment
-    /// ([`Midpoint`]): `mid_mass` and `mid_inverse` are D_mid and D_mid⁻¹ (n × n), with
-    /// [`start_mass_mut`](Self::start_mass_mut) holding D_n; the factor of D_mid must be the
+    /// ([`Midpoint`]): `mid_mass` is D_mid (n × n), with
+    /// [`start_mass_mut`](Self::start_mass_mut) holding D_n and
+    /// [`mid_inverse_mut`](Self::mid_inverse_mut) D_mid⁻¹; the factor of D_mid must be the
     /// one the step's `ddq` solves with when asked to reuse (stages a and b).
-    pub(crate) fn prepare_midpoint(
-        &mut self,
-        mid_mass: &[f64],
-        mid_inverse: &[f64],
-        communication_step: f64,
-        dt: f64,
-    ) {
+    pub(crate) fn prepare_midpoint(&mut self, mid_mass: &[f64], communication_step: f64, dt: f64) {
         self.midpoint.active = true;
-        self.midpoint.inverse.copy_from_slice(mid_inverse);
-        self.decompose(mid_inverse);
+        let inverse = std::mem::take(&mut self.midpoint.inverse);
+        self.decompose(&inverse);
+        self.midpoint.inverse = inverse;
         self.update_modes(communication_step, dt, Some(mid_mass));
     }
 
@@ -1222,7 +1223,8 @@ mod tests {
 
     /// The φ-functions with the generator's zeros skipped are those of the full products bit
     /// for bit, but for the sign of exact zeros: over the shipped robots' kinds of rates
-    /// (μ from 1 to 1e8, a motor ratio of 0 in turn, a damping c of either sign) and internal steps of 0.1 ms to 10 ms.
+    /// (μ from 1 to 1e8, a motor ratio of 0 in turn, a damping c of either sign) and internal
+    /// steps of 0.1 ms to 10 ms.
     #[test]
     fn skipping_the_generator_zeros_keeps_the_bits() {
         let base = ModeRates {

@@ -120,9 +120,8 @@ pub struct FlexibleJointPlant {
     inverse_mass: Vec<f64>,
     inverse_valid: bool,
     mass: Vec<f64>,
-    /// Scratch of the midpoint treatment: the predicted midpoint q and D_mid⁻¹.
+    /// Scratch of the midpoint treatment: the predicted midpoint q.
     midpoint_q: Vec<f64>,
-    midpoint_inverse: Vec<f64>,
     /// τs = K (r θm − q), scratch of the right-hand side.
     spring: DVector<f64>,
     /// Copy of x at the start of an advance, to undo a failed one.
@@ -263,7 +262,6 @@ impl FlexibleJointPlant {
             inverse_valid: false,
             mass: vec![0.0; n * n],
             midpoint_q: vec![0.0; n],
-            midpoint_inverse: vec![0.0; n * n],
             spring: DVector::zeros(n),
             backup: DVector::zeros(5 * n),
             ddq: DVector::zeros(n),
@@ -470,7 +468,6 @@ impl FlexibleJointPlant {
             inverse_valid,
             mass,
             midpoint_q,
-            midpoint_inverse,
             spring,
             state,
             settings,
@@ -518,13 +515,8 @@ impl FlexibleJointPlant {
                     }
                     dynamics::factor_mass_matrix(robot, ws, midpoint_q)
                         .map_err(RhsFailure::Singular)?;
-                    dynamics::inverse_mass_matrix_from_factor(ws, midpoint_inverse);
-                    exponential.prepare_midpoint(
-                        ws.mass_matrix.as_slice(),
-                        midpoint_inverse,
-                        h,
-                        dt,
-                    );
+                    dynamics::inverse_mass_matrix_from_factor(ws, exponential.mid_inverse_mut());
+                    exponential.prepare_midpoint(ws.mass_matrix.as_slice(), h, dt);
                     exponential.step(x, v, phi, Some(ddq.as_slice()), |x, out, reuse, mass| {
                         link_acceleration(robot, ws, spring, x, reuse)?;
                         out.copy_from_slice(ws.ddq.as_slice());
